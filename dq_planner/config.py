@@ -1,0 +1,124 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Frozen settings of the planner, the IK solver and trajectory timing.
+
+These dataclasses are the one source of defaults, units and allowed ranges: the ROS node
+declares its parameters from their fields, and every value is checked on construction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from dq_planner.errors import ConfigError
+
+
+def setting(default: Any, description: str, unit: str = '', low: float | None = None,
+            high: float | None = None, low_open: bool = True, choices: tuple = ()) -> Any:
+    """Return a dataclass field with its description, unit and allowed range as metadata."""
+    return field(default=default, metadata={
+        'description': description, 'unit': unit, 'low': low, 'high': high,
+        'low_open': low_open, 'choices': choices})
+
+
+def describe(item: dataclasses.Field) -> str:
+    """Return a one-line description of a setting with its unit and range."""
+    m = item.metadata
+    text = m['description'] + (f' [{m["unit"]}]' if m['unit'] else '')
+    if m['choices']:
+        text += f' (one of {", ".join(m["choices"])})'
+    elif m['low'] is not None:
+        left = '(' if m['low_open'] else '['
+        high = m['high'] if m['high'] is not None else 'inf'
+        right = ']' if m['high'] is not None else ')'
+        text += f' in {left}{m["low"]}, {high}{right}'
+    return text
+
+
+class _Validated:
+    """Checks every field against its metadata after construction."""
+
+    def __post_init__(self) -> None:
+        for item in dataclasses.fields(self):
+            check_setting(item, getattr(self, item.name))
+
+
+def check_setting(item: dataclasses.Field, value: Any) -> None:
+    """Raise ConfigError when ``value`` is not allowed for the setting ``item``."""
+    m = item.metadata
+    name = item.name
+    expected = type(item.default)
+    if expected is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(name, value, 'expected true or false')
+        return
+    if expected is str:
+        if value not in m['choices']:
+            raise ConfigError(name, value, f'expected one of {", ".join(m["choices"])}')
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(name, value, f'expected a number ({describe(item)})')
+    if expected is int and not isinstance(value, int):
+        raise ConfigError(name, value, 'expected a whole number')
+    if value != value or value in (float('inf'), float('-inf')):
+        raise ConfigError(name, value, 'expected a finite number')
+    low, high = m['low'], m['high']
+    if low is not None and (value <= low if m['low_open'] else value < low):
+        raise ConfigError(name, value, f'must be {">" if m["low_open"] else ">="} {low}')
+    if high is not None and value > high:
+        raise ConfigError(name, value, f'must be <= {high}')
+
+
+@dataclass(frozen=True)
+class PlannerConfig(_Validated):
+    """The seed's planning loop: ScLERP towards the goal, one joint step per screw step."""
+
+    beta: float = setting(1.0, 'gain on each joint step, theta += beta * B * dgamma', '',
+                          0.0, 1.0)
+    max_linear_step: float = setting(0.01, 'how far along the screw each step aims, position',
+                                     'm', 0.0)
+    max_angular_step: float = setting(0.05, 'how far along the screw each step aims, rotation',
+                                      'rad', 0.0)
+    damping: float = setting(1e-4, 'damping l^2 of J^T (J J^T + l^2 I)^-1 near singularities',
+                             'm^2', 0.0, low_open=False)
+    posture_weight: float = setting(1e-3, 'weight of the pull towards the middle of the joint '
+                                    'limits in the null space', '', 0.0, low_open=False)
+    position_tolerance: float = setting(1e-4, 'goal reached when the tip is this close', 'm', 0.0)
+    orientation_tolerance: float = setting(1e-3, 'goal reached when the tip rotation is this '
+                                           'close', 'rad', 0.0)
+    max_iterations: int = setting(3000, 'cap on planning-loop iterations', '', 0)
+    stall_iterations: int = setting(40, 'iterations without progress before a plan stops', '', 0)
+
+
+@dataclass(frozen=True)
+class IkConfig(_Validated):
+    """One-shot inverse kinematics: the same loop with the whole screw per step, restarts."""
+
+    timeout: float = setting(0.005, 'time budget of one IK solve', 's', 0.0)
+    mode: str = setting('speed', "'speed' returns the first solution, 'distance' spends the "
+                        'budget on the solution closest to the seed', choices=('speed', 'distance'))
+    position_tolerance: float = setting(1e-5, 'solution accepted when the tip is this close', 'm',
+                                        0.0)
+    orientation_tolerance: float = setting(1e-5, 'solution accepted when the tip rotation is this'
+                                           ' close', 'rad', 0.0)
+    damping: float = setting(1e-6, 'constant part of the Levenberg-Marquardt damping', 'm^2',
+                             0.0, low_open=False)
+    error_damping: float = setting(1e-3, 'damping added per squared pose error', '', 0.0,
+                                   low_open=False)
+    max_iterations: int = setting(40, 'iterations of one attempt before a restart', '', 0)
+    random_seed: int = setting(1, 'seed of the random restarts (same seed, same answers)', '',
+                               0, low_open=False)
+
+
+@dataclass(frozen=True)
+class TimingConfig(_Validated):
+    """Time parametrization of a joint path within velocity and acceleration limits."""
+
+    velocity_scaling: float = setting(1.0, 'fraction of the URDF velocity limits used', '', 0.0,
+                                      1.0)
+    acceleration_scaling: float = setting(1.0, 'fraction of the acceleration limits used', '',
+                                          0.0, 1.0)
+    default_acceleration_limit: float = setting(5.0, 'acceleration limit of joints not given in '
+                                                'acceleration_limits', 'rad/s^2 or m/s^2', 0.0)

@@ -1,0 +1,270 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""A serial kinematic chain from a URDF: joint limits, forward kinematics and Jacobians.
+
+yourdfpy parses and validates the URDF and finds the chain; Pinocchio computes the
+kinematics on a model reduced to the chain (every joint outside it locked at zero).
+
+Joint coordinates are one number per joint, in the chain's order from base to tip, as
+in a ``sensor_msgs/JointState``: an angle [rad] for revolute and continuous joints, a
+distance [m] for prismatic ones. Pinocchio stores a continuous joint as (cos, sin); the
+conversion happens here only. All poses and Jacobians are in the base link's frame.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import yourdfpy
+
+from dq_planner import quaternion as quat
+from dq_planner.dual_quaternion import DualQuaternion
+from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError,
+                               UnknownLinkError, UnsupportedJointError, UrdfError)
+
+MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
+# Range [rad] that random restarts sample for a continuous joint.
+CONTINUOUS_SAMPLE_RANGE = np.pi
+
+
+@dataclass(frozen=True)
+class ChainJoint:
+    """A movable joint of the chain with its URDF limits (rad or m, rad/s or m/s)."""
+
+    name: str
+    kind: str
+    lower: float
+    upper: float
+    velocity: float
+
+
+def _parse(urdf_xml: str) -> yourdfpy.URDF:
+    try:
+        robot = yourdfpy.URDF.load(io.BytesIO(urdf_xml.encode('utf-8')),
+                                   build_scene_graph=False, load_meshes=False,
+                                   build_collision_scene_graph=False,
+                                   load_collision_meshes=False)
+    except Exception as error:  # lxml, yourdfpy and ValueError alike: report the cause.
+        raise UrdfError(f'cannot parse the URDF: {error}') from error
+    if robot.robot is None or not robot.robot.links:
+        raise UrdfError('the URDF has no links')
+    return robot
+
+
+def _chain_joints(robot: yourdfpy.URDF, base_link: str, tip_link: str) -> list[ChainJoint]:
+    links = [link.name for link in robot.robot.links]
+    for role, link in (('base_link', base_link), ('tip_link', tip_link)):
+        if link not in links:
+            raise UnknownLinkError(role, link, links)
+    parent_joint = {joint.child: joint for joint in robot.robot.joints}
+    path = []
+    link = tip_link
+    while link != base_link:
+        if link not in parent_joint:
+            raise NoChainError(base_link, tip_link)
+        joint = parent_joint[link]
+        path.append(joint)
+        link = joint.parent
+    chain = []
+    for joint in reversed(path):
+        if joint.type == 'fixed':
+            continue
+        if joint.type not in MOVABLE_TYPES:
+            raise UnsupportedJointError(joint.name, f'joint type {joint.type!r} is not supported '
+                                        f'(revolute, continuous, prismatic and fixed are)')
+        if joint.mimic is not None:
+            raise UnsupportedJointError(joint.name, 'mimic joints inside the chain are not '
+                                        'supported; choose a chain without them')
+        chain.append(_chain_joint(joint))
+    if not chain:
+        raise UrdfError(f'the chain from {base_link!r} to {tip_link!r} has no movable joint')
+    return chain
+
+
+def _chain_joint(joint: yourdfpy.Joint) -> ChainJoint:
+    limit = joint.limit
+    velocity = None if limit is None else limit.velocity
+    if velocity is None or not velocity > 0.0:
+        raise UnsupportedJointError(joint.name, 'the URDF gives no positive velocity limit')
+    if joint.type == 'continuous':
+        return ChainJoint(joint.name, joint.type, -np.inf, np.inf, float(velocity))
+    lower, upper = limit.lower, limit.upper
+    if lower is None or upper is None or not np.isfinite([lower, upper]).all():
+        raise UnsupportedJointError(joint.name, 'the URDF gives no finite lower/upper limits')
+    if not lower < upper:
+        raise UnsupportedJointError(joint.name, f'lower limit {lower} is not below upper '
+                                    f'limit {upper}')
+    return ChainJoint(joint.name, joint.type, float(lower), float(upper), float(velocity))
+
+
+class RobotChain:
+    """Kinematics of the chain from ``base_link`` to ``tip_link`` of a URDF."""
+
+    def __init__(self, urdf_xml: str, base_link: str, tip_link: str) -> None:
+        """Build the chain; raises a :class:`UrdfError` subclass saying what is wrong."""
+        robot = _parse(urdf_xml)
+        self.joints = tuple(_chain_joints(robot, base_link, tip_link))
+        self.base_link, self.tip_link = base_link, tip_link
+        self.joint_names = tuple(j.name for j in self.joints)
+        self.lower = np.array([j.lower for j in self.joints])
+        self.upper = np.array([j.upper for j in self.joints])
+        self.velocity_limits = np.array([j.velocity for j in self.joints])
+        self.center = np.where(np.isfinite(self.lower), 0.5 * (self.lower + self.upper), 0.0)
+        try:
+            self._full_model = pin.buildModelFromXML(urdf_xml)
+        except Exception as error:
+            raise UrdfError(f'Pinocchio cannot build the URDF: {error}') from error
+        self._full_data = self._full_model.createData()
+        locked = [i for i in range(1, self._full_model.njoints)
+                  if self._full_model.names[i] not in self.joint_names]
+        self._model = pin.buildReducedModel(self._full_model, locked,
+                                            pin.neutral(self._full_model))
+        self._data = self._model.createData()
+        if tuple(self._model.names[1:]) != self.joint_names:
+            raise UrdfError(f'Pinocchio ordered the chain joints as {list(self._model.names[1:])}'
+                            f', expected {list(self.joint_names)}')
+        self._continuous = [j.kind == 'continuous' for j in self.joints]
+        self._idx_q = [self._model.joints[i].idx_q for i in range(1, self._model.njoints)]
+        self._tip = self._model.getFrameId(tip_link)
+        base = self._model.getFrameId(base_link)
+        pin.framesForwardKinematics(self._model, self._data, pin.neutral(self._model))
+        self._base_inverse = self._data.oMf[base].inverse()
+        self._base_rotation_t = self._base_inverse.rotation.copy()
+        self._base_is_root = self._data.oMf[base].isIdentity(1e-12)
+
+    @property
+    def dof(self) -> int:
+        """Number of movable joints in the chain."""
+        return len(self.joints)
+
+    # -- configurations ---------------------------------------------------------------
+    def pinocchio_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Return Pinocchio's configuration vector of joint coordinates q."""
+        if not any(self._continuous):
+            return np.asarray(q, dtype=float)
+        out = np.empty(self._model.nq)
+        for value, start, continuous in zip(q, self._idx_q, self._continuous):
+            if continuous:
+                out[start:start + 2] = (np.cos(value), np.sin(value))
+            else:
+                out[start] = value
+        return out
+
+    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
+        """Return joint coordinates drawn uniformly within the limits."""
+        lower = np.where(np.isfinite(self.lower), self.lower, -CONTINUOUS_SAMPLE_RANGE)
+        upper = np.where(np.isfinite(self.upper), self.upper, CONTINUOUS_SAMPLE_RANGE)
+        return rng.uniform(lower, upper)
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """Return q clipped into the joint limits."""
+        return np.minimum(np.maximum(q, self.lower), self.upper)
+
+    def check_configuration(self, q: np.ndarray, tolerance: float = 0.0,
+                            field: str = 'configuration') -> np.ndarray:
+        """Return q as a float array after checking its size, finiteness and limits.
+
+        Raises InvalidInputError for a wrong size or a non-finite value, and JointLimitError
+        for a joint outside its limits by more than ``tolerance`` (rad or m).
+        """
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.dof,):
+            raise InvalidInputError(field, f'expected {self.dof} joint values, got {q.size}')
+        if not np.isfinite(q).all():
+            bad = self.joint_names[int(np.flatnonzero(~np.isfinite(q))[0])]
+            raise InvalidInputError(field, f'joint {bad} is not a finite number')
+        outside = (q < self.lower - tolerance) | (q > self.upper + tolerance)
+        if outside.any():
+            i = int(np.flatnonzero(outside)[0])
+            raise JointLimitError(self.joint_names[i], q[i], self.lower[i], self.upper[i])
+        return self.clip(q)
+
+    # -- kinematics -------------------------------------------------------------------
+    def _tip_placement(self) -> pin.SE3:
+        pin.updateFramePlacement(self._model, self._data, self._tip)
+        world_m_tip = self._data.oMf[self._tip]
+        return world_m_tip if self._base_is_root else self._base_inverse * world_m_tip
+
+    def tip_placement(self, q: np.ndarray) -> pin.SE3:
+        """Return ``baseMtip`` at joint coordinates q."""
+        pin.forwardKinematics(self._model, self._data, self.pinocchio_configuration(q))
+        return self._tip_placement()
+
+    def forward_kinematics(self, q: np.ndarray) -> np.ndarray:
+        """Return the 4x4 pose of the tip link in the base frame (metres)."""
+        return self.tip_placement(q).homogeneous
+
+    def tip_pose(self, q: np.ndarray) -> DualQuaternion:
+        """Return the tip pose in the base frame as a unit dual quaternion."""
+        return DualQuaternion.from_se3(self.tip_placement(q))
+
+    def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return tip position [m], tip quaternion (w, x, y, z) and tip Jacobian at q.
+
+        The Jacobian (6 x dof) maps joint velocities to ``[pdot; omega]``: the velocity of
+        the tip origin and the angular velocity, both in base-frame axes (Pinocchio's
+        LOCAL_WORLD_ALIGNED with the base as world).
+        """
+        pin.computeJointJacobians(self._model, self._data, self.pinocchio_configuration(q))
+        placement = self._tip_placement()
+        jacobian = pin.getFrameJacobian(self._model, self._data, self._tip,
+                                        pin.LOCAL_WORLD_ALIGNED)
+        if not self._base_is_root:
+            rotation = self._base_rotation_t
+            jacobian = np.vstack((rotation @ jacobian[:3], rotation @ jacobian[3:]))
+        rotation_xyzw = pin.Quaternion(placement.rotation).coeffs()
+        return placement.translation.copy(), quat.wxyz_from_xyzw(rotation_xyzw), jacobian
+
+    def spatial_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Return the spatial Jacobian ``J_s`` (6 x dof) in the base frame.
+
+        It maps joint velocities to the spatial twist ``[v_s; omega_s]`` of the seed notes,
+        where ``v_s = pdot + p x omega`` is the velocity of the body point at the base origin.
+        """
+        position, _, jacobian = self.pose_and_jacobian(q)
+        jacobian[:3] += np.cross(position, jacobian[3:].T).T
+        return jacobian
+
+    def link_pose(self, link: str, joint_positions: dict[str, float]) -> np.ndarray:
+        """Return the 4x4 pose of any URDF link in the base frame.
+
+        ``joint_positions`` maps joint names to positions (rad or m); joints it does not
+        name, inside or outside the chain, are taken at zero.
+        """
+        model, data = self._full_model, self._full_data
+        if not model.existFrame(link):
+            raise InvalidInputError('frame_id', f'{link!r} is not a link of the robot')
+        q = pin.neutral(model)
+        for i in range(1, model.njoints):
+            value = joint_positions.get(model.names[i])
+            joint = model.joints[i]
+            if value is None:
+                continue
+            if joint.nq == 2:
+                q[joint.idx_q:joint.idx_q + 2] = (np.cos(value), np.sin(value))
+            elif joint.nq == 1:
+                q[joint.idx_q] = value
+        pin.framesForwardKinematics(model, data, q)
+        base = data.oMf[model.getFrameId(self.base_link)]
+        return (base.inverse() * data.oMf[model.getFrameId(link)]).homogeneous
+
+
+def load_chain(urdf: str | Path, base_link: str, tip_link: str) -> RobotChain:
+    """Return the chain from ``base_link`` to ``tip_link``.
+
+    ``urdf`` is the URDF XML text or the path of a URDF file. Raises a UrdfError subclass
+    for a missing file, malformed XML, an unknown link, no chain or no movable joint.
+    """
+    text = str(urdf)
+    if not text.lstrip().startswith('<'):
+        path = Path(text)
+        if not path.is_file():
+            raise UrdfError(f'URDF file not found: {path}')
+        text = path.read_text(encoding='utf-8')
+    if not text.strip():
+        raise UrdfError('the URDF is empty')
+    return RobotChain(text, base_link, tip_link)

@@ -1,0 +1,74 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""One joint step as a small box-constrained least-squares problem.
+
+    minimise   |J dq - twist|^2 + damping |dq|^2 + w |dq - dq_posture|^2
+    subject to lower <= dq <= upper
+
+Without bounds, posture and damping this is the seed's ``dq = J^T (J J^T)^-1 twist``; the
+damping keeps it bounded near singularities; the bounds keep every joint inside its
+limits (and each step short) without the stall that clipping an unconstrained step causes;
+the small posture term, projected onto the null space of J, moves redundant joints
+towards the middle of their range without moving the tip. daqp
+(a dual active-set QP solver) solves the 6-8 variable problem in about 15 us.
+"""
+
+import daqp
+import numpy as np
+
+# daqp exit flags of 1 and above mean a solution was found.
+_DAQP_SOLVED = 1
+_NO_CONSTRAINT_ROWS = {}
+
+
+def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
+                 upper: np.ndarray, damping: float, posture_weight: float = 0.0,
+                 posture: np.ndarray | None = None) -> np.ndarray:
+    """Return the joint step dq (dof,) solving the problem in the module docstring.
+
+    Args:
+        jacobian: tip Jacobian (6 x dof) mapping joint rates to ``[pdot; omega]``.
+        twist: wanted tip motion ``[dp; domega]`` (m, rad).
+        lower, upper: bounds on dq (rad or m); lower <= 0 <= upper, may be infinite.
+        damping: l^2 >= 0 of the damped least squares.
+        posture_weight: w >= 0 of the secondary posture objective.
+        posture: preferred step ``dq_posture`` (dof,), used when posture_weight > 0.
+    """
+    n = jacobian.shape[1]
+    hessian = jacobian.T @ jacobian
+    hessian.flat[::n + 1] += damping + posture_weight
+    gradient = -(jacobian.T @ twist)
+    if posture_weight > 0.0 and posture is not None:
+        gradient -= posture_weight * null_space_projection(jacobian, posture)
+    rows = _NO_CONSTRAINT_ROWS.get(n)
+    if rows is None:
+        rows = _NO_CONSTRAINT_ROWS[n] = np.zeros((0, n))
+    step, _, flag, _ = daqp.solve(hessian, gradient, rows, upper, lower)
+    if flag < _DAQP_SOLVED:
+        # Not seen in practice (the box is never empty); fall back to the clipped step.
+        step = np.clip(np.linalg.lstsq(hessian, -gradient, rcond=None)[0], lower, upper)
+    return np.asarray(step)
+
+
+def null_space_projection(jacobian: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """Return ``(I - J^+ J) step``: the part of a joint step that leaves the tip still.
+
+    Only a posture step in the null space keeps the loop's fixed point on the task; any
+    other part would bias where the tip converges.
+    """
+    return step - jacobian.T @ np.linalg.lstsq(jacobian @ jacobian.T, jacobian @ step,
+                                               rcond=None)[0]
+
+
+def posture_step(q: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 gain: float = 0.1) -> np.ndarray:
+    """Return a step (dof,) towards the middle of the limits, zero for unbounded joints.
+
+    The pull grows with the fraction of the half-range used, so joints near a limit are
+    pulled hardest: ``gain * (middle - q) * |middle - q| / (span / 2)``.
+    """
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    middle = np.where(finite, 0.5 * (lower + upper), q)
+    half_span = np.where(finite, 0.5 * (upper - lower), 1.0)
+    offset = middle - q
+    return gain * offset * np.abs(offset) / half_span
