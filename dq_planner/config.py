@@ -82,9 +82,9 @@ class PlannerConfig(_Validated):
     max_angular_step: float = setting(0.05, 'how far along the screw each step aims, rotation',
                                       'rad', 0.0)
     damping: float = setting(1e-4, 'damping l^2 of J^T (J J^T + l^2 I)^-1 near singularities',
-                             'm^2', 0.0, low_open=False)
-    posture_weight: float = setting(1e-3, 'weight of the pull towards the middle of the joint '
-                                    'limits in the null space', '', 0.0, low_open=False)
+                             'm^2', 0.0)
+    posture_gain: float = setting(0.1, 'gain of the null-space pull towards the middle of the '
+                                  'joint limits (0: off)', '', 0.0, 1.0, low_open=False)
     position_tolerance: float = setting(1e-4, 'goal reached when the tip is this close', 'm', 0.0)
     orientation_tolerance: float = setting(1e-3, 'goal reached when the tip rotation is this '
                                            'close', 'rad', 0.0)
@@ -104,7 +104,7 @@ class IkConfig(_Validated):
     orientation_tolerance: float = setting(1e-5, 'solution accepted when the tip rotation is this'
                                            ' close', 'rad', 0.0)
     damping: float = setting(1e-6, 'constant part of the Levenberg-Marquardt damping', 'm^2',
-                             0.0, low_open=False)
+                             0.0)
     error_damping: float = setting(1e-3, 'damping added per squared pose error', '', 0.0,
                                    low_open=False)
     max_iterations: int = setting(40, 'iterations of one attempt before a restart', '', 0)

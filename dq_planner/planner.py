@@ -2,15 +2,22 @@
 # SPDX-License-Identifier: Apache-2.0
 """The seed notes' planning loop (page 11): a joint path that moves the tip along a screw.
 
-1. The goal pose as a unit dual quaternion A_f.
-2. From the current tip pose A_s, ScLERP a step towards A_f: A_n = sclerp(A_s, A_f, tau),
-   tau chosen so the step is at most ``max_linear_step`` and ``max_angular_step``.
+1. The goal pose as a unit dual quaternion A_f; the start pose A_0 by forward kinematics.
+2. The next pose on the screw from A_0 to A_f: A_n = A_0 (A_0^-1 A_f)^tau, tau advanced by
+   at most ``max_linear_step`` of tip travel and ``max_angular_step`` of rotation, and only
+   while the tip keeps up with it.
 3. ``theta += beta * B (gamma(A_n) - gamma(A_s))`` with ``B = J^T (J J^T)^-1 J2``, solved as a
    damped, box-bounded least-squares step (:mod:`dq_planner.step`) so no joint leaves its
    limits.
-4. Forward kinematics gives the new A_s.
+4. Forward kinematics gives the new tip pose A_s.
 5. Stop when A_s is within the tolerances of A_f (not of the previous A_s), when progress
    stalls, or at the iteration cap; otherwise go back to 2.
+
+The notes interpolate from the current A_s each time. Interpolating on the fixed screw
+from A_0 instead is the same motion when tracking is exact, and it pulls the tip back onto
+the ideal screw when it is not, instead of letting small errors add up along the path.
+When the tip cannot follow the screw for ``REANCHOR_ITERATIONS`` (a singular start, a
+joint at its limit), the screw is re-anchored at the current pose, as the notes do.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ from dq_planner.differential import gamma_step, tip_twist
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.errors import InvalidInputError
 from dq_planner.robot import RobotChain
-from dq_planner.sclerp import sclerp
+from dq_planner.sclerp import relative_screw
 from dq_planner.step import bounded_step, posture_step
 
 # Characteristic length [m per rad] that weighs rotation against translation in progress.
@@ -39,6 +46,8 @@ AT_LIMIT = 1e-6
 SINGULAR_VALUE = 1e-3
 # Largest joint change of one step [rad or m]; keeps consecutive points close.
 MAX_JOINT_STEP = 0.1
+# Iterations the tip may lag behind the screw before the screw is re-anchored at the tip.
+REANCHOR_ITERATIONS = 10
 
 
 class PlanStatus(enum.Enum):
@@ -64,6 +73,8 @@ class PlanResult:
         position_error: distance [m] from the last pose to the goal.
         orientation_error: rotation angle [rad] from the last pose to the goal.
         iterations: loop iterations run.
+        reanchors: times the tip could not follow the screw and it was re-anchored at the
+            tip; 0 means the path followed the one screw from start to goal.
     """
 
     success: bool
@@ -74,6 +85,7 @@ class PlanResult:
     position_error: float
     orientation_error: float
     iterations: int
+    reanchors: int
 
 
 def as_goal(goal: np.ndarray | DualQuaternion, field: str = 'goal') -> DualQuaternion:
@@ -93,13 +105,18 @@ def as_goal(goal: np.ndarray | DualQuaternion, field: str = 'goal') -> DualQuate
     return DualQuaternion.from_matrix(pose)
 
 
-def screw_fraction(position_step: float, angle_step: float, config: PlannerConfig) -> float:
-    """Return the tau in (0, 1] that keeps a screw step within the configured step sizes."""
+def screw_fraction(travel: float, angle: float, config: PlannerConfig) -> float:
+    """Return the tau in (0, 1] of a screw step within the configured step sizes.
+
+    Args:
+        travel: tip path length [m] of the whole screw.
+        angle: rotation angle [rad] of the whole screw.
+    """
     tau = 1.0
-    if position_step > config.max_linear_step:
-        tau = config.max_linear_step / position_step
-    if angle_step > config.max_angular_step:
-        tau = min(tau, config.max_angular_step / angle_step)
+    if travel > config.max_linear_step:
+        tau = config.max_linear_step / travel
+    if angle > config.max_angular_step:
+        tau = min(tau, config.max_angular_step / angle)
     return tau
 
 
@@ -123,6 +140,9 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
     config = config or PlannerConfig()
     goal = as_goal(goal)
     q = chain.check_configuration(q_start, field='q_start')
+    start, screw, dtau = _anchor(chain.tip_pose(q), goal, config)
+    tau = 0.0
+    lagging = reanchors = 0
     path = [q.copy()]
     poses = []
     best = np.inf
@@ -150,20 +170,48 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
             break
         if iteration == config.max_iterations:
             break
-        tau = screw_fraction(position_error, orientation_error, config)
-        target = goal if tau >= 1.0 else sclerp(pose, goal, tau)
+        if tau < 1.0:
+            if _keeps_up(a, gamma_step(p, a, _on_screw(start, screw, tau)), config):
+                tau, lagging = min(1.0, tau + dtau), 0
+            elif (lagging := lagging + 1) >= REANCHOR_ITERATIONS:
+                (start, screw, dtau), tau, lagging = _anchor(pose, goal, config), dtau, 0
+                reanchors += 1
+        target = _on_screw(start, screw, tau) if tau < 1.0 else goal
         twist = config.beta * tip_twist(a, gamma_step(p, a, target))
         lower = np.maximum(chain.lower - q, -MAX_JOINT_STEP)
         upper = np.minimum(chain.upper - q, MAX_JOINT_STEP)
-        dq = bounded_step(jacobian, twist, lower, upper, config.damping, config.posture_weight,
-                          posture_step(q, chain.lower, chain.upper))
+        dq = bounded_step(jacobian, twist, lower, upper, config.damping,
+                          posture_step(q, chain.lower, chain.upper, config.posture_gain))
         q = chain.clip(q + dq)
         path.append(q.copy())
     if len(path) > len(poses):  # the loop stopped before evaluating the last step
         path.pop()
     return PlanResult(status is PlanStatus.CONVERGED, status,
                       _message(chain, status, q, position_error, orientation_error, iteration),
-                      np.array(path), poses, position_error, orientation_error, iteration)
+                      np.array(path), poses, position_error, orientation_error, iteration,
+                      reanchors)
+
+
+def _anchor(start: DualQuaternion, goal: DualQuaternion,
+            config: PlannerConfig) -> tuple[DualQuaternion, np.ndarray, float]:
+    """Return (start, log of the screw from start to goal, tau per step)."""
+    screw = relative_screw(start, goal).log()
+    # The tip origin moves with the constant body twist of the screw, so its path length
+    # is |rho| of the relative screw's log (expressed in the start tip frame).
+    travel, angle = float(np.linalg.norm(screw[3:])), float(np.linalg.norm(screw[:3]))
+    return start, screw, screw_fraction(travel, angle, config)
+
+
+def _on_screw(start: DualQuaternion, screw: np.ndarray, tau: float) -> DualQuaternion:
+    """Return ``A_0 (A_0^-1 A_f)^tau`` from the log of the relative screw."""
+    return start * DualQuaternion.exp(tau * screw)
+
+
+def _keeps_up(a: np.ndarray, dgamma: np.ndarray, config: PlannerConfig) -> bool:
+    """Return whether the tip is within one step of its current target on the screw."""
+    lag = tip_twist(a, dgamma)
+    return (float(np.linalg.norm(lag[:3])) <= config.max_linear_step
+            and _rotation_angle(lag) <= config.max_angular_step)
 
 
 def _stall_reason(chain: RobotChain, q: np.ndarray, jacobian: np.ndarray) -> PlanStatus:

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import yourdfpy
+from lxml import etree
 
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
@@ -43,6 +44,10 @@ class ChainJoint:
 
 
 def _parse(urdf_xml: str) -> yourdfpy.URDF:
+    try:  # yourdfpy quietly recovers from broken XML; a robot description must not be broken
+        etree.fromstring(urdf_xml.encode('utf-8'))
+    except etree.XMLSyntaxError as error:
+        raise UrdfError(f'cannot parse the URDF: malformed XML: {error}') from error
     try:
         robot = yourdfpy.URDF.load(io.BytesIO(urdf_xml.encode('utf-8')),
                                    build_scene_graph=False, load_meshes=False,
@@ -113,7 +118,8 @@ class RobotChain:
         self.lower = np.array([j.lower for j in self.joints])
         self.upper = np.array([j.upper for j in self.joints])
         self.velocity_limits = np.array([j.velocity for j in self.joints])
-        self.center = np.where(np.isfinite(self.lower), 0.5 * (self.lower + self.upper), 0.0)
+        finite = np.isfinite(self.lower)
+        self.center = 0.5 * (np.where(finite, self.lower, 0.0) + np.where(finite, self.upper, 0.0))
         try:
             self._full_model = pin.buildModelFromXML(urdf_xml)
         except Exception as error:
@@ -190,9 +196,9 @@ class RobotChain:
         return world_m_tip if self._base_is_root else self._base_inverse * world_m_tip
 
     def tip_placement(self, q: np.ndarray) -> pin.SE3:
-        """Return ``baseMtip`` at joint coordinates q."""
+        """Return ``baseMtip`` at joint coordinates q (a copy, not Pinocchio's buffer)."""
         pin.forwardKinematics(self._model, self._data, self.pinocchio_configuration(q))
-        return self._tip_placement()
+        return pin.SE3(self._tip_placement())
 
     def forward_kinematics(self, q: np.ndarray) -> np.ndarray:
         """Return the 4x4 pose of the tip link in the base frame (metres)."""

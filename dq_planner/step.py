@@ -2,15 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """One joint step as a small box-constrained least-squares problem.
 
-    minimise   |J dq - twist|^2 + damping |dq|^2 + w |dq - dq_posture|^2
+    minimise   |J dq - twist|^2 + damping |dq|^2
     subject to lower <= dq <= upper
 
-Without bounds, posture and damping this is the seed's ``dq = J^T (J J^T)^-1 twist``; the
-damping keeps it bounded near singularities; the bounds keep every joint inside its
-limits (and each step short) without the stall that clipping an unconstrained step causes;
-the small posture term, projected onto the null space of J, moves redundant joints
-towards the middle of their range without moving the tip. daqp
-(a dual active-set QP solver) solves the 6-8 variable problem in about 15 us.
+Without bounds and damping this is the seed's ``dq = J^T (J J^T)^-1 twist``; the damping
+keeps it bounded near singularities; the bounds keep every joint inside its limits (and
+each step short) without the stall that clipping an unconstrained step causes. daqp (a
+dual active-set QP solver) solves the 6-8 variable problem in about 15 us. A posture
+step, projected onto the null space of J so that it leaves the tip still, is then added
+as far as the bounds allow; on a redundant arm it moves joints towards mid-range.
 """
 
 import daqp
@@ -22,24 +22,21 @@ _NO_CONSTRAINT_ROWS = {}
 
 
 def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
-                 upper: np.ndarray, damping: float, posture_weight: float = 0.0,
-                 posture: np.ndarray | None = None) -> np.ndarray:
+                 upper: np.ndarray, damping: float, posture: np.ndarray | None = None) -> np.ndarray:
     """Return the joint step dq (dof,) solving the problem in the module docstring.
 
     Args:
         jacobian: tip Jacobian (6 x dof) mapping joint rates to ``[pdot; omega]``.
         twist: wanted tip motion ``[dp; domega]`` (m, rad).
         lower, upper: bounds on dq (rad or m); lower <= 0 <= upper, may be infinite.
-        damping: l^2 >= 0 of the damped least squares.
-        posture_weight: w >= 0 of the secondary posture objective.
-        posture: preferred step ``dq_posture`` (dof,), used when posture_weight > 0.
+        damping: l^2 > 0 of the damped least squares (J^T J alone is singular when
+            dof > 6).
+        posture: optional preferred joint step (dof,); its null-space part is added.
     """
     n = jacobian.shape[1]
     hessian = jacobian.T @ jacobian
-    hessian.flat[::n + 1] += damping + posture_weight
+    hessian.flat[::n + 1] += damping
     gradient = -(jacobian.T @ twist)
-    if posture_weight > 0.0 and posture is not None:
-        gradient -= posture_weight * null_space_projection(jacobian, posture)
     rows = _NO_CONSTRAINT_ROWS.get(n)
     if rows is None:
         rows = _NO_CONSTRAINT_ROWS[n] = np.zeros((0, n))
@@ -47,7 +44,19 @@ def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
     if flag < _DAQP_SOLVED:
         # Not seen in practice (the box is never empty); fall back to the clipped step.
         step = np.clip(np.linalg.lstsq(hessian, -gradient, rcond=None)[0], lower, upper)
-    return np.asarray(step)
+    step = np.asarray(step)
+    if posture is not None:
+        step = step + _within_box(null_space_projection(jacobian, posture), step, lower, upper)
+    return step
+
+
+def _within_box(motion: np.ndarray, step: np.ndarray, lower: np.ndarray,
+                upper: np.ndarray) -> np.ndarray:
+    """Return ``alpha * motion`` with the largest alpha in [0, 1] keeping step inside the box."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        room = np.where(motion > 0, (upper - step) / motion,
+                        np.where(motion < 0, (lower - step) / motion, np.inf))
+    return max(0.0, min(1.0, float(np.min(room)))) * motion
 
 
 def null_space_projection(jacobian: np.ndarray, step: np.ndarray) -> np.ndarray:

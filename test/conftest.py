@@ -1,0 +1,44 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Shared fixtures: real URDFs (shipped and from example-robot-data) and their chains."""
+
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dq_planner import load_chain
+
+ROOT = Path(__file__).resolve().parents[1]
+URDF_DIR = ROOT / 'urdf'
+# The PyPI package example-robot-data installs its URDFs under the cmeel prefix.
+ERD = Path(sysconfig.get_paths()['purelib']) / 'cmeel.prefix/share/example-robot-data'
+
+# (urdf path, base link, tip link) of every arm the core is tested on.
+ARMS = {
+    'panda': (URDF_DIR / 'panda.urdf', 'panda_link0', 'panda_hand_tcp'),
+    'ur5e': (URDF_DIR / 'ur5e.urdf', 'base_link', 'tool0'),
+    'erd_panda': (ERD / 'robots/panda_description/urdf/panda.urdf', 'panda_link0',
+                  'panda_link8'),
+    'erd_ur5': (ERD / 'robots/ur_description/urdf/ur5_robot.urdf', 'base_link', 'tool0'),
+}
+
+
+@pytest.fixture(scope='session')
+def chains():
+    """Return every arm of ARMS loaded as a RobotChain, by name."""
+    return {name: load_chain(*spec) for name, spec in ARMS.items()}
+
+
+@pytest.fixture(scope='session')
+def panda(chains):
+    """Return the shipped Panda, base to TCP."""
+    return chains['panda']
+
+
+def random_targets(chain, count, seed):
+    """Return (configurations, 4x4 tip poses) of random configurations within the limits."""
+    rng = np.random.default_rng(seed)
+    qs = [chain.random_configuration(rng) for _ in range(count)]
+    return qs, [chain.forward_kinematics(q) for q in qs]

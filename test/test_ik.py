@@ -1,0 +1,86 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""One-shot IK: solutions verified by an independent forward kinematics (yourdfpy)."""
+
+import numpy as np
+import pytest
+from conftest import ARMS, random_targets
+from test_robot import yourdfpy_pose
+
+from dq_planner import ConfigError, InvalidInputError, JointLimitError, solve_ik
+
+# Generous budget: these tests check answers, not speed (speed is in bench/).
+TIMEOUT = 0.05
+
+
+@pytest.mark.parametrize('arm', list(ARMS))
+def test_random_reachable_targets_are_solved_and_verified(chains, arm):
+    chain = chains[arm]
+    path, base, tip = ARMS[arm]
+    _, targets = random_targets(chain, 30, seed=31)
+    solved = 0
+    for target in targets:
+        result = solve_ik(chain, target, timeout=TIMEOUT)
+        assert np.all(result.q >= chain.lower) and np.all(result.q <= chain.upper)
+        if result.success:
+            solved += 1
+            reached = yourdfpy_pose(path, chain.joint_names, result.q, base, tip)
+            assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-5 + 1e-12
+            cos = (np.trace(reached[:3, :3].T @ target[:3, :3]) - 1) / 2
+            assert np.arccos(np.clip(cos, -1, 1)) <= 1e-5 + 1e-7
+            assert result.position_error <= 1e-5 and result.orientation_error <= 1e-5
+            assert 'solved' in result.message
+    assert solved >= 29
+
+
+def test_distance_mode_finds_a_solution_no_farther_from_the_seed(panda):
+    qs, targets = random_targets(panda, 10, seed=32)
+    rng = np.random.default_rng(33)
+    for q_true, target in zip(qs, targets):
+        seed = panda.clip(q_true + rng.uniform(-0.6, 0.6, panda.dof))
+        fast = solve_ik(panda, target, seed=seed, timeout=TIMEOUT)
+        near = solve_ik(panda, target, seed=seed, timeout=TIMEOUT, mode='distance')
+        assert fast.success and near.success
+        assert np.linalg.norm(near.q - seed) <= np.linalg.norm(fast.q - seed) + 1e-9
+        assert near.attempts > fast.attempts
+
+
+def test_unreachable_target_fails_with_the_best_errors(panda):
+    target = np.eye(4)
+    target[:3, 3] = [2.0, 0.0, 0.5]  # 2 m away: beyond the Panda's reach of about 0.85 m
+    result = solve_ik(panda, target, timeout=0.02)
+    assert not result.success
+    assert result.position_error > 0.9
+    assert 'no solution' in result.message and 'best found' in result.message
+    assert np.all(result.q >= panda.lower) and np.all(result.q <= panda.upper)
+
+
+def test_same_random_seed_gives_the_same_answer(panda):
+    _, targets = random_targets(panda, 3, seed=34)
+    for target in targets:
+        first = solve_ik(panda, target, timeout=TIMEOUT, mode='distance', random_seed=5)
+        # with 'distance' the budget decides how many restarts run; compare the first attempt
+        a = solve_ik(panda, target, seed=first.q, timeout=TIMEOUT)
+        assert a.success and a.attempts == 1 and np.allclose(a.q, first.q)
+
+
+@pytest.mark.parametrize('target, field', [
+    (np.full((4, 4), np.nan), 'target'),
+    (np.eye(3), 'target'),
+    (np.diag([2.0, 1.0, 1.0, 1.0]), 'target'),
+])
+def test_bad_targets_raise(panda, target, field):
+    with pytest.raises(InvalidInputError, match=field):
+        solve_ik(panda, target)
+
+
+def test_bad_seed_and_settings_raise(panda):
+    target = panda.forward_kinematics(panda.center)
+    with pytest.raises(InvalidInputError, match='seed'):
+        solve_ik(panda, target, seed=np.zeros(3))
+    with pytest.raises(JointLimitError, match='panda_joint4'):
+        solve_ik(panda, target, seed=np.zeros(7))
+    with pytest.raises(ConfigError, match='timeout'):
+        solve_ik(panda, target, timeout=0.0)
+    with pytest.raises(ConfigError, match='mode'):
+        solve_ik(panda, target, mode='fastest')

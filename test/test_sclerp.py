@@ -1,0 +1,63 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""ScLERP against Pinocchio's ``a * exp6(t * log6(a^-1 b))``."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from dq_planner import quaternion as quat
+from dq_planner.dual_quaternion import DualQuaternion
+from dq_planner.sclerp import relative_screw, sclerp, screw_path
+
+
+
+def _random_placement(seed: int) -> pin.SE3:
+    """Return a pose with a uniformly random rotation (any angle) and translation."""
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=4)
+    return pin.SE3(pin.Quaternion(*(q / np.linalg.norm(q))).matrix(), rng.uniform(-1, 1, 3))
+
+
+placements = st.integers(0, 2**31 - 1).map(_random_placement)
+
+
+@given(placements, placements, st.floats(0.0, 1.0))
+def test_sclerp_equals_pinocchio_screw_motion(ma, mb, tau):
+    expected = ma * pin.exp6(tau * pin.log6(ma.inverse() * mb))
+    got = sclerp(DualQuaternion.from_se3(ma), DualQuaternion.from_se3(mb), tau)
+    assert np.allclose(got.to_matrix(), expected.homogeneous, atol=1e-9)
+
+
+@given(placements, placements)
+def test_end_points_and_sign_of_b_do_not_matter(ma, mb):
+    a, b = DualQuaternion.from_se3(ma), DualQuaternion.from_se3(mb)
+    assert np.allclose(sclerp(a, b, 0.0).to_matrix(), ma.homogeneous, atol=1e-9)
+    assert np.allclose(sclerp(a, b, 1.0).to_matrix(), mb.homogeneous, atol=1e-9)
+    assert np.allclose(sclerp(a, -b, 0.4).to_matrix(), sclerp(a, b, 0.4).to_matrix(), atol=1e-9)
+
+
+def test_shortest_path_takes_the_short_way_round():
+    a = DualQuaternion.identity()
+    b = DualQuaternion.from_pose(np.zeros(3), quat.from_rotation_vector(np.array([0, 0, 2.0])))
+    b_far = -b  # same pose; without the flip the power would turn 2 pi - 2 rad the other way
+    assert b_far.real[0] < 0
+    assert relative_screw(a, b_far).real[0] >= 0
+    middle = sclerp(a, b_far, 0.5)
+    assert np.isclose(quat.angle_between(a.real, middle.real), 1.0, atol=1e-12)
+
+
+@given(placements, placements)
+def test_screw_path_has_a_constant_twist(ma, mb):
+    poses = screw_path(DualQuaternion.from_se3(ma), DualQuaternion.from_se3(mb), 9)
+    steps = [pin.log6(p.to_se3().inverse() * q.to_se3()).vector for p, q in zip(poses, poses[1:])]
+    for step in steps[1:]:
+        assert np.allclose(step, steps[0], atol=1e-8)
+    assert np.allclose(poses[-1].to_matrix(), mb.homogeneous, atol=1e-9)
+
+
+def test_screw_path_needs_two_samples():
+    with pytest.raises(ValueError, match='2 samples'):
+        screw_path(DualQuaternion.identity(), DualQuaternion.identity(), 1)

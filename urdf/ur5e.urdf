@@ -1,0 +1,66 @@
+<?xml version="1.0"?>
+<!-- Copyright 2026 The dq_planner Authors. SPDX-License-Identifier: Apache-2.0
+
+     Universal Robots UR5e, kinematics only (no meshes, no inertias). Written from
+     Universal Robots' published standard Denavit-Hartenberg parameters
+     (T_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)):
+       joint  a [m]      d [m]    alpha [rad]
+       1      0          0.1625   pi/2
+       2     -0.425      0        0
+       3     -0.3922     0        0
+       4      0          0.1333   pi/2
+       5      0          0.0997   -pi/2
+       6      0          0.0996   0
+     so base_link is DH frame 0 and tool0 is the flange (DH frame 6). Limits from the
+     UR5e data sheet: +-360 deg on every joint, 180 deg/s on every joint; effort [Nm].
+     Acceleration limits are not URDF attributes: see config/ur5e.yaml. -->
+<robot name="ur5e">
+  <link name="base_link"/>
+  <link name="shoulder_link"/>
+  <link name="upper_arm_link"/>
+  <link name="forearm_link"/>
+  <link name="wrist_1_link"/>
+  <link name="wrist_2_link"/>
+  <link name="wrist_3_link"/>
+  <link name="tool0"/>
+  <joint name="shoulder_pan_joint" type="revolute">
+    <parent link="base_link"/><child link="shoulder_link"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793"
+           effort="150"/>
+  </joint>
+  <joint name="shoulder_lift_joint" type="revolute">
+    <parent link="shoulder_link"/><child link="upper_arm_link"/>
+    <origin xyz="0 0 0.1625" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793"
+           effort="150"/>
+  </joint>
+  <joint name="elbow_joint" type="revolute">
+    <parent link="upper_arm_link"/><child link="forearm_link"/>
+    <origin xyz="-0.425 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793"
+           effort="150"/>
+  </joint>
+  <joint name="wrist_1_joint" type="revolute">
+    <parent link="forearm_link"/><child link="wrist_1_link"/>
+    <origin xyz="-0.3922 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793"
+           effort="28"/>
+  </joint>
+  <joint name="wrist_2_joint" type="revolute">
+    <parent link="wrist_1_link"/><child link="wrist_2_link"/>
+    <origin xyz="0 0 0.1333" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793"
+           effort="28"/>
+  </joint>
+  <joint name="wrist_3_joint" type="revolute">
+    <parent link="wrist_2_link"/><child link="wrist_3_link"/>
+    <origin xyz="0 0 0.0997" rpy="-1.5707963267948966 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793"
+           effort="28"/>
+  </joint>
+  <joint name="flange" type="fixed">
+    <parent link="wrist_3_link"/><child link="tool0"/>
+    <origin xyz="0 0 0.0996" rpy="0 0 0"/>
+  </joint>
+</robot>
