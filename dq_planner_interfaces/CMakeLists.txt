@@ -1,0 +1,22 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+cmake_minimum_required(VERSION 3.8)
+project(dq_planner_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(nav_msgs REQUIRED)
+find_package(sensor_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/PlannerErrorCode.msg"
+  "srv/ComputeIK.srv"
+  "srv/PlanToPose.srv"
+  "srv/PlanCartesianPath.srv"
+  DEPENDENCIES geometry_msgs nav_msgs sensor_msgs trajectory_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
