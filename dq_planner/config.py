@@ -90,6 +90,13 @@ class PlannerConfig(_Validated):
                                            'close', 'rad', 0.0)
     max_iterations: int = setting(3000, 'cap on planning-loop iterations', '', 0)
     stall_iterations: int = setting(40, 'iterations without progress before a plan stops', '', 0)
+    path_position_tolerance: float = setting(0.005, 'Cartesian paths: largest distance of the tip '
+                                             'from the ideal screw path', 'm', 0.0)
+    path_orientation_tolerance: float = setting(0.05, 'Cartesian paths: largest rotation of the '
+                                                'tip from the ideal screw path', 'rad', 0.0)
+    jump_threshold: float = setting(10.0, 'Cartesian paths: a joint step this many times the mean '
+                                    'step so far is a configuration flip and ends the path', '',
+                                    1.0)
 
 
 @dataclass(frozen=True)
@@ -122,3 +129,22 @@ class TimingConfig(_Validated):
                                           0.0, 1.0)
     default_acceleration_limit: float = setting(5.0, 'acceleration limit of joints not given in '
                                                 'acceleration_limits', 'rad/s^2 or m/s^2', 0.0)
+
+
+@dataclass(frozen=True)
+class NodeConfig(_Validated):
+    """What the ROS node accepts and publishes: safety bounds and request caps."""
+
+    max_joint_jump: float = setting(0.2, 'largest joint change between consecutive published '
+                                    'points', 'rad or m', 0.0)
+    max_joint_state_age: float = setting(1.0, 'a joint state older than this is not used as a '
+                                         'start (0: any age)', 's', 0.0, low_open=False)
+    start_state_tolerance: float = setting(1e-3, 'a start this far outside the limits is clamped;'
+                                           ' farther is refused', 'rad or m', 0.0, low_open=False)
+    planning_timeout: float = setting(1.0, 'time budget of one plan', 's', 0.0)
+    max_request_timeout: float = setting(2.0, 'cap on the timeout a client may request', 's', 0.0)
+    max_waypoints: int = setting(200, 'most waypoints a Cartesian request may have', '', 0)
+    max_path_length: float = setting(10.0, 'longest Cartesian path a request may ask for', 'm',
+                                     0.0)
+    max_trajectory_points: int = setting(20000, 'most points a published trajectory may have',
+                                         '', 1, low_open=False)

@@ -59,6 +59,7 @@ class PlanStatus(enum.Enum):
     STALLED = 'stalled'
     ITERATION_CAP = 'iteration_cap'
     CANCELLED = 'cancelled'
+    OFF_PATH = 'off_path'
 
 
 @dataclass
@@ -75,6 +76,7 @@ class PlanResult:
         iterations: loop iterations run.
         reanchors: times the tip could not follow the screw and it was re-anchored at the
             tip; 0 means the path followed the one screw from start to goal.
+        progress: (k,) screw parameter tau in [0, 1] of the target at each path point.
     """
 
     success: bool
@@ -86,6 +88,7 @@ class PlanResult:
     orientation_error: float
     iterations: int
     reanchors: int
+    progress: np.ndarray
 
 
 def as_goal(goal: np.ndarray | DualQuaternion, field: str = 'goal') -> DualQuaternion:
@@ -137,14 +140,26 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
         config: loop settings; defaults converge on ordinary arms.
         should_stop: polled every iteration; returning True cancels the plan.
     """
-    config = config or PlannerConfig()
-    goal = as_goal(goal)
     q = chain.check_configuration(q_start, field='q_start')
-    start, screw, dtau = _anchor(chain.tip_pose(q), goal, config)
+    return track_screw(chain, q, chain.tip_pose(q), as_goal(goal), config or PlannerConfig(),
+                       should_stop, reanchor=True)
+
+
+def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: DualQuaternion,
+                config: PlannerConfig, should_stop: Callable[[], bool] | None,
+                reanchor: bool) -> PlanResult:
+    """Run the loop from configuration q along the screw from pose ``start`` to ``goal``.
+
+    ``start`` is where the ideal screw begins (the tip pose at q, or the previous waypoint
+    of a Cartesian path). With ``reanchor`` False, a tip that cannot follow the screw ends
+    the loop with status OFF_PATH instead of re-anchoring the screw at the tip.
+    """
+    start, screw, dtau = _anchor(start, goal, config)
     tau = 0.0
     lagging = reanchors = 0
     path = [q.copy()]
     poses = []
+    progress = []
     best = np.inf
     last_progress = 0
     status = PlanStatus.ITERATION_CAP
@@ -153,11 +168,13 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
         p, a, jacobian = chain.pose_and_jacobian(q)
         pose = DualQuaternion.from_pose(p, a)
         poses.append(pose)
+        progress.append(tau)
         error = tip_twist(a, gamma_step(p, a, goal))
         position_error, orientation_error = float(np.linalg.norm(error[:3])), _rotation_angle(error)
         if (position_error <= config.position_tolerance
                 and orientation_error <= config.orientation_tolerance):
             status = PlanStatus.CONVERGED
+            progress[-1] = 1.0
             break
         weighted = position_error + PROGRESS_LENGTH * orientation_error
         if weighted < best * (1.0 - PROGRESS_FRACTION):
@@ -174,6 +191,9 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
             if _keeps_up(a, gamma_step(p, a, _on_screw(start, screw, tau)), config):
                 tau, lagging = min(1.0, tau + dtau), 0
             elif (lagging := lagging + 1) >= REANCHOR_ITERATIONS:
+                if not reanchor:
+                    status = PlanStatus.OFF_PATH
+                    break
                 (start, screw, dtau), tau, lagging = _anchor(pose, goal, config), dtau, 0
                 reanchors += 1
         target = _on_screw(start, screw, tau) if tau < 1.0 else goal
@@ -189,7 +209,7 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
     return PlanResult(status is PlanStatus.CONVERGED, status,
                       _message(chain, status, q, position_error, orientation_error, iteration),
                       np.array(path), poses, position_error, orientation_error, iteration,
-                      reanchors)
+                      reanchors, np.array(progress))
 
 
 def _anchor(start: DualQuaternion, goal: DualQuaternion,
@@ -240,4 +260,6 @@ def _message(chain: RobotChain, status: PlanStatus, q: np.ndarray, position_erro
         return f'stopped making progress (goal out of reach?): {errors}'
     if status is PlanStatus.CANCELLED:
         return f'cancelled: {errors}'
+    if status is PlanStatus.OFF_PATH:
+        return f'the tip could not follow the screw path: {errors}'
     return f'iteration cap reached: {errors}'

@@ -13,6 +13,7 @@ conversion happens here only. All poses and Jacobians are in the base link's fra
 
 from __future__ import annotations
 
+import copy
 import io
 from dataclasses import dataclass
 from pathlib import Path
@@ -141,6 +142,16 @@ class RobotChain:
         self._base_inverse = self._data.oMf[base].inverse()
         self._base_rotation_t = self._base_inverse.rotation.copy()
         self._base_is_root = self._data.oMf[base].isIdentity(1e-12)
+
+    def clone(self) -> RobotChain:
+        """Return a chain sharing this one's models with its own work buffers.
+
+        Pinocchio's Data is scratch space written by every call: give each thread its own.
+        """
+        twin = copy.copy(self)
+        twin._data = self._model.createData()
+        twin._full_data = self._full_model.createData()
+        return twin
 
     @property
     def dof(self) -> int:

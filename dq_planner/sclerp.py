@@ -29,3 +29,27 @@ def screw_path(a: DualQuaternion, b: DualQuaternion, samples: int) -> list[DualQ
         raise ValueError(f'screw_path needs at least 2 samples, got {samples}')
     twist = relative_screw(a, b).log()
     return [a * DualQuaternion.exp(tau * twist) for tau in np.linspace(0.0, 1.0, samples)]
+
+
+def screw_deviation(poses: list[DualQuaternion], a: DualQuaternion, b: DualQuaternion,
+                    resolution: float = 5e-4) -> tuple[np.ndarray, np.ndarray]:
+    """Return each pose's distance [m] and rotation angle [rad] from the screw a -> b.
+
+    The screw is sampled so that neighbouring samples are at most ``resolution`` metres
+    and radians apart; a pose is compared with its nearest sample by position, and the
+    rotation is measured against that sample.
+    """
+    twist = relative_screw(a, b).log()
+    extent = max(float(np.linalg.norm(twist[3:])), float(np.linalg.norm(twist[:3])))
+    samples = screw_path(a, b, max(2, int(np.ceil(extent / resolution)) + 1))
+    ideal = np.array([s.position() for s in samples])
+    rotations = np.array([s.real for s in samples])
+    distances = np.empty(len(poses))
+    angles = np.empty(len(poses))
+    for i, pose in enumerate(poses):
+        gaps = np.linalg.norm(ideal - pose.position(), axis=1)
+        nearest = int(np.argmin(gaps))
+        distances[i] = gaps[nearest]
+        dot = min(1.0, abs(float(rotations[nearest] @ pose.real)))
+        angles[i] = 2.0 * np.arccos(dot)
+    return distances, angles

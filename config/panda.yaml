@@ -1,0 +1,10 @@
+# dq_planner on a Franka Emika Panda (7 joints), base panda_link0, tip at the hand's TCP.
+# Only robot-specific values live here; every other parameter keeps the default declared
+# by the node (dq_planner/config.py), listed with units by dq_planner_node --describe.
+dq_planner:
+  ros__parameters:
+    urdf_path: urdf/panda.urdf        # relative to the package share directory
+    base_link: panda_link0
+    tip_link: panda_hand_tcp
+    # Franka's published joint acceleration limits, base to tip [rad/s^2].
+    acceleration_limits: [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]

@@ -1,0 +1,11 @@
+# dq_planner on a Universal Robots UR5e (6 joints), base base_link, tip tool0 (the flange).
+# Only robot-specific values live here; every other parameter keeps the default declared
+# by the node (dq_planner/config.py), listed with units by dq_planner_node --describe.
+dq_planner:
+  ros__parameters:
+    urdf_path: urdf/ur5e.urdf         # relative to the package share directory
+    base_link: base_link
+    tip_link: tool0
+    # UR does not publish joint acceleration limits; a conservative value used by the
+    # ur_robot_driver's examples [rad/s^2].
+    acceleration_limits: [3.14, 3.14, 3.14, 3.14, 3.14, 3.14]

@@ -1,0 +1,578 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The dq_planner ROS 2 node: goal poses and service requests in, joint trajectories out.
+
+Topics (relative names, so namespaces and remaps move them):
+    joint_states (sensor_msgs/JointState, in): the current state; merged by joint name.
+    goal_pose (geometry_msgs/PoseStamped, in): plan from the latest state and publish.
+    robot_description (std_msgs/String, in, transient local): read only when neither the
+        robot_description nor the urdf_path parameter is set.
+    joint_trajectory (trajectory_msgs/JointTrajectory, out): for joint_trajectory_controller.
+    planned_path (nav_msgs/Path, out): the planned tip poses, for RViz.
+Services: compute_ik, plan_to_pose, plan_cartesian_path (dq_planner_interfaces).
+
+The node converts messages and parameters and delegates to the core; every trajectory it
+hands out, published or in a response, passes :func:`dq_planner.safety.check_trajectory`.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from dq_planner import ros_conversions as conv
+from dq_planner.cartesian import plan_cartesian_path
+from dq_planner.config import IkConfig, TimingConfig
+from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
+from dq_planner.ik import solve_ik
+from dq_planner.node_parameters import declare_groups, expected_type, read_groups
+from dq_planner.planner import PlanResult, PlanStatus, plan_to_pose
+from dq_planner.robot import RobotChain
+from dq_planner.safety import UnsafeTrajectoryError, check_trajectory
+from dq_planner.timing import TimedTrajectory, acceleration_limits, time_parametrize
+
+NODE_NAME = 'dq_planner'
+PACKAGE = 'dq_planner'
+ROBOT_PARAMETERS = ('robot_description', 'urdf_path', 'base_link', 'tip_link')
+# Depth of every request and goal queue: a flood drops the oldest, never grows memory.
+QUEUE_DEPTH = 10
+# Seconds between repeats of the same warning about the joint_states stream.
+WARN_EVERY = 5.0
+
+
+class StartupError(Exception):
+    """The node cannot start; the message is the one line logged before exiting 1."""
+
+
+class RequestError(Exception):
+    """A request cannot be served; carries the error code and the reason."""
+
+    def __init__(self, code: int, message: str) -> None:
+        self.code, self.message = code, message
+        super().__init__(message)
+
+
+@dataclass
+class _JointSample:
+    position: float
+    received: float  # time.monotonic() of arrival [s]
+
+
+@dataclass
+class _Plan:
+    """A planned and timed trajectory, already through the safety check."""
+
+    result: PlanResult
+    trajectory: JointTrajectory
+    path: PathMsg
+
+
+def _descriptor(description: str, kind: int, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, type=kind, read_only=read_only)
+
+
+def _served(name: str) -> Callable:
+    """Wrap a service handler: any failure becomes a failed response with a reason."""
+
+    def wrap(handler: Callable) -> Callable:
+        @functools.wraps(handler)
+        def serve(self: 'PlannerNode', request, response):
+            try:
+                return handler(self, request, response)
+            except RequestError as error:
+                code, message = error.code, error.message
+            except DqPlannerError as error:
+                code, message = PlannerErrorCode.INVALID_REQUEST, str(error)
+            except Exception as error:  # a bug must not take the node down
+                self.get_logger().error(f'{name}: internal error: {error!r}')
+                code, message = PlannerErrorCode.PLANNING_FAILED, f'internal error: {error!r}'
+            self.get_logger().warning(f'{name} failed: {message}')
+            response.success = False
+            response.error_code.val = code
+            response.message = message
+            return response
+
+        return serve
+
+    return wrap
+
+
+class PlannerNode(Node):
+    """Dual-quaternion planning and IK for one kinematic chain."""
+
+    def __init__(self, **kwargs) -> None:
+        """Declare parameters, load the robot (or wait for it) and open topics and services."""
+        super().__init__(NODE_NAME, **kwargs)
+        self._lock = threading.Lock()
+        self._joints: dict[str, _JointSample] = {}
+        self._chain: RobotChain | None = None
+        self._chains: dict[str, RobotChain] = {}
+        self._pending_goal: PoseStamped | None = None
+        self._goal_serial = 0
+        self._goal_event = threading.Event()
+        self._stopping = threading.Event()
+        self._declare_parameters()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        state_group = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                 qos_profile_sensor_data, callback_group=state_group)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, QUEUE_DEPTH,
+                                 callback_group=state_group)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory',
+                                                     QUEUE_DEPTH)
+        self._path_pub = self.create_publisher(PathMsg, 'planned_path', QUEUE_DEPTH)
+        services = ((ComputeIK, 'compute_ik', self._on_compute_ik),
+                    (PlanToPose, 'plan_to_pose', self._on_plan_to_pose),
+                    (PlanCartesianPath, 'plan_cartesian_path', self._on_plan_cartesian_path))
+        for kind, name, handler in services:
+            self.create_service(kind, name, handler, qos_profile=_request_qos(),
+                                callback_group=MutuallyExclusiveCallbackGroup())
+        self._load_robot()
+        self._worker = threading.Thread(target=self._goal_worker, name='goal_worker', daemon=True)
+        self._worker.start()
+
+    # -- parameters -------------------------------------------------------------------
+    def _declare_parameters(self) -> None:
+        text, string_array = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE_ARRAY
+        robot = (('robot_description', 'the URDF XML (as robot_state_publisher takes it)'),
+                 ('urdf_path', 'a URDF file; relative paths are tried against the working '
+                  'directory, then the package share directory'),
+                 ('base_link', 'the chain base; poses and the trajectory are in its frame'),
+                 ('tip_link', 'the chain tip (the end effector or TCP)'))
+        try:
+            for name, description in robot:
+                self.declare_parameter(name, '', _descriptor(description + ' (read-only)', text,
+                                                             read_only=True))
+            self.declare_parameter('acceleration_limits', Parameter.Type.DOUBLE_ARRAY,
+                                   _descriptor('per-joint acceleration limits, base to tip '
+                                               '[rad/s^2 or m/s^2]; unset: '
+                                               'timing.default_acceleration_limit', string_array))
+            declare_groups(self)
+        except InvalidParameterTypeException as error:
+            hint = expected_type(error.parameter_name) if hasattr(error, 'parameter_name') else None
+            raise StartupError(f'{error}' + (f' (expected {hint})' if hint else '')) from None
+        try:
+            self._settings = read_groups(self)
+        except (ConfigError, TypeError) as error:
+            raise StartupError(f'bad parameter: {error}') from None
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        try:
+            settings = read_groups(self, parameters)
+            for parameter in parameters:
+                if parameter.name == 'acceleration_limits' and self._chain is not None:
+                    acceleration_limits(self._chain.dof, parameter.value or [], 1.0)
+        except (ConfigError, TypeError, InvalidInputError) as error:
+            self.get_logger().warning(f'parameter change refused: {error}')
+            return SetParametersResult(successful=False, reason=str(error))
+        with self._lock:
+            self._settings = settings
+        return SetParametersResult(successful=True)
+
+    def _acceleration_limits(self, chain: RobotChain, timing: TimingConfig) -> np.ndarray:
+        given = self.get_parameter('acceleration_limits').value or []
+        return acceleration_limits(chain.dof, given, timing.default_acceleration_limit)
+
+    # -- robot ------------------------------------------------------------------------
+    def _load_robot(self) -> None:
+        base = self.get_parameter('base_link').value
+        tip = self.get_parameter('tip_link').value
+        if not base or not tip:
+            raise StartupError('parameters base_link and tip_link must both be set')
+        description = self.get_parameter('robot_description').value
+        path = self.get_parameter('urdf_path').value
+        if description.strip():
+            self._set_robot(description, 'the robot_description parameter', base, tip, fatal=True)
+        elif path:
+            file = _resolve_urdf_path(path)
+            self._set_robot(file.read_text(encoding='utf-8'), str(file), base, tip, fatal=True)
+        else:
+            qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+            self._description_sub = self.create_subscription(
+                String, 'robot_description', self._on_robot_description, qos)
+            topic = self.resolve_topic_name('robot_description')
+            self.get_logger().info(f'no robot_description or urdf_path parameter: waiting for '
+                                   f'the robot description on {topic}')
+
+    def _on_robot_description(self, msg: String) -> None:
+        if self._chain is not None:
+            return  # the robot is fixed once loaded
+        self._set_robot(msg.data, 'the robot_description topic',
+                        self.get_parameter('base_link').value,
+                        self.get_parameter('tip_link').value, fatal=False)
+
+    def _set_robot(self, urdf: str, source: str, base: str, tip: str, fatal: bool) -> None:
+        try:
+            if not urdf.strip():
+                raise DqPlannerError('the robot description is empty')
+            chain = RobotChain(urdf, base, tip)
+        except DqPlannerError as error:
+            if fatal:
+                raise StartupError(f'cannot load the robot from {source}: {error}') from None
+            self.get_logger().error(f'cannot load the robot from {source}: {error}; still '
+                                    f'waiting for a valid description')
+            return
+        with self._lock:
+            self._chains = {role: chain.clone() for role in ('goal', 'ik', 'plan', 'cartesian')}
+            self._chain = chain
+        self.get_logger().info(f'robot loaded from {source}: {chain.dof} joints '
+                               f'({", ".join(chain.joint_names)}), {base} -> {tip}')
+
+    def _robot(self, role: str) -> tuple[RobotChain, dict]:
+        with self._lock:
+            if self._chain is None:
+                raise RequestError(PlannerErrorCode.ROBOT_NOT_READY,
+                                   'no robot model yet: waiting for robot_description')
+            return self._chains[role], self._settings
+
+    # -- inputs -----------------------------------------------------------------------
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            positions = conv.joint_positions(msg)
+        except InvalidInputError as error:
+            self.get_logger().warning(f'joint_states message ignored: {error}',
+                                      throttle_duration_sec=WARN_EVERY)
+            return
+        now = time.monotonic()
+        with self._lock:
+            for name, value in positions.items():
+                self._joints[name] = _JointSample(value, now)
+
+    def _latest_positions(self) -> tuple[dict[str, float], float]:
+        """Return (name -> position, age [s] of the oldest sample) of the merged state."""
+        with self._lock:
+            samples = dict(self._joints)
+        if not samples:
+            return {}, float('inf')
+        return ({n: s.position for n, s in samples.items()},
+                time.monotonic() - min(s.received for s in samples.values()))
+
+    def _start_state(self, chain: RobotChain, settings: dict, given: JointState | None,
+                     field: str) -> np.ndarray:
+        """Return the start configuration: from the request, else the latest joint state."""
+        node = settings['node']
+        try:
+            if given is not None and given.name:
+                q = conv.chain_positions(conv.joint_positions(given, field), chain.joint_names,
+                                         field)
+            else:
+                positions, _ = self._latest_positions()
+                if not positions:
+                    raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                                       'no joint state received on joint_states yet')
+                q = conv.chain_positions(positions, chain.joint_names, 'joint_states')
+                age = self._chain_state_age(chain)
+                if node.max_joint_state_age > 0.0 and age > node.max_joint_state_age:
+                    raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                                       f'the latest joint state is {age:.2f} s old (more than '
+                                       f'node.max_joint_state_age = {node.max_joint_state_age} s)')
+            return chain.check_configuration(q, node.start_state_tolerance, field)
+        except (InvalidInputError, JointLimitError) as error:
+            raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
+
+    def _chain_state_age(self, chain: RobotChain) -> float:
+        with self._lock:
+            return time.monotonic() - min(self._joints[n].received for n in chain.joint_names)
+
+    def _pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str) -> np.ndarray:
+        """Return a PoseStamped as a 4x4 pose in the base frame."""
+        try:
+            pose = conv.pose_to_matrix(stamped.pose, f'{field}.pose')
+        except InvalidInputError as error:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
+        frame = stamped.header.frame_id.lstrip('/')
+        if frame in ('', chain.base_link):
+            return pose
+        positions, _ = self._latest_positions()
+        try:
+            return chain.link_pose(frame, positions) @ pose
+        except InvalidInputError:
+            raise RequestError(PlannerErrorCode.FRAME_TRANSFORM_FAILURE,
+                               f'{field}.header.frame_id: {frame!r} is not a link of the robot '
+                               f'(use {chain.base_link!r}, empty, or a URDF link)') from None
+
+    # -- planning ---------------------------------------------------------------------
+    def _budget(self, settings: dict, requested: float, default: float) -> tuple[float, str]:
+        """Return (timeout [s], note for the response) after the default and the cap."""
+        cap = settings['node'].max_request_timeout
+        if not requested > 0.0 or not np.isfinite(requested):
+            return min(default, cap), ''
+        if requested > cap:
+            return cap, f' (requested timeout {requested:.3g} s capped to {cap:.3g} s)'
+        return requested, ''
+
+    def _timing(self, settings: dict, velocity: float, acceleration: float) -> TimingConfig:
+        timing = settings['timing']
+        try:
+            return replace(timing, velocity_scaling=velocity or timing.velocity_scaling,
+                           acceleration_scaling=acceleration or timing.acceleration_scaling)
+        except ConfigError as error:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST,
+                               f'{error.field} = {error.value}: {error.reason}') from None
+
+    def _timed(self, chain: RobotChain, settings: dict, result: PlanResult,
+               timing: TimingConfig) -> _Plan:
+        trajectory = time_parametrize(result.path, chain.velocity_limits,
+                                      self._acceleration_limits(chain, timing), timing)
+        cap = settings['node'].max_trajectory_points
+        if len(trajectory.times) > cap:
+            raise RequestError(PlannerErrorCode.PLANNING_FAILED,
+                               f'the plan has {len(trajectory.times)} points, more than '
+                               f'node.max_trajectory_points = {cap}')
+        msg = self._checked(chain, settings, trajectory)
+        return _Plan(result, msg, conv.path_message(result.poses, chain.base_link,
+                                                    self.get_clock().now().to_msg()))
+
+    def _checked(self, chain: RobotChain, settings: dict,
+                 trajectory: TimedTrajectory) -> JointTrajectory:
+        """Return the message of a trajectory after the safety check of its own contents."""
+        msg = conv.trajectory_message(chain.joint_names, trajectory)
+        self._check(chain, settings, msg)
+        return msg
+
+    def _check(self, chain: RobotChain, settings: dict, msg: JointTrajectory) -> None:
+        times, positions, velocities = conv.trajectory_arrays(msg)
+        try:
+            check_trajectory(tuple(msg.joint_names), times, positions, velocities, chain.lower,
+                             chain.upper, chain.velocity_limits, settings['node'].max_joint_jump)
+        except UnsafeTrajectoryError as error:
+            self.get_logger().error(str(error))
+            raise RequestError(PlannerErrorCode.UNSAFE_TRAJECTORY, str(error)) from None
+
+    def _publish(self, chain: RobotChain, settings: dict, plan: _Plan) -> bool:
+        """Publish a plan for execution; the safety check runs again right before."""
+        if len(plan.trajectory.points) < 2:
+            self.get_logger().info('already at the goal: nothing to execute')
+            return False
+        self._check(chain, settings, plan.trajectory)
+        self._trajectory_pub.publish(plan.trajectory)
+        self._path_pub.publish(plan.path)
+        return True
+
+    def _plan_to(self, role: str, goal: PoseStamped, start: JointState | None,
+                 timeout: float, velocity: float, acceleration: float,
+                 superseded: Callable[[], bool]) -> tuple[_Plan, RobotChain, dict, str]:
+        chain, settings = self._robot(role)
+        timing = self._timing(settings, velocity, acceleration)
+        q0 = self._start_state(chain, settings, start, 'start_state')
+        target = self._pose_in_base(chain, goal, 'goal')
+        budget, note = self._budget(settings, timeout, settings['node'].planning_timeout)
+        deadline = time.monotonic() + budget
+        result = plan_to_pose(chain, q0, target, settings['planner'],
+                              should_stop=lambda: superseded() or time.monotonic() > deadline)
+        if result.status is PlanStatus.CANCELLED:
+            if superseded():
+                raise RequestError(PlannerErrorCode.PREEMPTED, 'superseded by a newer goal')
+            raise RequestError(PlannerErrorCode.PLANNING_FAILED,
+                               f'planning timed out after {budget:.3g} s{note}; '
+                               f'{result.message}')
+        if not result.success:
+            raise RequestError(PlannerErrorCode.PLANNING_FAILED, result.message)
+        return self._timed(chain, settings, result, timing), chain, settings, note
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        with self._lock:
+            self._pending_goal = msg
+            self._goal_serial += 1
+        self._goal_event.set()
+
+    def _goal_worker(self) -> None:
+        """Plan goals one at a time; a newer goal pre-empts the one being planned."""
+        while not self._stopping.is_set():
+            if not self._goal_event.wait(timeout=0.1):
+                continue
+            self._goal_event.clear()
+            with self._lock:
+                goal, serial, self._pending_goal = self._pending_goal, self._goal_serial, None
+            if goal is None:
+                continue
+            try:
+                plan, chain, settings, _ = self._plan_to(
+                    'goal', goal, None, 0.0, 0.0, 0.0,
+                    lambda: self._goal_serial != serial or self._stopping.is_set())
+                if self._publish(chain, settings, plan):
+                    duration = conv.duration_to_seconds(plan.trajectory.points[-1].time_from_start)
+                    self.get_logger().info(f'goal_pose: published {len(plan.trajectory.points)}'
+                                           f' points over {duration:.2f} s; '
+                                           f'{plan.result.message}')
+            except RequestError as error:
+                log = self.get_logger().info if error.code == PlannerErrorCode.PREEMPTED else \
+                    self.get_logger().error
+                log(f'goal_pose not executed: {error.message}')
+            except Exception as error:  # never let the worker die
+                self.get_logger().error(f'goal_pose failed: internal error: {error!r}')
+
+    # -- services ---------------------------------------------------------------------
+    @_served('compute_ik')
+    def _on_compute_ik(self, request: ComputeIK.Request,
+                       response: ComputeIK.Response) -> ComputeIK.Response:
+        chain, settings = self._robot('ik')
+        target = self._pose_in_base(chain, request.target, 'target')
+        if request.seed.name:
+            seed = self._start_state(chain, settings, request.seed, 'seed')
+        else:
+            try:
+                seed = self._start_state(chain, settings, None, 'seed')
+            except RequestError:
+                seed = chain.center
+        ik: IkConfig = settings['ik']
+        timeout, note = self._budget(settings, request.timeout, ik.timeout)
+        overrides = {'timeout': timeout, 'mode': 'distance' if request.closest_to_seed else 'speed'}
+        for name in ('position_tolerance', 'orientation_tolerance'):
+            value = getattr(request, name)
+            if np.isfinite(value) and value > 0.0:
+                overrides[name] = value
+        result = solve_ik(chain, target, seed, config=replace(ik, **overrides))
+        response.solution = conv.joint_state(chain.joint_names, result.q)
+        response.solution.header.stamp = self.get_clock().now().to_msg()
+        response.position_error = result.position_error
+        response.orientation_error = result.orientation_error
+        response.iterations = int(result.iterations)
+        response.success = result.success
+        response.error_code.val = (PlannerErrorCode.SUCCESS if result.success
+                                   else PlannerErrorCode.NO_IK_SOLUTION)
+        response.message = result.message + note
+        return response
+
+    @_served('plan_to_pose')
+    def _on_plan_to_pose(self, request: PlanToPose.Request,
+                         response: PlanToPose.Response) -> PlanToPose.Response:
+        plan, chain, settings, note = self._plan_to(
+            'plan', request.goal, request.start_state, request.timeout,
+            request.velocity_scaling, request.acceleration_scaling, lambda: False)
+        if request.execute:
+            self._publish(chain, settings, plan)
+        response.trajectory, response.planned_path = plan.trajectory, plan.path
+        response.position_error = plan.result.position_error
+        response.orientation_error = plan.result.orientation_error
+        response.success = True
+        response.error_code.val = PlannerErrorCode.SUCCESS
+        response.message = plan.result.message + note
+        return response
+
+    @_served('plan_cartesian_path')
+    def _on_plan_cartesian_path(self, request: PlanCartesianPath.Request,
+                                response: PlanCartesianPath.Response) -> PlanCartesianPath.Response:
+        chain, settings = self._robot('cartesian')
+        node = settings['node']
+        if not request.waypoints:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST, 'waypoints: the list is empty')
+        if len(request.waypoints) > node.max_waypoints:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST,
+                               f'waypoints: {len(request.waypoints)} waypoints, more than '
+                               f'node.max_waypoints = {node.max_waypoints}')
+        timing = self._timing(settings, request.velocity_scaling, request.acceleration_scaling)
+        q0 = self._start_state(chain, settings, request.start_state, 'start_state')
+        poses = [self._pose_in_base(chain, w, f'waypoints[{i}]')
+                 for i, w in enumerate(request.waypoints)]
+        length = _path_length(chain.forward_kinematics(q0), poses)
+        if length > node.max_path_length:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST,
+                               f'waypoints: the path is {length:.3g} m long, more than '
+                               f'node.max_path_length = {node.max_path_length} m')
+        planner = settings['planner']
+        try:
+            planner = replace(planner, **{name: getattr(request, name) for name in
+                                          ('max_linear_step', 'max_angular_step')
+                                          if getattr(request, name) > 0.0})
+        except ConfigError as error:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
+        budget, note = self._budget(settings, request.timeout, node.planning_timeout)
+        deadline = time.monotonic() + budget
+        result = plan_cartesian_path(chain, q0, poses, planner,
+                                     should_stop=lambda: time.monotonic() > deadline)
+        response.fraction = result.fraction
+        response.max_position_deviation = result.max_position_deviation
+        response.max_orientation_deviation = result.max_orientation_deviation
+        if len(result.plan.path) > 1:
+            plan = self._timed(chain, settings, result.plan, timing)
+            response.trajectory, response.planned_path = plan.trajectory, plan.path
+            if request.execute and result.fraction > 0.0:
+                self._publish(chain, settings, plan)
+        response.success = result.fraction >= 1.0
+        response.error_code.val = (PlannerErrorCode.SUCCESS if response.success
+                                   else PlannerErrorCode.PARTIAL_PATH)
+        response.message = result.message + note
+        return response
+
+    # -- shutdown ---------------------------------------------------------------------
+    def stop(self) -> None:
+        """Stop the goal worker (any plan in progress is cancelled)."""
+        self._stopping.set()
+        self._goal_event.set()
+        self._worker.join(timeout=5.0)
+
+
+def _request_qos() -> QoSProfile:
+    return QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _path_length(start: np.ndarray, poses: list[np.ndarray]) -> float:
+    points = np.array([start[:3, 3]] + [p[:3, 3] for p in poses])
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+def _resolve_urdf_path(path: str) -> Path:
+    candidates = [Path(path)]
+    if not Path(path).is_absolute():
+        try:
+            candidates.append(Path(get_package_share_directory(PACKAGE)) / path)
+        except PackageNotFoundError:
+            pass
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise StartupError(f'urdf_path: file not found: {path} (tried '
+                       f'{", ".join(str(c) for c in candidates)})')
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node until SIGINT or SIGTERM; return 0, or 1 when it cannot start."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = PlannerNode()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        executor.spin()
+    except StartupError as error:
+        rclpy.logging.get_logger(NODE_NAME).fatal(str(error))
+        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
