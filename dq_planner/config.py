@@ -89,7 +89,8 @@ class PlannerConfig(_Validated):
     orientation_tolerance: float = setting(1e-3, 'goal reached when the tip rotation is this '
                                            'close', 'rad', 0.0)
     max_iterations: int = setting(3000, 'cap on planning-loop iterations', '', 0)
-    stall_iterations: int = setting(40, 'iterations without progress before a plan stops', '', 0)
+    stall_iterations: int = setting(40, 'a plan stops when its error shrank by less than 1 % over '
+                                    'this many iterations', '', 0)
     path_position_tolerance: float = setting(0.005, 'Cartesian paths: largest distance of the tip '
                                              'from the ideal screw path', 'm', 0.0)
     path_orientation_tolerance: float = setting(0.05, 'Cartesian paths: largest rotation of the '

@@ -17,6 +17,7 @@ hands out, published or in a response, passes :func:`dq_planner.safety.check_tra
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
 import threading
@@ -48,7 +49,8 @@ from dq_planner.cartesian import plan_cartesian_path
 from dq_planner.config import IkConfig, TimingConfig
 from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
 from dq_planner.ik import solve_ik
-from dq_planner.node_parameters import declare_groups, expected_type, read_groups
+from dq_planner.config import describe
+from dq_planner.node_parameters import GROUPS, declare_groups, expected_type, read_groups
 from dq_planner.planner import PlanResult, PlanStatus, plan_to_pose
 from dq_planner.robot import RobotChain
 from dq_planner.safety import UnsafeTrajectoryError, check_trajectory
@@ -551,8 +553,25 @@ def _resolve_urdf_path(path: str) -> Path:
                        f'{", ".join(str(c) for c in candidates)})')
 
 
+def describe_parameters() -> str:
+    """Return every tunable parameter with its default, unit and range, one per line."""
+    lines = []
+    for prefix, cls in GROUPS.items():
+        for item in dataclasses.fields(cls):
+            lines.append(f'{prefix}.{item.name} = {item.default!r}\n    {describe(item)}')
+    return '\n'.join(lines)
+
+
 def main(args: list[str] | None = None) -> int:
-    """Run the node until SIGINT or SIGTERM; return 0, or 1 when it cannot start."""
+    """Run the node until SIGINT or SIGTERM; return 0, or 1 when it cannot start.
+
+    ``--describe`` prints the tunable parameters instead (there is no ``ros2 param
+    describe`` without a running graph and the ros2 CLI).
+    """
+    argv = sys.argv[1:] if args is None else args
+    if argv[:1] == ['--describe']:
+        print(describe_parameters())
+        return 0
     rclpy.init(args=args)
     node = None
     code = 0

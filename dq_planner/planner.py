@@ -38,8 +38,8 @@ from dq_planner.step import bounded_step, posture_step
 
 # Characteristic length [m per rad] that weighs rotation against translation in progress.
 PROGRESS_LENGTH = 0.1
-# A step must shrink the weighted error by this fraction to count as progress [-].
-PROGRESS_FRACTION = 1e-3
+# Over ``stall_iterations`` the weighted error must shrink by this fraction, or it stalls [-].
+PROGRESS_FRACTION = 1e-2
 # A joint this close to a limit counts as at the limit [rad or m].
 AT_LIMIT = 1e-6
 # Smallest singular value [m or rad per rad] below which a stall is called singular.
@@ -160,8 +160,7 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     path = [q.copy()]
     poses = []
     progress = []
-    best = np.inf
-    last_progress = 0
+    errors = []
     status = PlanStatus.ITERATION_CAP
     iteration = 0
     for iteration in range(config.max_iterations + 1):
@@ -176,10 +175,9 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
             status = PlanStatus.CONVERGED
             progress[-1] = 1.0
             break
-        weighted = position_error + PROGRESS_LENGTH * orientation_error
-        if weighted < best * (1.0 - PROGRESS_FRACTION):
-            best, last_progress = weighted, iteration
-        elif iteration - last_progress >= config.stall_iterations:
+        errors.append(position_error + PROGRESS_LENGTH * orientation_error)
+        window = config.stall_iterations
+        if len(errors) > window and errors[-1] > (1.0 - PROGRESS_FRACTION) * errors[-1 - window]:
             status = _stall_reason(chain, q, jacobian)
             break
         if should_stop is not None and should_stop():

@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Shared fixtures: real URDFs (shipped and from example-robot-data) and their chains."""
 
+import os
 import sysconfig
 from pathlib import Path
 
@@ -9,6 +10,12 @@ import numpy as np
 import pytest
 
 from dq_planner import load_chain
+
+# Every ROS process of the tests keeps discovery on this machine, in a domain of its own
+# run (set before rclpy is initialised or any node is started).
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_DOMAIN_ID'] = os.environ.get('DQ_PLANNER_TEST_DOMAIN_ID',
+                                             str(1 + os.getpid() % 100))
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF_DIR = ROOT / 'urdf'
@@ -42,3 +49,27 @@ def random_targets(chain, count, seed):
     rng = np.random.default_rng(seed)
     qs = [chain.random_configuration(rng) for _ in range(count)]
     return qs, [chain.forward_kinematics(q) for q in qs]
+
+
+@pytest.fixture(scope='session')
+def ros():
+    """Initialise rclpy once for the node tests (real DDS, localhost only)."""
+    import rclpy
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def client_factory(ros):
+    """Return a function making test clients; all are closed after the test."""
+    from ros_harness import Client
+    made = []
+
+    def make(namespace: str = '', node_name: str = 'dq_planner'):
+        made.append(Client(namespace, node_name))
+        return made[-1]
+
+    yield make
+    for client in made:
+        client.close()

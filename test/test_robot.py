@@ -18,7 +18,7 @@ def yourdfpy_pose(urdf_path, joint_names, q, base, tip):
     robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_collision_scene_graph=False)
     cfg = dict(zip(joint_names, q))
     robot.update_cfg({name: cfg.get(name, 0.0) for name in robot.actuated_joint_names})
-    return robot.get_transform(tip, base)
+    return np.array(robot.get_transform(tip, base))
 
 
 @pytest.mark.parametrize('arm', list(ARMS))

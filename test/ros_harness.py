@@ -1,0 +1,195 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Real node processes and a real rclpy client for the integration tests (no mocks)."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import yaml
+from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from dq_planner import ros_conversions as conv
+
+ROOT = Path(__file__).resolve().parents[1]
+NODE_EXE = ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'
+WAIT = 15.0  # [s] for a node to come up or an answer to arrive
+_count = itertools.count()
+
+
+class NodeProcess:
+    """``dq_planner_node --ros-args --params-file FILE [-r __ns:=NS]`` as its own process."""
+
+    def __init__(self, workdir: Path, params_file: Path | None = None,
+                 overrides: dict | None = None, namespace: str = '') -> None:
+        """Start the node; ``overrides`` are parameters merged over the params file."""
+        assert NODE_EXE.exists(), f'{NODE_EXE} is missing: run make setup first'
+        params = {}
+        if params_file is not None:
+            params = next(iter(yaml.safe_load(params_file.read_text()).values()))['ros__parameters']
+        params.update(overrides or {})
+        number = next(_count)
+        self.params_file = workdir / f'params-{number}.yaml'
+        self.params_file.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
+        self.log_path = workdir / f'node-{number}.log'
+        command = [str(NODE_EXE), '--ros-args', '--params-file', str(self.params_file)]
+        if namespace:
+            command += ['-r', f'__ns:={namespace}']
+        self._log = self.log_path.open('w')
+        # Run from the work directory: a relative urdf_path must resolve through the share dir.
+        self.process = subprocess.Popen(command, cwd=workdir, stdout=self._log,
+                                        stderr=subprocess.STDOUT, env=os.environ.copy())
+
+    def output(self) -> str:
+        """Return everything the node printed so far."""
+        self._log.flush()
+        return self.log_path.read_text()
+
+    def alive(self) -> bool:
+        """Return whether the process is still running."""
+        return self.process.poll() is None
+
+    def wait_exit(self, timeout: float = WAIT) -> int:
+        """Return the exit code once the process ends by itself."""
+        return self.process.wait(timeout=timeout)
+
+    def wait_for_log(self, text: str, timeout: float = WAIT) -> bool:
+        """Return whether ``text`` appears in the node's output within the timeout."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if text in self.output():
+                return True
+            time.sleep(0.05)
+        return False
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = WAIT) -> int:
+        """Send ``sig`` and return the exit code (SIGKILL and fail after the timeout)."""
+        if self.alive():
+            self.process.send_signal(sig)
+        try:
+            return self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+            raise AssertionError(f'node did not stop on signal {sig}:\n{self.output()}')
+        finally:
+            self._log.close()
+
+
+class Client:
+    """An rclpy node in the test process, spun by its own thread."""
+
+    def __init__(self, namespace: str = '', node_name: str = 'dq_planner') -> None:
+        """Create publishers, subscriptions and service clients under ``namespace``."""
+        self.node = rclpy.create_node(f'test_client_{uuid.uuid4().hex[:8]}', namespace=namespace)
+        self.trajectories: list[JointTrajectory] = []
+        self.paths: list[PathMsg] = []
+        node = self.node
+        node.create_subscription(JointTrajectory, 'joint_trajectory', self.trajectories.append, 10)
+        node.create_subscription(PathMsg, 'planned_path', self.paths.append, 10)
+        self.state_pub = node.create_publisher(JointState, 'joint_states', 10)
+        self.goal_pub = node.create_publisher(PoseStamped, 'goal_pose', 10)
+        self.services = {
+            'compute_ik': node.create_client(ComputeIK, 'compute_ik'),
+            'plan_to_pose': node.create_client(PlanToPose, 'plan_to_pose'),
+            'plan_cartesian_path': node.create_client(PlanCartesianPath, 'plan_cartesian_path'),
+            'set_parameters': node.create_client(SetParameters, f'{node_name}/set_parameters'),
+            'get_parameters': node.create_client(GetParameters, f'{node_name}/get_parameters'),
+        }
+        self.joint_names: tuple[str, ...] = ()
+        self.q: np.ndarray | None = None
+        node.create_timer(0.02, self._publish_state)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
+
+    def _publish_state(self) -> None:
+        if self.q is not None:
+            self.state_pub.publish(conv.joint_state(self.joint_names, self.q))
+
+    def play_state(self, joint_names: tuple[str, ...], q: np.ndarray | None) -> None:
+        """Publish q on joint_states at 50 Hz (None: stop publishing); wait for it to flow."""
+        self.joint_names, self.q = tuple(joint_names), None if q is None else np.array(q)
+        time.sleep(0.3)
+
+    def wait_ready(self, timeout: float = WAIT) -> None:
+        """Wait until the node offers its services."""
+        for name in ('compute_ik', 'plan_to_pose', 'plan_cartesian_path'):
+            assert self.services[name].wait_for_service(timeout_sec=timeout), f'no {name}'
+
+    def call(self, name: str, request, timeout: float = WAIT):
+        """Call a service and return the response; fail on timeout."""
+        future = self.services[name].call_async(request)
+        end = time.monotonic() + timeout
+        while not future.done():
+            assert time.monotonic() < end, f'{name}: no answer within {timeout} s'
+            time.sleep(0.005)
+        return future.result()
+
+    def call_async(self, name: str, request):
+        """Start a service call and return its future."""
+        return self.services[name].call_async(request)
+
+    def set_parameters(self, **values) -> list:
+        """Set node parameters (dots written as __) and return the SetParametersResults."""
+        request = SetParameters.Request()
+        request.parameters = [Parameter(name.replace('__', '.'), value=value).to_parameter_msg()
+                              for name, value in values.items()]
+        return self.call('set_parameters', request).results
+
+    def set_raw_parameter(self, message: ParameterMsg) -> list:
+        """Set one parameter given as a message (to send a wrong type on purpose)."""
+        return self.call('set_parameters', SetParameters.Request(parameters=[message])).results
+
+    def get_parameter(self, name: str):
+        """Return a node parameter's value."""
+        response = self.call('get_parameters', GetParameters.Request(names=[name]))
+        return Parameter.from_parameter_msg(ParameterMsg(name=name, value=response.values[0])).value
+
+    def wait_trajectory(self, count: int = 1, timeout: float = WAIT) -> JointTrajectory:
+        """Return the ``count``-th trajectory received on joint_trajectory."""
+        end = time.monotonic() + timeout
+        while len(self.trajectories) < count:
+            assert time.monotonic() < end, 'no trajectory arrived on joint_trajectory'
+            time.sleep(0.01)
+        return self.trajectories[count - 1]
+
+    def publish_description(self, urdf: str) -> None:
+        """Publish a robot description on the latched robot_description topic."""
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+        qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        if not hasattr(self, '_description_pub'):
+            self._description_pub = self.node.create_publisher(String, 'robot_description', qos)
+        self._description_pub.publish(String(data=urdf))
+
+    def close(self) -> None:
+        """Stop spinning and destroy the node."""
+        self._executor.shutdown()
+        self.node.destroy_node()
+
+
+def stamped(pose: np.ndarray, frame: str) -> PoseStamped:
+    """Return a PoseStamped of a 4x4 pose in ``frame``."""
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose = conv.matrix_to_pose(pose)
+    return msg

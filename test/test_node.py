@@ -1,0 +1,190 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The node over real DDS: a real node process, a real rclpy client, answers checked by FK."""
+
+import signal
+import time
+
+import numpy as np
+import pytest
+import yourdfpy
+from conftest import ARMS, URDF_DIR
+from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
+from ros_harness import ROOT, NodeProcess, stamped
+from test_robot import yourdfpy_pose
+
+from dq_planner import ros_conversions as conv
+
+PANDA_PARAMS = ROOT / 'config/panda.yaml'
+UR5E_PARAMS = ROOT / 'config/ur5e.yaml'
+PANDA_JOINTS = tuple(f'panda_joint{i}' for i in range(1, 8))
+PANDA_HOME = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+
+
+def urdf_limits(path):
+    """(lower, upper, velocity) of the URDF's movable joints, read by yourdfpy."""
+    robot = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False)
+    joints = [j for j in robot.robot.joints if j.type != 'fixed']
+    return (np.array([j.limit.lower for j in joints]), np.array([j.limit.upper for j in joints]),
+            np.array([j.limit.velocity for j in joints]))
+
+
+def assert_controller_contract(msg, joint_names, urdf_path):
+    """What joint_trajectory_controller requires of a trajectory, checked from scratch."""
+    lower, upper, velocity = urdf_limits(urdf_path)
+    assert tuple(msg.joint_names) == joint_names
+    assert msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0  # start now
+    assert len(msg.points) >= 2
+    times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]
+    assert all(b > a for a, b in zip(times, times[1:]))
+    for point in msg.points:
+        assert len(point.positions) == len(joint_names) == len(point.velocities)
+        q, v = np.array(point.positions), np.array(point.velocities)
+        assert np.all(np.isfinite(q)) and np.all(np.isfinite(v))
+        assert np.all(q >= lower) and np.all(q <= upper)
+        assert np.all(np.abs(v) <= velocity * (1 + 1e-9))
+    assert not np.any(msg.points[-1].velocities)
+
+
+@pytest.fixture(scope='module')
+def panda_node(tmp_path_factory):
+    node = NodeProcess(tmp_path_factory.mktemp('panda'), PANDA_PARAMS)
+    yield node
+    assert node.stop() == 0, node.output()
+
+
+@pytest.fixture
+def panda(panda_node, client_factory):
+    """A client of the shared Panda node, playing the robot at PANDA_HOME."""
+    client = client_factory()
+    client.wait_ready()
+    client.play_state(PANDA_JOINTS, PANDA_HOME)
+    yield client
+    assert panda_node.alive(), panda_node.output()
+
+
+def tcp_pose(q):
+    return yourdfpy_pose(URDF_DIR / 'panda.urdf', PANDA_JOINTS, q, 'panda_link0', 'panda_hand_tcp')
+
+
+def moved_goal(dx=0.1, dz=-0.1):
+    goal = tcp_pose(PANDA_HOME)
+    goal[:3, 3] += [dx, 0.0, dz]
+    return goal
+
+
+def test_goal_pose_is_answered_by_an_executable_trajectory(panda):
+    goal = moved_goal()
+    before = len(panda.trajectories)
+    panda.goal_pub.publish(stamped(goal, 'panda_link0'))
+    msg = panda.wait_trajectory(before + 1)
+    assert_controller_contract(msg, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
+    assert np.allclose(msg.points[0].positions, PANDA_HOME, atol=1e-9)
+    end = tcp_pose(np.array(msg.points[-1].positions))
+    assert np.linalg.norm(end[:3, 3] - goal[:3, 3]) < 1e-4
+    time.sleep(0.2)
+    path = panda.paths[-1]
+    assert path.header.frame_id == 'panda_link0' and len(path.poses) >= 2
+    last = conv.pose_to_matrix(path.poses[-1].pose)
+    assert np.linalg.norm(last[:3, 3] - goal[:3, 3]) < 1e-4
+
+
+def test_goal_in_another_link_frame_is_converted_with_the_joint_state(panda):
+    # 5 cm along the TCP's own z axis, given in the TCP frame itself.
+    offset = np.eye(4)
+    offset[2, 3] = 0.05
+    before = len(panda.trajectories)
+    panda.goal_pub.publish(stamped(offset, 'panda_hand_tcp'))
+    msg = panda.wait_trajectory(before + 1)
+    end = tcp_pose(np.array(msg.points[-1].positions))
+    assert np.allclose(end, tcp_pose(PANDA_HOME) @ offset, atol=1e-4)
+
+
+def test_compute_ik_solutions_are_checked_by_forward_kinematics(panda):
+    rng = np.random.default_rng(51)
+    lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf')
+    for _ in range(5):
+        target = tcp_pose(rng.uniform(lower, upper))
+        response = panda.call('compute_ik', ComputeIK.Request(target=stamped(target, '')))
+        assert response.success and response.error_code.val == PlannerErrorCode.SUCCESS
+        assert tuple(response.solution.name) == PANDA_JOINTS
+        q = np.array(response.solution.position)
+        assert np.all(q >= lower) and np.all(q <= upper)
+        reached = tcp_pose(q)
+        assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-5
+        assert response.position_error <= 1e-5 and response.iterations > 0
+
+
+def test_plan_to_pose_service_returns_a_plan_and_publishes_only_when_asked(panda):
+    goal = moved_goal(0.05, 0.05)
+    before = len(panda.trajectories)
+    response = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, 'panda_link0')))
+    assert response.success, response.message
+    assert_controller_contract(response.trajectory, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
+    assert response.position_error < 1e-4 and len(response.planned_path.poses) >= 2
+    time.sleep(0.5)
+    assert len(panda.trajectories) == before
+    slow = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, 'panda_link0'),
+                                                         velocity_scaling=0.2, execute=True))
+    assert slow.success
+    published = panda.wait_trajectory(before + 1)
+    duration = lambda m: m.points[-1].time_from_start.sec + m.points[-1].time_from_start.nanosec * 1e-9  # noqa: E731
+    assert duration(published) == pytest.approx(duration(slow.trajectory))
+    assert duration(slow.trajectory) > 2.0 * duration(response.trajectory)
+
+
+def test_cartesian_path_follows_the_waypoints(panda):
+    start = tcp_pose(PANDA_HOME)
+    waypoints = []
+    for offset in ([0.1, 0, 0], [0.1, 0.1, 0], [0, 0.1, -0.1]):
+        pose = start.copy()
+        pose[:3, 3] += offset
+        waypoints.append(stamped(pose, 'panda_link0'))
+    response = panda.call('plan_cartesian_path', PlanCartesianPath.Request(waypoints=waypoints))
+    assert response.success and response.fraction == 1.0, response.message
+    assert response.max_position_deviation < 2e-3
+    assert_controller_contract(response.trajectory, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
+    end = tcp_pose(np.array(response.trajectory.points[-1].positions))
+    assert np.linalg.norm(end[:3, 3] - conv.pose_to_matrix(waypoints[-1].pose)[:3, 3]) < 1e-4
+    far = start.copy()
+    far[:3, 3] += [0.9, 0, 0]
+    partial = panda.call('plan_cartesian_path', PlanCartesianPath.Request(
+        waypoints=waypoints[:1] + [stamped(far, 'panda_link0')]))
+    assert not partial.success and partial.error_code.val == PlannerErrorCode.PARTIAL_PATH
+    assert 0.5 <= partial.fraction < 1.0 and 'segment 1' in partial.message
+
+
+def test_services_stay_responsive_while_a_plan_runs(panda):
+    assert all(r.successful for r in panda.set_parameters(planner__max_linear_step=2e-4))
+    try:
+        goal = moved_goal(0.2, -0.2)
+        slow = panda.call_async('plan_to_pose', PlanToPose.Request(
+            goal=stamped(goal, 'panda_link0'), timeout=2.0))
+        time.sleep(0.2)
+        started = time.monotonic()
+        target = tcp_pose(PANDA_HOME + 0.1)
+        response = panda.call('compute_ik', ComputeIK.Request(target=stamped(target, '')))
+        assert response.success and time.monotonic() - started < 1.0
+        assert not slow.done()  # the long plan was still running when IK answered
+        while not slow.done():
+            time.sleep(0.01)
+    finally:
+        panda.set_parameters(planner__max_linear_step=0.01)
+
+
+def test_a_newer_goal_replaces_the_one_being_planned(panda):
+    assert all(r.successful for r in panda.set_parameters(planner__max_linear_step=5e-4))
+    try:
+        before = len(panda.trajectories)
+        first, second = moved_goal(0.15, -0.15), moved_goal(-0.05, 0.1)
+        panda.goal_pub.publish(stamped(first, 'panda_link0'))
+        time.sleep(0.3)
+        panda.goal_pub.publish(stamped(second, 'panda_link0'))
+        msg = panda.wait_trajectory(before + 1)
+        time.sleep(1.0)
+        assert len(panda.trajectories) == before + 1  # the first goal was never published
+        end = tcp_pose(np.array(msg.points[-1].positions))
+        assert np.linalg.norm(end[:3, 3] - second[:3, 3]) < 1e-4
+    finally:
+        panda.set_parameters(planner__max_linear_step=0.01)
