@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import signal
 import sys
 import threading
 import time
@@ -34,6 +35,7 @@ from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -175,7 +177,8 @@ class PlannerNode(Node):
                                                'timing.default_acceleration_limit', string_array))
             declare_groups(self)
         except InvalidParameterTypeException as error:
-            hint = expected_type(error.parameter_name) if hasattr(error, 'parameter_name') else None
+            name = str(error).split("'")[1]  # "Trying to set parameter 'NAME' to ..."
+            hint = expected_type(name)
             raise StartupError(f'{error}' + (f' (expected {hint})' if hint else '')) from None
         try:
             self._settings = read_groups(self)
@@ -239,6 +242,7 @@ class PlannerNode(Node):
             self.get_logger().error(f'cannot load the robot from {source}: {error}; still '
                                     f'waiting for a valid description')
             return
+        _warm_up(chain)
         with self._lock:
             self._chains = {role: chain.clone() for role in ('goal', 'ik', 'plan', 'cartesian')}
             self._chain = chain
@@ -530,6 +534,16 @@ class PlannerNode(Node):
         self._worker.join(timeout=5.0)
 
 
+def _warm_up(chain: RobotChain) -> None:
+    """Run IK, a plan and the timing once, so that the first request meets its budget."""
+    q = chain.center
+    goal = chain.forward_kinematics(q)
+    goal[:3, 3] += 0.01
+    solve_ik(chain, goal, q, timeout=0.05)
+    plan = plan_to_pose(chain, q, goal)
+    time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
+
+
 def _request_qos() -> QoSProfile:
     return QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -572,6 +586,9 @@ def main(args: list[str] | None = None) -> int:
     if argv[:1] == ['--describe']:
         print(describe_parameters())
         return 0
+    # rclpy's SIGTERM handler shuts the context down, then calls the handler it replaced;
+    # a no-op there (instead of the default, terminate) lets the node exit cleanly with 0.
+    signal.signal(signal.SIGTERM, lambda signum, frame: None)
     rclpy.init(args=args)
     node = None
     code = 0
@@ -579,7 +596,13 @@ def main(args: list[str] | None = None) -> int:
         node = PlannerNode()
         executor = MultiThreadedExecutor(num_threads=4)
         executor.add_node(node)
-        executor.spin()
+        try:
+            executor.spin()
+        except RCLError:
+            # A signal can shut the context down between the executor's own checks; it then
+            # fails to build its next wait set instead of raising ExternalShutdownException.
+            if rclpy.ok():
+                raise
     except StartupError as error:
         rclpy.logging.get_logger(NODE_NAME).fatal(str(error))
         code = 1

@@ -60,7 +60,8 @@ class NodeProcess:
 
     def output(self) -> str:
         """Return everything the node printed so far."""
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text()
 
     def alive(self) -> bool:
@@ -182,8 +183,10 @@ class Client:
         self._description_pub.publish(String(data=urdf))
 
     def close(self) -> None:
-        """Stop spinning and destroy the node."""
-        self._executor.shutdown()
+        """Stop publishing and spinning, then destroy the node."""
+        self.q = None
+        self._executor.shutdown(timeout_sec=2.0)
+        self._thread.join(timeout=2.0)
         self.node.destroy_node()
 
 

@@ -106,7 +106,7 @@ def test_compute_ik_solutions_are_checked_by_forward_kinematics(panda):
     lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf')
     for _ in range(5):
         target = tcp_pose(rng.uniform(lower, upper))
-        response = panda.call('compute_ik', ComputeIK.Request(target=stamped(target, '')))
+        response = panda.call('compute_ik', ComputeIK.Request(target=stamped(target, ''), timeout=0.5))
         assert response.success and response.error_code.val == PlannerErrorCode.SUCCESS
         assert tuple(response.solution.name) == PANDA_JOINTS
         q = np.array(response.solution.position)
@@ -164,7 +164,7 @@ def test_services_stay_responsive_while_a_plan_runs(panda):
         time.sleep(0.2)
         started = time.monotonic()
         target = tcp_pose(PANDA_HOME + 0.1)
-        response = panda.call('compute_ik', ComputeIK.Request(target=stamped(target, '')))
+        response = panda.call('compute_ik', ComputeIK.Request(target=stamped(target, ''), timeout=0.5))
         assert response.success and time.monotonic() - started < 1.0
         assert not slow.done()  # the long plan was still running when IK answered
         while not slow.done():

@@ -1,0 +1,309 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Bad input, faults and limits, each sent to a running node (issues: reliability, security)."""
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+from conftest import URDF_DIR
+from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from ros_harness import NodeProcess, stamped
+from sensor_msgs.msg import JointState
+from test_node import PANDA_HOME, PANDA_JOINTS, PANDA_PARAMS, UR5E_PARAMS, tcp_pose
+
+from dq_planner import ros_conversions as conv
+
+REACHABLE = tcp_pose(PANDA_HOME + 0.1)
+
+
+@pytest.fixture(scope='module')
+def node(tmp_path_factory):
+    process = NodeProcess(tmp_path_factory.mktemp('robust'), PANDA_PARAMS,
+                          {'node.max_request_timeout': 0.5})
+    yield process
+    assert process.stop(signal.SIGTERM) == 0, process.output()
+
+
+@pytest.fixture
+def client(node, client_factory):
+    made = client_factory()
+    made.wait_ready()
+    made.play_state(PANDA_JOINTS, PANDA_HOME)
+    yield made
+    assert node.alive(), node.output()
+    made.play_state(PANDA_JOINTS, PANDA_HOME)
+    assert made.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5)).success
+
+
+def pose_msg(position, xyzw, frame='panda_link0'):
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = xyzw
+    return msg
+
+
+GOOD = conv.matrix_to_pose(REACHABLE)
+GOOD_XYZ = (GOOD.position.x, GOOD.position.y, GOOD.position.z)
+GOOD_XYZW = (GOOD.orientation.x, GOOD.orientation.y, GOOD.orientation.z, GOOD.orientation.w)
+
+
+@pytest.mark.parametrize('target, code, text', [
+    (pose_msg((math.nan, 0.0, 0.5), GOOD_XYZW), 'INVALID_REQUEST', 'position: is not finite'),
+    (pose_msg(GOOD_XYZ, (0.0, math.inf, 0.0, 1.0)), 'INVALID_REQUEST', 'orientation: is not fin'),
+    (pose_msg(GOOD_XYZ, (0.0, 0.0, 0.0, 0.0)), 'INVALID_REQUEST', 'zero quaternion'),
+    (pose_msg(GOOD_XYZ, tuple(2 * v for v in GOOD_XYZW)), 'INVALID_REQUEST', 'not unit'),
+    (pose_msg(GOOD_XYZ, GOOD_XYZW, 'no_such_link'), 'FRAME_TRANSFORM_FAILURE', 'no_such_link'),
+    (pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0)), 'NO_IK_SOLUTION', 'best found'),
+    (PoseStamped(), 'NO_IK_SOLUTION', 'no solution'),  # empty: the base origin, out of reach
+])
+def test_bad_ik_targets_get_a_failed_response_with_a_reason(client, target, code, text):
+    response = client.call('compute_ik', ComputeIK.Request(target=target))
+    assert not response.success
+    assert response.error_code.val == getattr(PlannerErrorCode, code)
+    assert text in response.message
+    if code == 'NO_IK_SOLUTION':  # the best errors reached are reported
+        assert response.position_error > 0.1 and len(response.solution.position) == 7
+
+
+def test_near_unit_quaternion_is_normalised(client):
+    scaled = tuple(v * 1.0005 for v in GOOD_XYZW)
+    response = client.call('compute_ik', ComputeIK.Request(target=pose_msg(GOOD_XYZ, scaled), timeout=0.5))
+    assert response.success, response.message
+
+
+def test_zero_or_negative_timeout_uses_the_default(client):
+    for timeout in (0.0, -5.0, math.nan):
+        response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''),
+                                                               timeout=timeout))
+        assert response.success, response.message
+
+
+def test_a_huge_timeout_is_capped_and_the_response_says_so(client):
+    far = pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0))
+    started = time.monotonic()
+    response = client.call('compute_ik', ComputeIK.Request(target=far, timeout=3600.0,
+                                                           closest_to_seed=True))
+    elapsed = time.monotonic() - started
+    assert not response.success and 'capped to 0.5 s' in response.message
+    assert elapsed < 0.5 + 0.5  # the cap (node.max_request_timeout) plus the round trip
+    plan = client.call('plan_to_pose', PlanToPose.Request(goal=far, timeout=3600.0))
+    assert not plan.success and plan.error_code.val == PlannerErrorCode.PLANNING_FAILED
+
+
+def test_bad_seeds_and_start_states(client):
+    seed = JointState(name=list(PANDA_JOINTS[:5]), position=[0.0] * 5)
+    response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), seed=seed))
+    assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
+    assert 'missing chain joints: panda_joint6, panda_joint7' in response.message
+    seed = JointState(name=list(PANDA_JOINTS), position=[0.0] * 6)
+    response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), seed=seed))
+    assert '7 names but 6 positions' in response.message
+    start = conv.joint_state(PANDA_JOINTS, PANDA_HOME)
+    start.position[3] = 0.5  # joint 4 must stay below -0.0698
+    plan = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(REACHABLE, ''),
+                                                          start_state=start))
+    assert plan.error_code.val == PlannerErrorCode.INVALID_START_STATE
+    assert 'panda_joint4' in plan.message and 'outside its limits' in plan.message
+
+
+def test_joint_state_faults(client):
+    request = PlanToPose.Request(goal=stamped(REACHABLE, ''))
+    # NaN in the published state
+    q = PANDA_HOME.copy()
+    q[2] = math.nan
+    client.play_state(PANDA_JOINTS, q)
+    response = client.call('plan_to_pose', request)
+    assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
+    assert 'panda_joint3' in response.message and 'not finite' in response.message
+    # slightly outside a limit: clamped and planned; far outside: refused
+    q = PANDA_HOME.copy()
+    q[5] = -0.0175 - 5e-4
+    client.play_state(PANDA_JOINTS, q)
+    response = client.call('plan_to_pose', request)
+    assert response.success, response.message
+    assert response.trajectory.points[0].positions[5] == pytest.approx(-0.0175)
+    q[5] = -0.3
+    client.play_state(PANDA_JOINTS, q)
+    response = client.call('plan_to_pose', request)
+    assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
+    assert 'panda_joint6' in response.message
+    # extra joints are ignored; a message with mismatched lengths is dropped (old state kept)
+    client.play_state(PANDA_JOINTS + ('panda_finger_joint1',), np.append(PANDA_HOME, 0.02))
+    assert client.call('plan_to_pose', request).success
+    client.play_state((), None)
+    client.state_pub.publish(JointState(name=list(PANDA_JOINTS), position=[0.0] * 3))
+    time.sleep(0.2)
+    assert client.call('plan_to_pose', request).success
+
+
+def test_stale_joint_state_is_refused(client):
+    assert client.set_parameters(node__max_joint_state_age=0.3)[0].successful
+    try:
+        client.play_state(PANDA_JOINTS, None)  # the robot goes silent
+        time.sleep(0.5)
+        response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(REACHABLE, '')))
+        assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
+        assert 'old' in response.message and 'max_joint_state_age' in response.message
+    finally:
+        client.set_parameters(node__max_joint_state_age=1.0)
+
+
+def test_bad_parameter_values_are_refused_and_the_old_value_stays(client):
+    for name, value, reason in (('planner__position_tolerance', -1.0, '> 0'),
+                                ('planner__max_linear_step', 0.0, '> 0'),
+                                ('ik__timeout', 0.0, '> 0'),
+                                ('timing__velocity_scaling', 1.5, '<= 1'),
+                                ('timing__acceleration_scaling', 0.0, '> 0'),
+                                ('ik__mode', 'fastest', 'one of')):
+        old = client.get_parameter(name.replace('__', '.'))
+        result = client.set_parameters(**{name: value})[0]
+        assert not result.successful and reason in result.reason, (name, result.reason)
+        assert client.get_parameter(name.replace('__', '.')) == old
+    wrong_type = ParameterMsg(name='planner.beta', value=ParameterValue(
+        type=ParameterType.PARAMETER_STRING, string_value='fast'))
+    result = client.set_raw_parameter(wrong_type)[0]
+    assert not result.successful and client.get_parameter('planner.beta') == 1.0
+    result = client.set_parameters(acceleration_limits=[1.0, 2.0])[0]
+    assert not result.successful and 'expected 7 positive numbers' in result.reason
+
+
+@pytest.mark.parametrize('name, value', [('urdf_path', '/etc/passwd'), ('tip_link', 'panda_link3'),
+                                         ('robot_description', '<robot name="x"/>'),
+                                         ('base_link', 'panda_link1')])
+def test_robot_parameters_are_read_only(client, name, value):
+    result = client.set_parameters(**{name: value})[0]
+    assert not result.successful and 'read-only' in result.reason
+    response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5))
+    assert tuple(response.solution.name) == PANDA_JOINTS
+
+
+def test_cartesian_requests_are_bounded(client):
+    response = client.call('plan_cartesian_path', PlanCartesianPath.Request(waypoints=[]))
+    assert response.error_code.val == PlannerErrorCode.INVALID_REQUEST and 'empty' in response.message
+    many = [stamped(REACHABLE, '')] * 201
+    response = client.call('plan_cartesian_path', PlanCartesianPath.Request(waypoints=many))
+    assert 'more than node.max_waypoints = 200' in response.message
+    far = [pose_msg((x, 0.0, 0.5), (0, 0, 0, 1.0)) for x in (-0.8, 0.8) * 8]  # 25 m of zig-zag
+    response = client.call('plan_cartesian_path', PlanCartesianPath.Request(waypoints=far))
+    assert 'more than node.max_path_length' in response.message
+
+
+def test_a_flood_from_one_client_does_not_starve_another(client, client_factory):
+    flooder = client_factory()
+    flooder.wait_ready()
+    far = pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0))
+    # 50 requests that each use the whole (capped) budget of 0.5 s would take 25 s in order.
+    floods = [flooder.call_async('compute_ik', ComputeIK.Request(target=far, timeout=0.5))
+              for _ in range(50)]
+    time.sleep(0.2)
+    started = time.monotonic()
+    response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(REACHABLE, '')))
+    assert response.success, response.message
+    assert time.monotonic() - started < 2.0  # another service is not queued behind the flood
+    time.sleep(1.0)
+    assert sum(f.done() for f in floods) < 50  # the flood was still being served meanwhile
+
+
+def test_goal_before_any_joint_state_and_bad_goals_are_logged(tmp_path, ros, client_factory):
+    process = NodeProcess(tmp_path, PANDA_PARAMS, namespace='/fresh')
+    try:
+        client = client_factory('/fresh')
+        client.wait_ready()
+        response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(REACHABLE, '')))
+        assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
+        assert 'no joint state received' in response.message
+        client.goal_pub.publish(stamped(REACHABLE, ''))
+        assert process.wait_for_log('goal_pose not executed: no joint state received')
+        client.play_state(PANDA_JOINTS, PANDA_HOME)
+        client.goal_pub.publish(pose_msg((0.4, 0.0, 0.4), (0.0, 0.0, 0.0, 0.0)))
+        assert process.wait_for_log('goal_pose not executed: goal.pose.orientation: is the zero')
+        assert process.alive()
+    finally:
+        assert process.stop() == 0
+
+
+@pytest.mark.parametrize('overrides, text', [
+    ({'urdf_path': 'missing/robot.urdf'}, 'file not found: missing/robot.urdf'),
+    ({'urdf_path': '', 'robot_description': '<robot name="x"><link name="a"></robot>'},
+     'malformed XML'),
+    ({'tip_link': 'no_such_link'}, "tip_link 'no_such_link' is not a link"),
+    ({'base_link': 'panda_hand', 'tip_link': 'panda_link3'}, 'no kinematic chain'),
+    ({'base_link': 'panda_link8', 'tip_link': 'panda_hand_tcp'}, 'no movable joint'),
+    ({'base_link': ''}, 'base_link and tip_link must both be set'),
+    ({'planner.beta': -1.0}, 'planner.beta = -1.0: must be > 0'),
+    ({'planner.beta': 1}, 'expected a floating-point number'),
+    ({'ik.mode': 'quick'}, 'ik.mode'),
+])
+def test_startup_errors_log_one_clear_line_and_exit_non_zero(tmp_path, overrides, text):
+    process = NodeProcess(tmp_path, PANDA_PARAMS, overrides)
+    code = process.wait_exit()
+    output = process.output()
+    assert code == 1, output
+    assert text in output and 'Traceback' not in output
+    assert len([line for line in output.splitlines() if 'FATAL' in line]) == 1
+
+
+def test_without_a_description_it_waits_for_the_topic(tmp_path, ros, client_factory):
+    process = NodeProcess(tmp_path, PANDA_PARAMS, {'urdf_path': '', 'robot_description': ''},
+                          namespace='/waiting')
+    try:
+        assert process.wait_for_log('waiting for the robot description on /waiting/robot_descr')
+        client = client_factory('/waiting')
+        client.wait_ready()
+        response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5))
+        assert response.error_code.val == PlannerErrorCode.ROBOT_NOT_READY
+        client.publish_description('<robot name="broken"><link name="a"/></robot>')
+        assert process.wait_for_log('still waiting for a valid description')
+        client.publish_description((URDF_DIR / 'panda.urdf').read_text())
+        assert process.wait_for_log('robot loaded from the robot_description topic')
+        response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5))
+        assert response.success
+    finally:
+        assert process.stop() == 0
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signals_end_the_node_cleanly_and_it_restarts_at_once(tmp_path, ros, client_factory, sig):
+    for attempt in range(2):  # the second start right after the first stop
+        namespace = f'/signal_{int(sig)}'
+        process = NodeProcess(tmp_path, PANDA_PARAMS, namespace=namespace)
+        client = client_factory(namespace)
+        client.wait_ready()
+        client.play_state(PANDA_JOINTS, PANDA_HOME)
+        assert client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5)).success
+        assert process.stop(sig) == 0, process.output()
+        assert 'Traceback' not in process.output()
+
+
+def test_two_robots_side_by_side_without_crosstalk(tmp_path, ros, client_factory):
+    left = NodeProcess(tmp_path, PANDA_PARAMS, namespace='/left')
+    right = NodeProcess(tmp_path, UR5E_PARAMS, namespace='/right')
+    try:
+        panda, ur = client_factory('/left'), client_factory('/right')
+        panda.wait_ready()
+        ur.wait_ready()
+        ur_joints = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+                     'wrist_2_joint', 'wrist_3_joint')
+        panda.play_state(PANDA_JOINTS, PANDA_HOME)
+        ur.play_state(ur_joints, np.array([0.0, -1.2, 1.6, -1.9, -1.57, 0.0]))
+        goal = tcp_pose(PANDA_HOME)
+        goal[:3, 3] += [0.05, 0.0, -0.05]
+        panda.goal_pub.publish(stamped(goal, 'panda_link0'))
+        msg = panda.wait_trajectory()
+        assert tuple(msg.joint_names) == PANDA_JOINTS
+        time.sleep(1.0)
+        assert ur.trajectories == []
+        response = ur.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, 'base_link'), timeout=0.5))
+        assert tuple(response.solution.name) == ur_joints
+        assert len(panda.trajectories) == 1
+    finally:
+        assert left.stop() == 0 and right.stop() == 0
