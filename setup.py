@@ -6,6 +6,7 @@ from glob import glob
 
 from setuptools import find_packages, setup
 
+
 PACKAGE = 'dq_planner'
 
 setup(

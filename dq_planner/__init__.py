@@ -11,9 +11,10 @@ from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.errors import (ConfigError, DqPlannerError, InvalidInputError, JointLimitError,
                                UrdfError)
 from dq_planner.ik import IkResult, solve_ik
-from dq_planner.planner import PlanResult, PlanStatus, plan_to_pose
-from dq_planner.robot import RobotChain, load_chain
+from dq_planner.planner import plan_to_pose, PlanResult, PlanStatus
+from dq_planner.robot import load_chain, RobotChain
 from dq_planner.sclerp import sclerp, screw_path
+
 
 __all__ = [
     'ConfigError', 'DqPlannerError', 'DualQuaternion', 'IkConfig', 'IkResult',

@@ -14,13 +14,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
-
 from dq_planner.config import PlannerConfig
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.planner import PlanResult, PlanStatus, as_goal, track_screw
+from dq_planner.planner import as_goal, PlanResult, PlanStatus, track_screw
 from dq_planner.robot import RobotChain
 from dq_planner.sclerp import screw_deviation
+import numpy as np
+
 
 # Steps before the jump test starts: the mean of fewer steps says little.
 JUMP_MIN_STEPS = 3

@@ -106,7 +106,8 @@ class IkConfig(_Validated):
 
     timeout: float = setting(0.005, 'time budget of one IK solve', 's', 0.0)
     mode: str = setting('speed', "'speed' returns the first solution, 'distance' spends the "
-                        'budget on the solution closest to the seed', choices=('speed', 'distance'))
+                        'budget on the solution closest to the seed',
+                        choices=('speed', 'distance'))
     position_tolerance: float = setting(1e-5, 'solution accepted when the tip is this close', 'm',
                                         0.0)
     orientation_tolerance: float = setting(1e-5, 'solution accepted when the tip rotation is this'

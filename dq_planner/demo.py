@@ -11,25 +11,25 @@ of each answer. It exits 1 if any answer is missing or wrong.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
-
-import numpy as np
-import rclpy
-import yaml
-from dq_planner_interfaces.msg import PlannerErrorCode
-from dq_planner_interfaces.srv import ComputeIK, PlanToPose
-from geometry_msgs.msg import PoseStamped
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
 
 from dq_planner import quaternion as quat
 from dq_planner import ros_conversions as conv
 from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.robot import RobotChain, load_chain
+from dq_planner.robot import load_chain, RobotChain
+from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.srv import ComputeIK, PlanToPose
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+import yaml
+
 
 WAIT = 30.0  # [s] for the node's services and each answer
 
@@ -150,8 +150,8 @@ def run(params_file: Path) -> bool:
     reached = DualQuaternion.from_matrix(chain.forward_kinematics(np.array(
         response.solution.position)))
     error = pose_error(reached, DualQuaternion.from_matrix(target))
-    print(f'  success {response.success} (code {response.error_code.val}) in {elapsed * 1e3:.1f} ms '
-          f'round trip: {response.message}\n'
+    print(f'  success {response.success} (code {response.error_code.val}) in '
+          f'{elapsed * 1e3:.1f} ms round trip: {response.message}\n'
           f'  solution {np.round(response.solution.position, 3).tolist()}; checked by forward '
           f'kinematics: {error[0] * 1e3:.2e} mm, {error[1] * 1e3:.2e} mrad')
     ok &= response.success and error[0] < 1e-4

@@ -16,10 +16,9 @@ the step is the same; the residual then weighs tip position and rotation errors,
 what bounded and damped steps should trade off.
 """
 
-import numpy as np
-
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
+import numpy as np
 
 
 def j1(a: np.ndarray) -> np.ndarray:
@@ -31,7 +30,7 @@ def j1(a: np.ndarray) -> np.ndarray:
 
 
 def hat(v: np.ndarray) -> np.ndarray:
-    """Return the 3x3 skew matrix with ``hat(v) w = v x w``."""
+    """Return the 3x3 skew-symmetric matrix of v: its product with w is the cross product."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 

@@ -21,10 +21,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from dq_planner import quaternion as quat
 import numpy as np
 import pinocchio as pin
 
-from dq_planner import quaternion as quat
 
 # Tolerance on |r| - 1 and r . d for a dual quaternion to count as unit [-].
 UNIT_TOLERANCE = 1e-9
@@ -96,7 +96,7 @@ class DualQuaternion:
 
     @classmethod
     def exp(cls, twist: np.ndarray) -> DualQuaternion:
-        """Return ``exp(0.5 * (omega + eps rho))`` for the 6-vector ``twist = (omega, rho)``."""
+        """Return the exponential of ``0.5 * (omega + eps rho)``, twist = (omega, rho) (6,)."""
         omega = np.asarray(twist[:3], dtype=float)
         rho = np.asarray(twist[3:], dtype=float)
         theta = float(np.linalg.norm(omega))

@@ -11,11 +11,9 @@ the seed; later ones from random configurations, until the time budget is spent.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 import math
 import time
-from dataclasses import dataclass
-
-import numpy as np
 
 from dq_planner.config import IkConfig
 from dq_planner.differential import pose_error
@@ -23,6 +21,8 @@ from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.planner import as_goal
 from dq_planner.robot import RobotChain
 from dq_planner.step import bounded_step
+import numpy as np
+
 
 # An attempt restarts when its error has not halved within this many iterations.
 PROGRESS_WINDOW = 8

@@ -17,46 +17,45 @@ hands out, published or in a response, passes :func:`dq_planner.safety.check_tra
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import dataclasses
+from dataclasses import dataclass, replace
 import functools
+from pathlib import Path
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, replace
-from pathlib import Path
 
-import numpy as np
-import rclpy
-from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+from dq_planner import ros_conversions as conv
+from dq_planner.cartesian import plan_cartesian_path
+from dq_planner.config import describe, IkConfig, TimingConfig
+from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
+from dq_planner.ik import solve_ik
+from dq_planner.node_parameters import declare_groups, expected_type, GROUPS, read_groups
+from dq_planner.planner import plan_to_pose, PlanResult, PlanStatus
+from dq_planner.robot import RobotChain
+from dq_planner.safety import check_trajectory, UnsafeTrajectoryError
+from dq_planner.timing import acceleration_limits, time_parametrize, TimedTrajectory
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from dq_planner import ros_conversions as conv
-from dq_planner.cartesian import plan_cartesian_path
-from dq_planner.config import IkConfig, TimingConfig
-from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
-from dq_planner.ik import solve_ik
-from dq_planner.config import describe
-from dq_planner.node_parameters import GROUPS, declare_groups, expected_type, read_groups
-from dq_planner.planner import PlanResult, PlanStatus, plan_to_pose
-from dq_planner.robot import RobotChain
-from dq_planner.safety import UnsafeTrajectoryError, check_trajectory
-from dq_planner.timing import TimedTrajectory, acceleration_limits, time_parametrize
 
 NODE_NAME = 'dq_planner'
 PACKAGE = 'dq_planner'
@@ -448,7 +447,8 @@ class PlannerNode(Node):
                 seed = chain.center
         ik: IkConfig = settings['ik']
         timeout, note = self._budget(settings, request.timeout, ik.timeout)
-        overrides = {'timeout': timeout, 'mode': 'distance' if request.closest_to_seed else 'speed'}
+        mode = 'distance' if request.closest_to_seed else 'speed'
+        overrides = {'timeout': timeout, 'mode': mode}
         for name in ('position_tolerance', 'orientation_tolerance'):
             value = getattr(request, name)
             if np.isfinite(value) and value > 0.0:
@@ -482,8 +482,9 @@ class PlannerNode(Node):
         return response
 
     @_served('plan_cartesian_path')
-    def _on_plan_cartesian_path(self, request: PlanCartesianPath.Request,
-                                response: PlanCartesianPath.Response) -> PlanCartesianPath.Response:
+    def _on_plan_cartesian_path(
+            self, request: PlanCartesianPath.Request,
+            response: PlanCartesianPath.Response) -> PlanCartesianPath.Response:
         chain, settings = self._robot('cartesian')
         node = settings['node']
         if not request.waypoints:

@@ -12,12 +12,12 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from dq_planner.config import describe, IkConfig, NodeConfig, PlannerConfig, TimingConfig
+from dq_planner.errors import ConfigError
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from dq_planner.config import IkConfig, NodeConfig, PlannerConfig, TimingConfig, describe
-from dq_planner.errors import ConfigError
 
 # Prefix -> settings class, for every group of tunable parameters.
 GROUPS: dict[str, type] = {

@@ -22,11 +22,9 @@ joint at its limit), the screw is re-anchored at the current pose, as the notes 
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Callable
 from dataclasses import dataclass
-
-import numpy as np
+import enum
 
 from dq_planner.config import PlannerConfig
 from dq_planner.differential import gamma_step, tip_twist
@@ -35,6 +33,8 @@ from dq_planner.errors import InvalidInputError
 from dq_planner.robot import RobotChain
 from dq_planner.sclerp import relative_screw
 from dq_planner.step import bounded_step, posture_step
+import numpy as np
+
 
 # Characteristic length [m per rad] that weighs rotation against translation in progress.
 PROGRESS_LENGTH = 0.1
@@ -114,6 +114,7 @@ def screw_fraction(travel: float, angle: float, config: PlannerConfig) -> float:
     Args:
         travel: tip path length [m] of the whole screw.
         angle: rotation angle [rad] of the whole screw.
+        config: gives the largest step along the screw, position and rotation.
     """
     tau = 1.0
     if travel > config.max_linear_step:
@@ -169,7 +170,8 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         poses.append(pose)
         progress.append(tau)
         error = tip_twist(a, gamma_step(p, a, goal))
-        position_error, orientation_error = float(np.linalg.norm(error[:3])), _rotation_angle(error)
+        position_error = float(np.linalg.norm(error[:3]))
+        orientation_error = _rotation_angle(error)
         if (position_error <= config.position_tolerance
                 and orientation_error <= config.orientation_tolerance):
             status = PlanStatus.CONVERGED

@@ -9,6 +9,7 @@ they are converted only through :func:`wxyz_from_xyzw` and :func:`xyzw_from_wxyz
 
 import numpy as np
 
+
 # Below this norm of the vector part a rotation is treated as the identity [-].
 SMALL_ANGLE = 1e-9
 

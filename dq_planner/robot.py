@@ -14,19 +14,19 @@ conversion happens here only. All poses and Jacobians are in the base link's fra
 from __future__ import annotations
 
 import copy
-import io
 from dataclasses import dataclass
+import io
 from pathlib import Path
-
-import numpy as np
-import pinocchio as pin
-import yourdfpy
-from lxml import etree
 
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError,
-                               UnknownLinkError, UnsupportedJointError, UrdfError)
+from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError, UnknownLinkError,
+                               UnsupportedJointError, UrdfError)
+from lxml import etree
+import numpy as np
+import pinocchio as pin
+import yourdfpy
+
 
 MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
 # Range [rad] that random restarts sample for a continuous joint.

@@ -11,17 +11,17 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Pose, PoseStamped
-from nav_msgs.msg import Path
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.errors import InvalidInputError
 from dq_planner.timing import TimedTrajectory
+from geometry_msgs.msg import Pose, PoseStamped
+from nav_msgs.msg import Path
+import numpy as np
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
 
 # A quaternion whose norm is this close to 1 is normalised; farther off it is refused [-].
 QUATERNION_NORM_TOLERANCE = 1e-3
@@ -102,7 +102,8 @@ def duration_to_seconds(duration: Duration) -> float:
     return duration.sec + duration.nanosec / NANOSECONDS
 
 
-def trajectory_message(joint_names: tuple[str, ...], trajectory: TimedTrajectory) -> JointTrajectory:
+def trajectory_message(joint_names: tuple[str, ...],
+                       trajectory: TimedTrajectory) -> JointTrajectory:
     """Return a JointTrajectory for joint_trajectory_controller.
 
     header.stamp stays zero ("start now"); every point has positions, velocities and

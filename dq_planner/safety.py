@@ -8,9 +8,9 @@ about to publish; a trajectory that fails is not published, and the reason is lo
 
 from __future__ import annotations
 
+from dq_planner.errors import DqPlannerError
 import numpy as np
 
-from dq_planner.errors import DqPlannerError
 
 # Slack on velocity limits for round-off [-] (relative).
 VELOCITY_SLACK = 1e-9

@@ -7,9 +7,8 @@ pose b, with a constant twist in tau. ``a^-1 b`` is put on the shortest path (no
 real scalar) before the power, since ``D`` and ``-D`` are the same relative pose.
 """
 
-import numpy as np
-
 from dq_planner.dual_quaternion import DualQuaternion
+import numpy as np
 
 
 def relative_screw(a: DualQuaternion, b: DualQuaternion) -> DualQuaternion:

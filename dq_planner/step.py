@@ -16,19 +16,22 @@ as far as the bounds allow; on a redundant arm it moves joints towards mid-range
 import daqp
 import numpy as np
 
+
 # daqp exit flags of 1 and above mean a solution was found.
 _DAQP_SOLVED = 1
 _NO_CONSTRAINT_ROWS = {}
 
 
 def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
-                 upper: np.ndarray, damping: float, posture: np.ndarray | None = None) -> np.ndarray:
+                 upper: np.ndarray, damping: float,
+                 posture: np.ndarray | None = None) -> np.ndarray:
     """Return the joint step dq (dof,) solving the problem in the module docstring.
 
     Args:
         jacobian: tip Jacobian (6 x dof) mapping joint rates to ``[pdot; omega]``.
         twist: wanted tip motion ``[dp; domega]`` (m, rad).
-        lower, upper: bounds on dq (rad or m); lower <= 0 <= upper, may be infinite.
+        lower: lower bounds on dq (rad or m), <= 0, may be -inf.
+        upper: upper bounds on dq (rad or m), >= 0, may be inf.
         damping: l^2 > 0 of the damped least squares (J^T J alone is singular when
             dof > 6).
         posture: optional preferred joint step (dof,); its null-space part is added.

@@ -3,23 +3,24 @@
 """Time a joint path within velocity and acceleration limits (TOPP-RA, by toppra).
 
 The path's configurations are kept as planned (each was checked against the limits and by
-forward kinematics; only ones within 0.1 mrad of their neighbour are dropped); toppra gives the fastest path velocity at each of them, from
-which the times and joint velocities follow. The trajectory starts and ends at rest.
+forward kinematics; only ones within 0.1 mrad of their neighbour are dropped); toppra gives
+the fastest path velocity at each of them, from which the times and joint velocities
+follow. The trajectory starts and ends at rest.
 """
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
+import logging
 
+from dq_planner.config import TimingConfig
+from dq_planner.errors import DqPlannerError, InvalidInputError
 import numpy as np
 import toppra
 import toppra.algorithm
 import toppra.constraint
 import toppra.interpolator
 
-from dq_planner.config import TimingConfig
-from dq_planner.errors import DqPlannerError, InvalidInputError
 
 # Consecutive grid points closer than this [path length] are one point.
 DUPLICATE_DISTANCE = 1e-9
@@ -59,7 +60,7 @@ class TimedTrajectory:
 
 
 def acceleration_limits(dof: int, given: list[float] | np.ndarray, default: float) -> np.ndarray:
-    """Return per-joint acceleration limits: ``given`` if it names every joint, else ``default``."""
+    """Return per-joint acceleration limits: ``given`` (one per joint), or ``default`` if empty."""
     given = np.asarray(given, dtype=float)
     if given.size == 0:
         return np.full(dof, default)

@@ -3,13 +3,13 @@
 """Shared fixtures: real URDFs (shipped and from example-robot-data) and their chains."""
 
 import os
-import sysconfig
 from pathlib import Path
+import sysconfig
 
+from dq_planner import load_chain
 import numpy as np
 import pytest
 
-from dq_planner import load_chain
 
 # Every ROS process of the tests keeps discovery on this machine, in a domain of its own
 # run (set before rclpy is initialised or any node is started).

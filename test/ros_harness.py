@@ -6,28 +6,28 @@ from __future__ import annotations
 
 import itertools
 import os
+from pathlib import Path
 import signal
 import subprocess
 import threading
 import time
 import uuid
-from pathlib import Path
 
-import numpy as np
-import rclpy
-import yaml
+from dq_planner import ros_conversions as conv
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
+import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import GetParameters, SetParameters
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
+import yaml
 
-from dq_planner import ros_conversions as conv
 
 ROOT = Path(__file__).resolve().parents[1]
 NODE_EXE = ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'
@@ -44,7 +44,8 @@ class NodeProcess:
         assert NODE_EXE.exists(), f'{NODE_EXE} is missing: run make setup first'
         params = {}
         if params_file is not None:
-            params = next(iter(yaml.safe_load(params_file.read_text()).values()))['ros__parameters']
+            document = yaml.safe_load(params_file.read_text())
+            params = next(iter(document.values()))['ros__parameters']
         params.update(overrides or {})
         number = next(_count)
         self.params_file = workdir / f'params-{number}.yaml'
@@ -164,7 +165,8 @@ class Client:
     def get_parameter(self, name: str):
         """Return a node parameter's value."""
         response = self.call('get_parameters', GetParameters.Request(names=[name]))
-        return Parameter.from_parameter_msg(ParameterMsg(name=name, value=response.values[0])).value
+        message = ParameterMsg(name=name, value=response.values[0])
+        return Parameter.from_parameter_msg(message).value
 
     def wait_trajectory(self, count: int = 1, timeout: float = WAIT) -> JointTrajectory:
         """Return the ``count``-th trajectory received on joint_trajectory."""

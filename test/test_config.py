@@ -4,10 +4,9 @@
 
 import dataclasses
 
-import pytest
-
 from dq_planner import ConfigError, IkConfig, PlannerConfig, TimingConfig
 from dq_planner.config import describe
+import pytest
 
 
 @pytest.mark.parametrize('cls, field, value, reason', [

@@ -2,14 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """J1, J2, the Jacobians and the joint step against finite differences and Pinocchio."""
 
-import numpy as np
-import pinocchio as pin
-import pytest
-
 from dq_planner import quaternion as quat
 from dq_planner.differential import gamma, gamma_step, hat, j1, j2, tip_twist
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.step import bounded_step, null_space_projection
+import numpy as np
+import pinocchio as pin
+import pytest
+
 
 H = 1e-7  # finite-difference step
 FD_ATOL = 1e-6
@@ -49,7 +49,8 @@ def test_tip_twist_is_j2_step_seen_from_the_tip():
 
 def test_gamma_step_keeps_the_quaternion_hemisphere():
     a = quat.from_rotation_vector(np.array([0.0, 0.0, 0.1]))
-    target = DualQuaternion.from_pose(np.zeros(3), -quat.from_rotation_vector(np.array([0, 0, 0.2])))
+    turned = quat.from_rotation_vector(np.array([0, 0, 0.2]))
+    target = DualQuaternion.from_pose(np.zeros(3), -turned)
     step = gamma_step(np.zeros(3), a, target)
     assert np.linalg.norm(step[3:]) < 0.1
 

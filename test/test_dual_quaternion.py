@@ -2,14 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """DualQuaternion algebra checked against Pinocchio's SE3, log6 and exp6."""
 
+from dq_planner import quaternion as quat
+from dq_planner.dual_quaternion import DualQuaternion
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from dq_planner import quaternion as quat
-from dq_planner.dual_quaternion import DualQuaternion
 
 ATOL = 1e-9
 
@@ -41,7 +41,8 @@ def test_quaternion_conjugate_is_the_inverse(m):
 
 
 def test_combined_conjugate_of_the_notes_is_not_the_inverse():
-    a = DualQuaternion.from_se3(pin.SE3(pin.exp3(np.array([0.3, 0.1, -0.2])), np.array([1, 2, 3.])))
+    m = pin.SE3(pin.exp3(np.array([0.3, 0.1, -0.2])), np.array([1, 2, 3.0]))
+    a = DualQuaternion.from_se3(m)
     product = a * a.combined_conjugate()
     assert not np.allclose(product.dual, 0, atol=1e-3)
 

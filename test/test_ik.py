@@ -2,12 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """One-shot IK: solutions verified by an independent forward kinematics (yourdfpy)."""
 
+from conftest import ARMS, random_targets
+from dq_planner import ConfigError, InvalidInputError, JointLimitError, solve_ik
 import numpy as np
 import pytest
-from conftest import ARMS, random_targets
 from test_robot import yourdfpy_pose
 
-from dq_planner import ConfigError, InvalidInputError, JointLimitError, solve_ik
 
 # Generous budget: these tests check answers, not speed (speed is in bench/).
 TIMEOUT = 0.05

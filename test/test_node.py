@@ -2,19 +2,18 @@
 # SPDX-License-Identifier: Apache-2.0
 """The node over real DDS: a real node process, a real rclpy client, answers checked by FK."""
 
-import signal
 import time
 
-import numpy as np
-import pytest
-import yourdfpy
-from conftest import ARMS, URDF_DIR
+from conftest import URDF_DIR
+from dq_planner import ros_conversions as conv
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
-from ros_harness import ROOT, NodeProcess, stamped
+import numpy as np
+import pytest
+from ros_harness import NodeProcess, ROOT, stamped
 from test_robot import yourdfpy_pose
+import yourdfpy
 
-from dq_planner import ros_conversions as conv
 
 PANDA_PARAMS = ROOT / 'config/panda.yaml'
 UR5E_PARAMS = ROOT / 'config/ur5e.yaml'
@@ -64,6 +63,16 @@ def panda(panda_node, client_factory):
     assert panda_node.alive(), panda_node.output()
 
 
+def ik_request(target, frame='', **fields):
+    """A ComputeIK request with a budget of 0.5 s: these tests check answers, not speed."""
+    return ComputeIK.Request(target=stamped(target, frame), timeout=0.5, **fields)
+
+
+def duration(msg):
+    """time_from_start [s] of a trajectory's last point."""
+    return conv.duration_to_seconds(msg.points[-1].time_from_start)
+
+
 def tcp_pose(q):
     return yourdfpy_pose(URDF_DIR / 'panda.urdf', PANDA_JOINTS, q, 'panda_link0', 'panda_hand_tcp')
 
@@ -106,7 +115,7 @@ def test_compute_ik_solutions_are_checked_by_forward_kinematics(panda):
     lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf')
     for _ in range(5):
         target = tcp_pose(rng.uniform(lower, upper))
-        response = panda.call('compute_ik', ComputeIK.Request(target=stamped(target, ''), timeout=0.5))
+        response = panda.call('compute_ik', ik_request(target))
         assert response.success and response.error_code.val == PlannerErrorCode.SUCCESS
         assert tuple(response.solution.name) == PANDA_JOINTS
         q = np.array(response.solution.position)
@@ -129,7 +138,6 @@ def test_plan_to_pose_service_returns_a_plan_and_publishes_only_when_asked(panda
                                                          velocity_scaling=0.2, execute=True))
     assert slow.success
     published = panda.wait_trajectory(before + 1)
-    duration = lambda m: m.points[-1].time_from_start.sec + m.points[-1].time_from_start.nanosec * 1e-9  # noqa: E731
     assert duration(published) == pytest.approx(duration(slow.trajectory))
     assert duration(slow.trajectory) > 2.0 * duration(response.trajectory)
 
@@ -164,7 +172,7 @@ def test_services_stay_responsive_while_a_plan_runs(panda):
         time.sleep(0.2)
         started = time.monotonic()
         target = tcp_pose(PANDA_HOME + 0.1)
-        response = panda.call('compute_ik', ComputeIK.Request(target=stamped(target, ''), timeout=0.5))
+        response = panda.call('compute_ik', ik_request(target))
         assert response.success and time.monotonic() - started < 1.0
         assert not slow.done()  # the long plan was still running when IK answered
         while not slow.done():

@@ -6,19 +6,19 @@ import math
 import signal
 import time
 
-import numpy as np
-import pytest
 from conftest import URDF_DIR
+from dq_planner import ros_conversions as conv
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from ros_harness import NodeProcess, stamped
 from sensor_msgs.msg import JointState
-from test_node import PANDA_HOME, PANDA_JOINTS, PANDA_PARAMS, UR5E_PARAMS, tcp_pose
+from test_node import ik_request, PANDA_HOME, PANDA_JOINTS, PANDA_PARAMS, tcp_pose, UR5E_PARAMS
 
-from dq_planner import ros_conversions as conv
 
 REACHABLE = tcp_pose(PANDA_HOME + 0.1)
 
@@ -39,7 +39,7 @@ def client(node, client_factory):
     yield made
     assert node.alive(), node.output()
     made.play_state(PANDA_JOINTS, PANDA_HOME)
-    assert made.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5)).success
+    assert made.call('compute_ik', ik_request(REACHABLE)).success
 
 
 def pose_msg(position, xyzw, frame='panda_link0'):
@@ -76,14 +76,15 @@ def test_bad_ik_targets_get_a_failed_response_with_a_reason(client, target, code
 
 def test_near_unit_quaternion_is_normalised(client):
     scaled = tuple(v * 1.0005 for v in GOOD_XYZW)
-    response = client.call('compute_ik', ComputeIK.Request(target=pose_msg(GOOD_XYZ, scaled), timeout=0.5))
+    request = ComputeIK.Request(target=pose_msg(GOOD_XYZ, scaled), timeout=0.5)
+    response = client.call('compute_ik', request)
     assert response.success, response.message
 
 
 def test_zero_or_negative_timeout_uses_the_default(client):
     for timeout in (0.0, -5.0, math.nan):
-        response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''),
-                                                               timeout=timeout))
+        request = ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=timeout)
+        response = client.call('compute_ik', request)
         assert response.success, response.message
 
 
@@ -101,11 +102,11 @@ def test_a_huge_timeout_is_capped_and_the_response_says_so(client):
 
 def test_bad_seeds_and_start_states(client):
     seed = JointState(name=list(PANDA_JOINTS[:5]), position=[0.0] * 5)
-    response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), seed=seed))
+    response = client.call('compute_ik', ik_request(REACHABLE, seed=seed))
     assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
     assert 'missing chain joints: panda_joint6, panda_joint7' in response.message
     seed = JointState(name=list(PANDA_JOINTS), position=[0.0] * 6)
-    response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), seed=seed))
+    response = client.call('compute_ik', ik_request(REACHABLE, seed=seed))
     assert '7 names but 6 positions' in response.message
     start = conv.joint_state(PANDA_JOINTS, PANDA_HOME)
     start.position[3] = 0.5  # joint 4 must stay below -0.0698
@@ -182,13 +183,14 @@ def test_bad_parameter_values_are_refused_and_the_old_value_stays(client):
 def test_robot_parameters_are_read_only(client, name, value):
     result = client.set_parameters(**{name: value})[0]
     assert not result.successful and 'read-only' in result.reason
-    response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5))
+    response = client.call('compute_ik', ik_request(REACHABLE))
     assert tuple(response.solution.name) == PANDA_JOINTS
 
 
 def test_cartesian_requests_are_bounded(client):
     response = client.call('plan_cartesian_path', PlanCartesianPath.Request(waypoints=[]))
-    assert response.error_code.val == PlannerErrorCode.INVALID_REQUEST and 'empty' in response.message
+    assert response.error_code.val == PlannerErrorCode.INVALID_REQUEST
+    assert 'empty' in response.message
     many = [stamped(REACHABLE, '')] * 201
     response = client.call('plan_cartesian_path', PlanCartesianPath.Request(waypoints=many))
     assert 'more than node.max_waypoints = 200' in response.message
@@ -259,13 +261,13 @@ def test_without_a_description_it_waits_for_the_topic(tmp_path, ros, client_fact
         assert process.wait_for_log('waiting for the robot description on /waiting/robot_descr')
         client = client_factory('/waiting')
         client.wait_ready()
-        response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5))
+        response = client.call('compute_ik', ik_request(REACHABLE))
         assert response.error_code.val == PlannerErrorCode.ROBOT_NOT_READY
         client.publish_description('<robot name="broken"><link name="a"/></robot>')
         assert process.wait_for_log('still waiting for a valid description')
         client.publish_description((URDF_DIR / 'panda.urdf').read_text())
         assert process.wait_for_log('robot loaded from the robot_description topic')
-        response = client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5))
+        response = client.call('compute_ik', ik_request(REACHABLE))
         assert response.success
     finally:
         assert process.stop() == 0
@@ -279,7 +281,7 @@ def test_signals_end_the_node_cleanly_and_it_restarts_at_once(tmp_path, ros, cli
         client = client_factory(namespace)
         client.wait_ready()
         client.play_state(PANDA_JOINTS, PANDA_HOME)
-        assert client.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=0.5)).success
+        assert client.call('compute_ik', ik_request(REACHABLE)).success
         assert process.stop(sig) == 0, process.output()
         assert 'Traceback' not in process.output()
 
@@ -302,7 +304,7 @@ def test_two_robots_side_by_side_without_crosstalk(tmp_path, ros, client_factory
         assert tuple(msg.joint_names) == PANDA_JOINTS
         time.sleep(1.0)
         assert ur.trajectories == []
-        response = ur.call('compute_ik', ComputeIK.Request(target=stamped(REACHABLE, 'base_link'), timeout=0.5))
+        response = ur.call('compute_ik', ik_request(REACHABLE, 'base_link'))
         assert tuple(response.solution.name) == ur_joints
         assert len(panda.trajectories) == 1
     finally:

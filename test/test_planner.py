@@ -2,15 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """The planning loop: paths within limits, along the screw, checked by forward kinematics."""
 
+from conftest import ARMS, random_targets
+from dq_planner import DualQuaternion, JointLimitError, plan_to_pose, PlannerConfig, PlanStatus
+from dq_planner.differential import pose_error
+from dq_planner.planner import MAX_JOINT_STEP
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import ARMS, random_targets
 from test_robot import yourdfpy_pose
-
-from dq_planner import DualQuaternion, JointLimitError, PlannerConfig, PlanStatus, plan_to_pose
-from dq_planner.differential import pose_error
-from dq_planner.planner import MAX_JOINT_STEP
 
 
 def local_goal(chain, q, rng, spread=0.4):

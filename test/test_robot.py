@@ -2,20 +2,20 @@
 # SPDX-License-Identifier: Apache-2.0
 """RobotChain: kinematics against yourdfpy and DH tables, limits, and typed URDF errors."""
 
+from conftest import ARMS
+from dq_planner import load_chain
+from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError, UnknownLinkError,
+                               UnsupportedJointError, UrdfError)
 import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
-from conftest import ARMS
-
-from dq_planner import load_chain
-from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError,
-                               UnknownLinkError, UnsupportedJointError, UrdfError)
 
 
 def yourdfpy_pose(urdf_path, joint_names, q, base, tip):
     """The tip pose in the base frame as yourdfpy computes it (an independent FK)."""
-    robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_collision_scene_graph=False)
+    robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False,
+                               build_collision_scene_graph=False)
     cfg = dict(zip(joint_names, q))
     robot.update_cfg({name: cfg.get(name, 0.0) for name in robot.actuated_joint_names})
     return np.array(robot.get_transform(tip, base))
@@ -68,14 +68,16 @@ def test_shipped_panda_matches_franka_dh_table():
         q = chain.random_configuration(rng)
         joints = modified_dh(q, [0, 0, 0, 0.0825, -0.0825, 0, 0.088],
                              [0.333, 0, 0.316, 0, 0.384, 0, 0],
-                             [0, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2])
+                             [0, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2,
+                              np.pi / 2])
         expected = joints @ modified_dh([0.0], [0], [0.107], [0])
         assert np.allclose(chain.forward_kinematics(q), expected, atol=1e-12)
 
 
 def test_limits_and_names_come_from_the_urdf(panda, chains):
     assert panda.joint_names == tuple(f'panda_joint{i}' for i in range(1, 8))
-    assert np.allclose(panda.lower, [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+    assert np.allclose(panda.lower,
+                       [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
     assert np.allclose(panda.upper, [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
     assert np.allclose(panda.velocity_limits, [2.175] * 4 + [2.61] * 3)
     assert chains['ur5e'].dof == 6

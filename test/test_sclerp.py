@@ -2,16 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """ScLERP against Pinocchio's ``a * exp6(t * log6(a^-1 b))``."""
 
-import numpy as np
-import pinocchio as pin
-import pytest
-from hypothesis import given
-from hypothesis import strategies as st
-
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.sclerp import relative_screw, sclerp, screw_path
-
+from hypothesis import given
+from hypothesis import strategies as st
+import numpy as np
+import pinocchio as pin
+import pytest
 
 
 def _random_placement(seed: int) -> pin.SE3:
