@@ -110,7 +110,27 @@ def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
     # toppra meets the limits up to its solver tolerance; never hand out more than the limit.
     velocities = np.clip(velocities, -velocity, velocity)
     velocities[0] = velocities[-1] = 0.0
-    return TimedTrajectory(times, path, velocities, accelerations)
+    return TimedTrajectory(times, path, monotone_velocities(times, path, velocities),
+                           accelerations)
+
+
+def monotone_velocities(times: np.ndarray, positions: np.ndarray,
+                        velocities: np.ndarray) -> np.ndarray:
+    """Return velocities for which the cubic Hermite between points stays between them.
+
+    joint_trajectory_controller interpolates position and velocity with cubic Hermite
+    segments; with spline velocities those can swing past a point and out of the joint
+    limits. Fritsch-Carlson's conditions prevent it: zero velocity where a joint reverses,
+    the segment's sign, and at most three times the segment's slope. Speeds only shrink.
+    """
+    out = velocities.copy()
+    slopes = np.diff(positions, axis=0) / np.diff(times)[:, None]  # (k-1, dof)
+    before, after = slopes[:-1], slopes[1:]
+    interior = out[1:-1]
+    same_way = (before * after > 0) & (interior * before > 0)
+    bound = 3.0 * np.minimum(np.abs(before), np.abs(after))
+    out[1:-1] = np.where(same_way, np.clip(interior, -bound, bound), 0.0)
+    return out
 
 
 def _spaced(path: np.ndarray) -> np.ndarray:

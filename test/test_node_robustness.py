@@ -82,10 +82,16 @@ def test_near_unit_quaternion_is_normalised(client):
 
 
 def test_zero_or_negative_timeout_uses_the_default(client):
-    for timeout in (0.0, -5.0, math.nan):
-        request = ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=timeout)
-        response = client.call('compute_ik', request)
-        assert response.success, response.message
+    # A literal 0 or -5 s budget would be refused by IkConfig; success shows the default
+    # (made 0.5 s here so that the answer does not depend on the machine's load) applied.
+    assert client.set_parameters(ik__timeout=0.5)[0].successful
+    try:
+        for timeout in (0.0, -5.0, math.nan):
+            request = ComputeIK.Request(target=stamped(REACHABLE, ''), timeout=timeout)
+            response = client.call('compute_ik', request)
+            assert response.success, response.message
+    finally:
+        client.set_parameters(ik__timeout=0.005)
 
 
 def test_a_huge_timeout_is_capped_and_the_response_says_so(client):

@@ -1,0 +1,75 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Cartesian path following: along the screws, partial paths, deviation and jumps."""
+
+from dq_planner import DualQuaternion, PlannerConfig
+from dq_planner.cartesian import plan_cartesian_path
+from dq_planner.sclerp import screw_deviation
+import numpy as np
+import pinocchio as pin
+import pytest
+
+
+def square(panda, side=0.1):
+    start = panda.forward_kinematics(panda.center)
+    corners = []
+    for offset in ([side, 0, 0], [side, side, 0], [0, side, 0], [0, 0, 0]):
+        pose = start.copy()
+        pose[:3, 3] += offset
+        corners.append(pose)
+    return corners
+
+
+def test_a_square_is_followed_closely(panda):
+    corners = square(panda)
+    result = plan_cartesian_path(panda, panda.center, corners)
+    assert result.fraction == 1.0 and result.plan.success, result.message
+    assert result.max_position_deviation < 1e-3
+    path = result.plan.path
+    assert np.all(path >= panda.lower) and np.all(path <= panda.upper)
+    # every tip position lies on the square's edges (pinocchio FK, measured from scratch)
+    model_points = [panda.tip_placement(q).translation for q in path]
+    starts = [panda.forward_kinematics(panda.center)] + corners[:-1]
+    edges = [(a[:3, 3], b[:3, 3]) for a, b in zip(starts, corners)]
+    for point in model_points:
+        distance = min(np.linalg.norm(np.cross(b - a, point - a)) / np.linalg.norm(b - a)
+                       for a, b in edges)
+        assert distance < 1e-3
+    assert np.allclose(path[-1], result.plan.path[-1])
+
+
+def test_an_unreachable_waypoint_returns_the_part_that_can_be_followed(panda):
+    corners = square(panda)
+    far = corners[0].copy()
+    far[:3, 3] += [1.0, 0, 0]
+    result = plan_cartesian_path(panda, panda.center, [corners[0], far])
+    assert not result.plan.success and 0.5 <= result.fraction < 1.0
+    assert 'segment 1' in result.message
+    assert result.max_position_deviation <= PlannerConfig().path_position_tolerance
+    end = panda.forward_kinematics(result.plan.path[-1])
+    assert end[0, 3] > corners[0][0, 3]  # it went part of the way towards the far waypoint
+
+
+def test_tighter_path_tolerance_stops_earlier(panda):
+    corners = square(panda, 0.2)
+    loose = plan_cartesian_path(panda, panda.center, corners)
+    tight = plan_cartesian_path(panda, panda.center, corners,
+                                PlannerConfig(path_position_tolerance=1e-6))
+    assert tight.fraction < loose.fraction
+    assert 'leave the path' in tight.message
+
+
+def test_screw_deviation_against_pinocchio():
+    rng = np.random.default_rng(71)
+    a = pin.SE3(pin.exp3(rng.uniform(-1, 1, 3)), rng.uniform(-1, 1, 3))
+    b = pin.SE3(pin.exp3(rng.uniform(-1, 1, 3)), rng.uniform(-1, 1, 3))
+    screw = pin.log6(a.inverse() * b)
+    on_path = [DualQuaternion.from_se3(a * pin.exp6(t * screw)) for t in (0.0, 0.33, 0.71, 1.0)]
+    distances, angles = screw_deviation(on_path, DualQuaternion.from_se3(a),
+                                        DualQuaternion.from_se3(b))
+    assert np.all(distances < 1e-3) and np.all(angles < 1e-3)
+    shifted = a * pin.exp6(0.5 * screw)
+    shifted.translation = shifted.translation + np.array([0.0, 0.0, 0.01])
+    distance, _ = screw_deviation([DualQuaternion.from_se3(shifted)],
+                                  DualQuaternion.from_se3(a), DualQuaternion.from_se3(b))
+    assert distance[0] == pytest.approx(0.01, abs=2e-3)
