@@ -114,9 +114,9 @@ class IkConfig(_Validated):
                                            ' close', 'rad', 0.0)
     damping: float = setting(1e-6, 'constant part of the Levenberg-Marquardt damping', 'm^2',
                              0.0)
-    error_damping: float = setting(1e-3, 'damping added per squared pose error', '', 0.0,
+    error_damping: float = setting(0.02, 'damping added per squared pose error', '', 0.0,
                                    low_open=False)
-    max_iterations: int = setting(40, 'iterations of one attempt before a restart', '', 0)
+    max_iterations: int = setting(25, 'iterations of one attempt before a restart', '', 0)
     random_seed: int = setting(1, 'seed of the random restarts (same seed, same answers)', '',
                                0, low_open=False)
 

@@ -24,8 +24,10 @@ from dq_planner.step import bounded_step
 import numpy as np
 
 
-# An attempt restarts when its error has not halved within this many iterations.
-PROGRESS_WINDOW = 8
+# An attempt restarts when its error has not halved within this many iterations...
+PROGRESS_WINDOW = 5
+# ... unless it is this close [m + rad]: near a singular solution convergence is only linear.
+CLOSE_ENOUGH_TO_CONTINUE = 1e-3
 
 
 @dataclass
@@ -134,8 +136,9 @@ def _attempt(chain: RobotChain, q: np.ndarray, goal: GoalError, config: IkConfig
             return q, True, iteration, (position_error, orientation_error)
         error = position_error + orientation_error
         history.append(error)
-        if ((len(history) > PROGRESS_WINDOW and error > 0.5 * history[-PROGRESS_WINDOW - 1])
-                or time.perf_counter() >= deadline):
+        stalled = (len(history) > PROGRESS_WINDOW and error > CLOSE_ENOUGH_TO_CONTINUE
+                   and error > 0.5 * history[-PROGRESS_WINDOW - 1])
+        if stalled or time.perf_counter() >= deadline:
             break
         damping = config.damping + config.error_damping * error * error
         q = chain.clip(q + bounded_step(jacobian, twist, lower - q, upper - q, damping))

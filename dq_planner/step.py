@@ -7,14 +7,16 @@
 
 Without bounds and damping this is the seed's ``dq = J^T (J J^T)^-1 twist``; the damping
 keeps it bounded near singularities; the bounds keep every joint inside its limits (and
-each step short) without the stall that clipping an unconstrained step causes. daqp (a
-dual active-set QP solver) solves the 6-8 variable problem in about 15 us. A posture
+each step short) without the stall that clipping an unconstrained step causes. Most steps
+touch no bound and take the unconstrained solution (LAPACK, ~6 us); the others go to daqp
+(a dual active-set QP solver, ~15 us for 6-8 variables). A posture
 step, projected onto the null space of J so that it leaves the tip still, is then added
 as far as the bounds allow; on a redundant arm it moves joints towards mid-range.
 """
 
 import daqp
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 
 # daqp exit flags of 1 and above mean a solution was found.
@@ -36,6 +38,30 @@ def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
             dof > 6).
         posture: optional preferred joint step (dof,); its null-space part is added.
     """
+    step = _unconstrained_step(jacobian, twist, damping)
+    if step is None or np.any(step < lower) or np.any(step > upper):
+        step = _box_step(jacobian, twist, lower, upper, damping)
+    if posture is not None:
+        step = step + _within_box(null_space_projection(jacobian, posture), step, lower, upper)
+    return step
+
+
+def _unconstrained_step(jacobian: np.ndarray, twist: np.ndarray,
+                        damping: float) -> np.ndarray | None:
+    """Return ``J^T (J J^T + damping I)^-1 twist``, or None if LAPACK's Cholesky fails.
+
+    When it lies inside the box it is the optimum of the bounded problem too (convex), so
+    most steps need no QP; LAPACK's dposv is three times faster than numpy's solve here.
+    """
+    gram = jacobian @ jacobian.T
+    gram.flat[::gram.shape[0] + 1] += damping
+    _, solution, info = dposv(gram, twist)
+    return jacobian.T @ solution if info == 0 else None
+
+
+def _box_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+              damping: float) -> np.ndarray:
+    """Return the damped least-squares step within ``lower <= dq <= upper`` (daqp)."""
     n = jacobian.shape[1]
     hessian = jacobian.T @ jacobian
     hessian.flat[::n + 1] += damping
@@ -47,10 +73,7 @@ def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
     if flag < _DAQP_SOLVED:
         # Not seen in practice (the box is never empty); fall back to the clipped step.
         step = np.clip(np.linalg.lstsq(hessian, -gradient, rcond=None)[0], lower, upper)
-    step = np.asarray(step)
-    if posture is not None:
-        step = step + _within_box(null_space_projection(jacobian, posture), step, lower, upper)
-    return step
+    return np.asarray(step)
 
 
 def _within_box(motion: np.ndarray, step: np.ndarray, lower: np.ndarray,

@@ -1,0 +1,77 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Shared pieces of the benchmarks: the robots, statistics and the result tables."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+import platform
+import sysconfig
+import time
+
+import numpy as np
+
+from dq_planner import load_chain, RobotChain
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / 'bench' / 'results'
+ERD = Path(sysconfig.get_paths()['purelib']) / 'cmeel.prefix/share/example-robot-data/robots'
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A benchmark arm: URDF file, chain links and a home pose away from singularities."""
+
+    name: str
+    urdf: Path
+    base: str
+    tip: str
+    home: tuple[float, ...] | None = None  # None: the middle of the limits
+
+    def chain(self) -> RobotChain:
+        """Load the chain."""
+        return load_chain(self.urdf, self.base, self.tip)
+
+
+ROBOTS = (
+    Robot('panda', ROOT / 'urdf/panda.urdf', 'panda_link0', 'panda_hand_tcp'),
+    Robot('ur5e', ROOT / 'urdf/ur5e.urdf', 'base_link', 'tool0',
+          (0.0, -1.2, 1.6, -1.9, -1.57, 0.0)),
+    Robot('ur5 (example-robot-data)', ERD / 'ur_description/urdf/ur5_robot.urdf', 'base_link',
+          'tool0', (0.0, -1.2, 1.6, -1.9, -1.57, 0.0)),
+)
+
+
+def stats_ms(seconds: list[float]) -> tuple[float, float, float]:
+    """Return (mean, median, 95th percentile) in milliseconds."""
+    ms = 1e3 * np.asarray(seconds)
+    return float(ms.mean()), float(np.median(ms)), float(np.percentile(ms, 95))
+
+
+def timed(function, *args, **kwargs):
+    """Return (result, seconds) of one call."""
+    started = time.perf_counter()
+    result = function(*args, **kwargs)
+    return result, time.perf_counter() - started
+
+
+def write_table(name: str, title: str, header: list[str], rows: list[list], notes: str) -> str:
+    """Print a Markdown table and write it to bench/results/NAME.md; return the text."""
+    lines = [f'## {title}', '', f'_{time.strftime("%Y-%m-%d %H:%M")} UTC, '
+             f'{platform.machine()}, {platform.python_implementation()} '
+             f'{platform.python_version()}_', '',
+             '| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    for row in rows:
+        lines.append('| ' + ' | '.join(_cell(v) for v in row) + ' |')
+    text = '\n'.join(lines + ['', notes.strip(), ''])
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f'{name}.md').write_text(text)
+    print(text)
+    return text
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return f'{value:.3g}' if abs(value) < 1000 else f'{value:.0f}'
+    return str(value)

@@ -1,0 +1,122 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""One-shot IK against TRAC-IK and a Pinocchio damped-least-squares loop, same targets.
+
+TRAC-IK's benchmark convention: targets are the tip poses of random configurations within
+the limits, every solve starts from the middle of the limits, a 5 ms budget, tolerance
+1e-5. A solution counts only if forward kinematics confirms it and it is within the
+limits. Usage: python bench/ik_benchmark.py [--targets N] [--seed S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+from common import Robot, ROBOTS, stats_ms, timed, write_table
+import numpy as np
+import pinocchio as pin
+from trac_ik.trac_ik import TracIK
+
+from dq_planner import DualQuaternion, RobotChain, solve_ik
+from dq_planner.differential import pose_error
+
+TIMEOUT = 0.005  # [s]
+TOLERANCE = 1e-5  # [m] and [rad]
+# TRAC-IK's epsilon bounds each twist component; allow its norm over three components.
+PEER_TOLERANCE = np.sqrt(3) * TOLERANCE
+
+
+def dls_baseline(chain: RobotChain, target: np.ndarray, seed: np.ndarray,
+                 rng: np.random.Generator) -> np.ndarray | None:
+    """Pinocchio's IK example (log6 error, damped least squares, clipping) with restarts."""
+    model, data, frame = chain._model, chain._data, chain._tip
+    goal = pin.SE3(target)
+    deadline = time.perf_counter() + TIMEOUT
+    q = seed.copy()
+    while time.perf_counter() < deadline:
+        for _ in range(100):
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacement(model, data, frame)
+            error = data.oMf[frame].actInv(goal)  # the goal seen from the tip, iMd
+            err = pin.log6(error).vector
+            if np.linalg.norm(err[:3]) < TOLERANCE and np.linalg.norm(err[3:]) < TOLERANCE:
+                return q
+            jacobian = -pin.Jlog6(error.inverse()) @ pin.getFrameJacobian(
+                model, data, frame, pin.LOCAL)
+            step = -jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + 1e-12 * np.eye(6), err)
+            q = chain.clip(pin.integrate(model, q, 0.8 * step))
+            if time.perf_counter() >= deadline:
+                return None
+        q = chain.random_configuration(rng)
+    return None
+
+
+def run_robot(robot: Robot, count: int, seed: int) -> list[list]:
+    """Return the table rows of one robot."""
+    chain = robot.chain()
+    rng = np.random.default_rng(seed)
+    targets = [chain.forward_kinematics(chain.random_configuration(rng)) for _ in range(count)]
+    seed_q = chain.center
+    with tempfile.NamedTemporaryFile('w', suffix='.urdf') as urdf:
+        urdf.write(robot.urdf.read_text())
+        urdf.flush()
+        tracik = TracIK(robot.base, robot.tip, urdf.name, timeout=TIMEOUT, epsilon=TOLERANCE,
+                        solver_type='Speed')
+    # pytracik reads <safety_controller> soft limits as 0: give it the real limits.
+    finite = np.isfinite(chain.lower)
+    tracik.joint_limits = (np.where(finite, chain.lower, -1e9), np.where(finite, chain.upper, 1e9))
+    baseline_rng = np.random.default_rng(seed + 1)
+    solvers = {
+        'dq_planner': lambda t: _ours(chain, t, seed_q),
+        'TRAC-IK (speed)': lambda t: tracik.ik(t[:3, 3], t[:3, :3], seed_q),
+        'Pinocchio DLS + restarts': lambda t: dls_baseline(chain, t, seed_q, baseline_rng),
+    }
+    tolerance = {'dq_planner': TOLERANCE, 'TRAC-IK (speed)': PEER_TOLERANCE,
+                 'Pinocchio DLS + restarts': TOLERANCE}
+    measured = {}
+    for name, solve in solvers.items():
+        times, solved, violations = [], 0, 0
+        for target in targets:
+            q, seconds = timed(solve, target)
+            times.append(seconds)
+            if q is None:
+                continue
+            q = np.asarray(q, dtype=float)
+            violations += int(np.any(q < chain.lower - 1e-12) or np.any(q > chain.upper + 1e-12))
+            errors = pose_error(chain.tip_pose(q), DualQuaternion.from_matrix(target))
+            solved += int(max(errors) <= tolerance[name])
+        measured[name] = (solved / count, *stats_ms(times), violations)
+    reference = measured['TRAC-IK (speed)']
+    return [[robot.name, f'{chain.dof}', name, f'{100 * m[0]:.1f} %', m[1], m[2], m[3], m[4],
+             f'{m[0] / reference[0]:.3f}', f'{m[2] / reference[2]:.2f}']
+            for name, m in measured.items()]
+
+
+def _ours(chain: RobotChain, target: np.ndarray, seed: np.ndarray) -> np.ndarray | None:
+    result = solve_ik(chain, target, seed, timeout=TIMEOUT)
+    return result.q if result.success else None
+
+
+def main() -> None:
+    """Run every robot and write bench/results/ik.md."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--targets', type=int, default=1000)
+    parser.add_argument('--seed', type=int, default=2026)
+    options = parser.parse_args()
+    rows = []
+    for robot in ROBOTS:
+        rows += run_robot(robot, options.targets, options.seed)
+    write_table('ik', f'One-shot IK, {options.targets} targets per robot', [
+        'robot', 'joints', 'solver', 'success', 'mean [ms]', 'median [ms]', 'p95 [ms]',
+        'limit violations', 'success / TRAC-IK', 'median / TRAC-IK'], rows, f'''
+Targets: tip poses of random configurations within the limits (seed {options.seed}); every
+solve starts at the middle of the limits; budget {TIMEOUT * 1e3:g} ms; tolerance
+{TOLERANCE:g} m and rad, checked by forward kinematics (TRAC-IK's epsilon bounds each twist
+component, so its solutions are accepted within {PEER_TOLERANCE:.2g}). Times include failed
+solves. TRAC-IK runs two threads per solve on a 2-core machine: run this benchmark alone.''')
+
+
+if __name__ == '__main__':
+    main()
