@@ -83,7 +83,7 @@ class PlannerConfig(_Validated):
                                       'rad', 0.0)
     damping: float = setting(1e-4, 'damping l^2 of J^T (J J^T + l^2 I)^-1 near singularities',
                              'm^2', 0.0)
-    posture_gain: float = setting(0.1, 'gain of the null-space pull towards the middle of the '
+    posture_gain: float = setting(0.5, 'gain of the null-space pull towards the middle of the '
                                   'joint limits (0: off)', '', 0.0, 1.0, low_open=False)
     position_tolerance: float = setting(1e-4, 'goal reached when the tip is this close', 'm', 0.0)
     orientation_tolerance: float = setting(1e-3, 'goal reached when the tip rotation is this '

@@ -1,0 +1,230 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Bounded stress test of a running node: concurrent compute_ik clients and a goal burst.
+
+Starts dq_planner_node on the Panda (its own ROS_DOMAIN_ID, localhost discovery), runs
+CLIENTS client processes that each send their share of REQUESTS compute_ik calls
+(random reachable targets, one outstanding call per client), then publishes a burst of
+goals; reports calls per second, latency percentiles, failures, unanswered calls and the
+node's resident memory before and after. Every loop is bounded in count and time.
+Usage: python bench/stress.py [--requests N] [--clients K]
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import os
+from pathlib import Path
+import signal
+import subprocess
+import tempfile
+import time
+
+from common import ROOT, write_table
+import numpy as np
+import psutil
+
+CALL_TIMEOUT = 5.0  # [s] after which a call counts as unanswered
+WARMUP = 200  # calls before the first memory reading
+
+
+def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None:
+    """Send ``count`` compute_ik calls one after another; put (latencies, failures, lost)."""
+    import rclpy
+    from dq_planner_interfaces.srv import ComputeIK
+
+    from dq_planner import load_chain, ros_conversions as conv
+    rclpy.init()
+    node = rclpy.create_node(f'stress_client_{index}')
+    client = node.create_client(ComputeIK, 'compute_ik')
+    chain = load_chain(ROOT / 'urdf/panda.urdf', 'panda_link0', 'panda_hand_tcp')
+    rng = np.random.default_rng(index)
+    client.wait_for_service(timeout_sec=20.0)
+    # wait_for_service sees the request side only; a reply sent before the server's reply
+    # writer matched this new client is dropped (the DDS discovery race of
+    # ros2/rmw_cyclonedds#74). Let discovery settle before the first call.
+    time.sleep(0.5)
+    latencies, failures, lost = [], 0, 0
+    for _ in range(count):
+        request = ComputeIK.Request()
+        request.target.pose = conv.matrix_to_pose(
+            chain.forward_kinematics(chain.random_configuration(rng)))
+        started = time.perf_counter()
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=CALL_TIMEOUT)
+        if not future.done():
+            lost += 1
+            client.remove_pending_request(future)
+            continue
+        latencies.append(time.perf_counter() - started)
+        failures += 0 if future.result().success else 1
+    queue.put((latencies, failures, lost))
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def trigger_server() -> None:
+    """A do-nothing std_srvs/Trigger service: the floor of an rclpy round trip here."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from std_srvs.srv import Trigger
+    rclpy.init()
+    node = rclpy.create_node('stress_trigger')
+    node.create_service(Trigger, 'trigger', lambda request, response: response)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    rclpy.try_shutdown()
+
+
+def sequential_latency(service: str, count: int) -> np.ndarray:
+    """Return the round trips [ms] of ``count`` calls, one at a time, to a service."""
+    import rclpy
+    from dq_planner_interfaces.srv import ComputeIK
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import Trigger
+
+    from dq_planner import load_chain, ros_conversions as conv
+    rclpy.init()
+    node = rclpy.create_node('stress_sequential')
+    kind = Trigger if service == 'trigger' else ComputeIK
+    client = node.create_client(kind, service)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    client.wait_for_service(timeout_sec=20.0)
+    chain = load_chain(ROOT / 'urdf/panda.urdf', 'panda_link0', 'panda_hand_tcp')
+    rng = np.random.default_rng(7)
+    latencies = []
+    for _ in range(count):
+        request = kind.Request()
+        if kind is ComputeIK:
+            request.target.pose = conv.matrix_to_pose(
+                chain.forward_kinematics(chain.random_configuration(rng)))
+        started = time.perf_counter()
+        future = client.call_async(request)
+        executor.spin_until_future_complete(future, timeout_sec=CALL_TIMEOUT)
+        latencies.append(time.perf_counter() - started)
+    node.destroy_node()
+    rclpy.shutdown()
+    return 1e3 * np.array(latencies)
+
+
+def run_clients(clients: int, total: int) -> tuple[list[float], int, int, float]:
+    """Return (latencies, failures, unanswered, wall time) of one concurrent round."""
+    context = multiprocessing.get_context('spawn')
+    queue = context.Queue()
+    share = total // clients
+    processes = [context.Process(target=client_process, args=(i, share, queue))
+                 for i in range(clients)]
+    started = time.perf_counter()
+    for process in processes:
+        process.start()
+    results = [queue.get(timeout=600) for _ in processes]
+    wall = time.perf_counter() - started
+    for process in processes:
+        process.join(timeout=30)
+    latencies = [x for r in results for x in r[0]]
+    return latencies, sum(r[1] for r in results), sum(r[2] for r in results), wall
+
+
+def goal_burst(count: int) -> int:
+    """Publish ``count`` goals at once (with a joint state); return trajectories received."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from trajectory_msgs.msg import JointTrajectory
+
+    from dq_planner import load_chain, ros_conversions as conv
+    rclpy.init()
+    node = rclpy.create_node('stress_goals')
+    chain = load_chain(ROOT / 'urdf/panda.urdf', 'panda_link0', 'panda_hand_tcp')
+    received = []
+    node.create_subscription(JointTrajectory, 'joint_trajectory', received.append, 100)
+    state = node.create_publisher(conv.JointState, 'joint_states', 10)
+    goals = node.create_publisher(PoseStamped, 'goal_pose', 100)
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        state.publish(conv.joint_state(chain.joint_names, chain.center))
+        rclpy.spin_once(node, timeout_sec=0.02)
+    rng = np.random.default_rng(99)
+    for _ in range(count):
+        goal = chain.forward_kinematics(np.clip(chain.center + rng.uniform(-0.3, 0.3, 7),
+                                                chain.lower, chain.upper))
+        goals.publish(PoseStamped(pose=conv.matrix_to_pose(goal)))
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end:
+        state.publish(conv.joint_state(chain.joint_names, chain.center))
+        rclpy.spin_once(node, timeout_sec=0.02)
+    node.destroy_node()
+    rclpy.shutdown()
+    return len(received)
+
+
+def _in_process(context, function, *args):
+    """Run ``function(*args)`` in a fresh process (rclpy is initialised once per process)."""
+    with context.Pool(1) as pool:
+        return pool.apply(function, args)
+
+
+def main() -> None:
+    """Run the stress rounds against a fresh node and write bench/results/stress.md."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--requests', type=int, default=10000)
+    parser.add_argument('--clients', type=int, default=4)
+    parser.add_argument('--goals', type=int, default=50)
+    options = parser.parse_args()
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    log = tempfile.NamedTemporaryFile('w', suffix='.log', delete=False)
+    node = subprocess.Popen([str(ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'),
+                             '--ros-args', '--params-file', str(ROOT / 'config/panda.yaml')],
+                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    context = multiprocessing.get_context('spawn')
+    trigger = context.Process(target=trigger_server)
+    trigger.start()
+    try:
+        process = psutil.Process(node.pid)
+        run_clients(1, WARMUP)
+        floor = _in_process(context, sequential_latency, 'trigger', 300)
+        single = _in_process(context, sequential_latency, 'compute_ik', 300)
+        before = process.memory_info().rss
+        latencies, failures, lost, wall = run_clients(options.clients, options.requests)
+        after = process.memory_info().rss
+        trajectories = goal_burst(options.goals)
+        alive = node.poll() is None
+    finally:
+        trigger.terminate()
+        trigger.join(timeout=10)
+        node.send_signal(signal.SIGINT)
+        code = node.wait(timeout=20)
+    write_table('latency', 'Single-client round trip against an empty rclpy service', [
+        'service', 'calls', 'p50 [ms]', 'p90 [ms]', 'p99 [ms]', 'p50 / Trigger'], [
+        ['std_srvs/Trigger (does nothing)', len(floor), *np.percentile(floor, [50, 90, 99]),
+         '1.00'],
+        ['compute_ik (random reachable Panda targets)', len(single),
+         *np.percentile(single, [50, 90, 99]),
+         f'{np.percentile(single, 50) / np.percentile(floor, 50):.2f}']], '''
+Both measured in this run, one call at a time from one client process (rclpy and Fast DDS
+from PyPI, localhost discovery). The Trigger service is the floor of an rclpy round trip on
+this machine; compute_ik adds the IK solve (about 1 ms in-process, see ik.md).''')
+    ms = 1e3 * np.array(latencies)
+    rows = [[options.requests, options.clients, f'{len(latencies) / wall:.0f}',
+             float(np.percentile(ms, 50)), float(np.percentile(ms, 99)), failures, lost,
+             f'{before / 2**20:.1f}', f'{after / 2**20:.1f}',
+             f'{(after - before) / 2**20:+.1f}', f'{options.goals} -> {trajectories}',
+             'yes' if alive else 'NO', code]]
+    write_table('stress', 'Stress: concurrent compute_ik clients and a goal burst', [
+        'requests', 'client processes', 'calls/s', 'p50 [ms]', 'p99 [ms]', 'failed', 'unanswered',
+        'RSS before [MiB]', 'RSS after [MiB]', 'growth [MiB]', 'goal burst -> published',
+        'node alive', 'exit code (SIGINT)'], rows, f'''
+Targets: random reachable Panda poses (5 ms IK budget, the node's default), one
+outstanding call per client process; latency is the client's round trip. Memory: the node's
+resident set after a {WARMUP}-call warm-up and after the run. The goal burst publishes
+{options.goals} goals at once: a newer goal pre-empts the one being planned, so few
+trajectories are expected, and each is the plan for a goal that was newest when it began.
+Node log: {Path(log.name)}''')
+
+
+if __name__ == '__main__':
+    main()
