@@ -29,6 +29,7 @@ setup(
         'console_scripts': [
             f'dq_planner_node = {PACKAGE}.node:main',
             f'dq_planner_demo = {PACKAGE}.demo:main',
+            f'dq_planner_plot = {PACKAGE}.plot:main',
         ],
     },
 )

@@ -10,9 +10,9 @@ import platform
 import sysconfig
 import time
 
+from dq_planner import load_chain, RobotChain
 import numpy as np
 
-from dq_planner import load_chain, RobotChain
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / 'bench' / 'results'

@@ -11,16 +11,17 @@ limits. Usage: python bench/ik_benchmark.py [--targets N] [--seed S]
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import tempfile
 import time
 
-from common import Robot, ROBOTS, stats_ms, timed, write_table
+from common import RESULTS, Robot, ROBOTS, stats_ms, timed, write_table
+from dq_planner import DualQuaternion, RobotChain, solve_ik
+from dq_planner.differential import pose_error
 import numpy as np
 import pinocchio as pin
 from trac_ik.trac_ik import TracIK
 
-from dq_planner import DualQuaternion, RobotChain, solve_ik
-from dq_planner.differential import pose_error
 
 TIMEOUT = 0.005  # [s]
 TOLERANCE = 1e-5  # [m] and [rad]
@@ -94,6 +95,32 @@ def run_robot(robot: Robot, count: int, seed: int) -> list[list]:
             for name, m in measured.items()]
 
 
+def plot_rows(rows: list[list], output: Path) -> None:
+    """Write bar charts of success rate and median time per solver and robot."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    robots = list(dict.fromkeys(row[0] for row in rows))
+    solvers = list(dict.fromkeys(row[2] for row in rows))
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4))
+    width = 0.8 / len(solvers)
+    for k, solver in enumerate(solvers):
+        mine = [next(r for r in rows if r[0] == robot and r[2] == solver) for robot in robots]
+        x = np.arange(len(robots)) + k * width
+        axes[0].bar(x, [float(r[3].rstrip(' %')) for r in mine], width, label=solver)
+        axes[1].bar(x, [r[5] for r in mine], width, label=solver)
+    for axis, label in zip(axes, ('success within 5 ms [%]', 'median time per solve [ms]')):
+        axis.set_xticks(np.arange(len(robots)) + 0.4 - width / 2, robots, fontsize=8)
+        axis.set_ylabel(label)
+        axis.grid(axis='y', alpha=0.3)
+    axes[0].set_ylim(0, 100)
+    axes[0].legend(fontsize=8, loc='lower left')
+    figure.suptitle('One-shot IK, TRAC-IK benchmark convention (bench/results/ik.md)')
+    figure.tight_layout()
+    figure.savefig(output, dpi=100)
+    plt.close(figure)
+
+
 def _ours(chain: RobotChain, target: np.ndarray, seed: np.ndarray) -> np.ndarray | None:
     result = solve_ik(chain, target, seed, timeout=TIMEOUT)
     return result.q if result.success else None
@@ -108,14 +135,15 @@ def main() -> None:
     rows = []
     for robot in ROBOTS:
         rows += run_robot(robot, options.targets, options.seed)
+    plot_rows(rows, RESULTS / 'ik.png')
     write_table('ik', f'One-shot IK, {options.targets} targets per robot', [
         'robot', 'joints', 'solver', 'success', 'mean [ms]', 'median [ms]', 'p95 [ms]',
-        'limit violations', 'success / TRAC-IK', 'median / TRAC-IK'], rows, f'''
+        'limit violations', 'success / TRAC-IK', 'median / TRAC-IK'], rows, f"""
 Targets: tip poses of random configurations within the limits (seed {options.seed}); every
 solve starts at the middle of the limits; budget {TIMEOUT * 1e3:g} ms; tolerance
 {TOLERANCE:g} m and rad, checked by forward kinematics (TRAC-IK's epsilon bounds each twist
 component, so its solutions are accepted within {PEER_TOLERANCE:.2g}). Times include failed
-solves. TRAC-IK runs two threads per solve on a 2-core machine: run this benchmark alone.''')
+solves. TRAC-IK runs two threads per solve on a 2-core machine: run this benchmark alone.""")
 
 
 if __name__ == '__main__':

@@ -13,13 +13,13 @@ from __future__ import annotations
 import argparse
 
 from common import Robot, ROBOTS, stats_ms, timed, write_table
-import numpy as np
-
 from dq_planner import DualQuaternion, plan_to_pose, PlannerConfig, RobotChain
 from dq_planner.cartesian import plan_cartesian_path
 from dq_planner.differential import gamma_step, j2, pose_error
 from dq_planner.sclerp import sclerp, screw_deviation
 from dq_planner.timing import time_parametrize
+import numpy as np
+
 
 ACCELERATION = 5.0  # [rad/s^2] for the trajectory durations
 
@@ -143,20 +143,20 @@ def main() -> None:
     write_table('planning', f'Point-to-point planning, {options.goals} goals per robot', [
         'robot', 'planner', 'success', 'median [ms]', 'p95 [ms]', 'deviation median [mm]',
         'deviation p95 [mm]', 'rotation dev. p95 [mrad]', 'trajectory median [s]',
-        'success / notes loop'], rows, f'''
+        'success / notes loop'], rows, f"""
 Goals: tip poses of random configurations within the limits (seed {options.seed}), from
 the home pose (Panda: middle of the limits; UR: elbow bent). Deviation: largest distance of
 the tip poses along a successful plan from the ideal screw from start to goal. Trajectory:
-duration after TOPP-RA timing at the URDF velocity limits and {ACCELERATION:g} rad/s^2.''')
-    rows = [row for robot in ROBOTS[:2] for row in cartesian_rows(robot, options.paths,
-                                                                   options.seed)]
+duration after TOPP-RA timing at the URDF velocity limits and {ACCELERATION:g} rad/s^2.""")
+    shipped = ROBOTS[:2]
+    rows = [row for robot in shipped for row in cartesian_rows(robot, options.paths, options.seed)]
     write_table('cartesian', f'Cartesian path following, {options.paths} paths per shape', [
         'robot', 'path', 'complete', 'mean fraction', 'max deviation [mm]',
-        'max rotation dev. [mrad]', 'median [ms]', 'p95 [ms]'], rows, '''
+        'max rotation dev. [mrad]', 'median [ms]', 'p95 [ms]'], rows, """
 Lines: 0.2 m in a random direction from the home pose. Arcs: half a circle of 0.1 m radius
 about a vertical axis through 6 waypoints, the tool turning with the arc. Deviation: from
 the ideal screw path between waypoints, over the achieved part; it is bounded by
-planner.path_position_tolerance (5 mm) and planner.path_orientation_tolerance (50 mrad).''')
+planner.path_position_tolerance (5 mm) and planner.path_orientation_tolerance (50 mrad).""")
 
 
 if __name__ == '__main__':

@@ -25,19 +25,23 @@ from common import ROOT, write_table
 import numpy as np
 import psutil
 
+
 CALL_TIMEOUT = 5.0  # [s] after which a call counts as unanswered
 WARMUP = 200  # calls before the first memory reading
 
 
 def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None:
     """Send ``count`` compute_ik calls one after another; put (latencies, failures, lost)."""
-    import rclpy
+    from dq_planner import load_chain
+    from dq_planner import ros_conversions as conv
     from dq_planner_interfaces.srv import ComputeIK
-
-    from dq_planner import load_chain, ros_conversions as conv
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     rclpy.init()
     node = rclpy.create_node(f'stress_client_{index}')
     client = node.create_client(ComputeIK, 'compute_ik')
+    executor = SingleThreadedExecutor()  # one executor for all calls: cheap for the client
+    executor.add_node(node)
     chain = load_chain(ROOT / 'urdf/panda.urdf', 'panda_link0', 'panda_hand_tcp')
     rng = np.random.default_rng(index)
     client.wait_for_service(timeout_sec=20.0)
@@ -52,7 +56,7 @@ def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None
             chain.forward_kinematics(chain.random_configuration(rng)))
         started = time.perf_counter()
         future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=CALL_TIMEOUT)
+        executor.spin_until_future_complete(future, timeout_sec=CALL_TIMEOUT)
         if not future.done():
             lost += 1
             client.remove_pending_request(future)
@@ -81,12 +85,12 @@ def trigger_server() -> None:
 
 def sequential_latency(service: str, count: int) -> np.ndarray:
     """Return the round trips [ms] of ``count`` calls, one at a time, to a service."""
-    import rclpy
+    from dq_planner import load_chain
+    from dq_planner import ros_conversions as conv
     from dq_planner_interfaces.srv import ComputeIK
+    import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import Trigger
-
-    from dq_planner import load_chain, ros_conversions as conv
     rclpy.init()
     node = rclpy.create_node('stress_sequential')
     kind = Trigger if service == 'trigger' else ComputeIK
@@ -131,11 +135,11 @@ def run_clients(clients: int, total: int) -> tuple[list[float], int, int, float]
 
 def goal_burst(count: int) -> int:
     """Publish ``count`` goals at once (with a joint state); return trajectories received."""
-    import rclpy
+    from dq_planner import load_chain
+    from dq_planner import ros_conversions as conv
     from geometry_msgs.msg import PoseStamped
+    import rclpy
     from trajectory_msgs.msg import JointTrajectory
-
-    from dq_planner import load_chain, ros_conversions as conv
     rclpy.init()
     node = rclpy.create_node('stress_goals')
     chain = load_chain(ROOT / 'urdf/panda.urdf', 'panda_link0', 'panda_hand_tcp')
@@ -173,6 +177,7 @@ def main() -> None:
     parser.add_argument('--requests', type=int, default=10000)
     parser.add_argument('--clients', type=int, default=4)
     parser.add_argument('--goals', type=int, default=50)
+    parser.add_argument('--rounds', type=int, default=10)
     options = parser.parse_args()
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
@@ -189,7 +194,17 @@ def main() -> None:
         floor = _in_process(context, sequential_latency, 'trigger', 300)
         single = _in_process(context, sequential_latency, 'compute_ik', 300)
         before = process.memory_info().rss
-        latencies, failures, lost, wall = run_clients(options.clients, options.requests)
+        latencies, failures, lost, wall = [], 0, 0, 0.0
+        # Fresh client processes per round: an rclpy client slows down over thousands of
+        # calls through one executor (its task bookkeeping grows), which would measure the
+        # client instead of the node. The node runs through all rounds.
+        for _ in range(options.rounds):
+            round_latencies, round_failures, round_lost, round_wall = run_clients(
+                options.clients, options.requests // options.rounds)
+            latencies += round_latencies
+            failures += round_failures
+            lost += round_lost
+            wall += round_wall
         after = process.memory_info().rss
         trajectories = goal_burst(options.goals)
         alive = node.poll() is None
@@ -204,10 +219,10 @@ def main() -> None:
          '1.00'],
         ['compute_ik (random reachable Panda targets)', len(single),
          *np.percentile(single, [50, 90, 99]),
-         f'{np.percentile(single, 50) / np.percentile(floor, 50):.2f}']], '''
+         f'{np.percentile(single, 50) / np.percentile(floor, 50):.2f}']], """
 Both measured in this run, one call at a time from one client process (rclpy and Fast DDS
 from PyPI, localhost discovery). The Trigger service is the floor of an rclpy round trip on
-this machine; compute_ik adds the IK solve (about 1 ms in-process, see ik.md).''')
+this machine; compute_ik adds the IK solve (about 1 ms in-process, see ik.md).""")
     ms = 1e3 * np.array(latencies)
     rows = [[options.requests, options.clients, f'{len(latencies) / wall:.0f}',
              float(np.percentile(ms, 50)), float(np.percentile(ms, 99)), failures, lost,
@@ -217,13 +232,16 @@ this machine; compute_ik adds the IK solve (about 1 ms in-process, see ik.md).''
     write_table('stress', 'Stress: concurrent compute_ik clients and a goal burst', [
         'requests', 'client processes', 'calls/s', 'p50 [ms]', 'p99 [ms]', 'failed', 'unanswered',
         'RSS before [MiB]', 'RSS after [MiB]', 'growth [MiB]', 'goal burst -> published',
-        'node alive', 'exit code (SIGINT)'], rows, f'''
+        'node alive', 'exit code (SIGINT)'], rows, f"""
 Targets: random reachable Panda poses (5 ms IK budget, the node's default), one
-outstanding call per client process; latency is the client's round trip. Memory: the node's
-resident set after a {WARMUP}-call warm-up and after the run. The goal burst publishes
-{options.goals} goals at once: a newer goal pre-empts the one being planned, so few
-trajectories are expected, and each is the plan for a goal that was newest when it began.
-Node log: {Path(log.name)}''')
+outstanding call per client process, in {options.rounds} rounds of fresh client processes
+against the same node; latency is the client's round trip; calls/s counts the rounds'
+wall time including client start-up. "failed" are IK answers without a solution in the
+5 ms budget (the 4 clients load the 2 cores too), "unanswered" calls got no response.
+Memory: the node's resident set after a {WARMUP}-call warm-up and after the run. The goal
+burst publishes {options.goals} goals at once: a newer goal pre-empts the one being planned,
+so few trajectories are expected, each the plan of a goal that was newest when it began.
+Node log: {Path(log.name)}""")
 
 
 if __name__ == '__main__':

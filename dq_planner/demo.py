@@ -19,7 +19,8 @@ from dq_planner import quaternion as quat
 from dq_planner import ros_conversions as conv
 from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.robot import load_chain, RobotChain
+from dq_planner.params_file import chain_from_params_file
+from dq_planner.robot import RobotChain
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanToPose
 from geometry_msgs.msg import PoseStamped
@@ -28,19 +29,9 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
-import yaml
 
 
 WAIT = 30.0  # [s] for the node's services and each answer
-
-
-def _chain_from_params(params_file: Path) -> RobotChain:
-    """Load the robot the node's params file names (urdf_path relative to the file's package)."""
-    params = next(iter(yaml.safe_load(params_file.read_text()).values()))['ros__parameters']
-    urdf = Path(params['urdf_path'])
-    if not urdf.is_absolute():
-        urdf = params_file.resolve().parents[1] / urdf
-    return load_chain(urdf, params['base_link'], params['tip_link'])
 
 
 def _home(chain: RobotChain) -> np.ndarray:
@@ -118,7 +109,7 @@ def _summarise_trajectory(chain: RobotChain, msg: JointTrajectory, goal: np.ndar
 
 def run(params_file: Path) -> bool:
     """Run the demonstration against a node already started with ``params_file``."""
-    chain = _chain_from_params(params_file)
+    chain, _ = chain_from_params_file(params_file)
     client = DemoClient(chain, _home(chain))
     ok = True
     print(f'robot: {chain.dof} joints, {chain.base_link} -> {chain.tip_link}')

@@ -160,7 +160,7 @@ class PlannerNode(Node):
 
     # -- parameters -------------------------------------------------------------------
     def _declare_parameters(self) -> None:
-        text, string_array = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE_ARRAY
+        text, double_array = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE_ARRAY
         robot = (('robot_description', 'the URDF XML (as robot_state_publisher takes it)'),
                  ('urdf_path', 'a URDF file; relative paths are tried against the working '
                   'directory, then the package share directory'),
@@ -173,7 +173,7 @@ class PlannerNode(Node):
             self.declare_parameter('acceleration_limits', Parameter.Type.DOUBLE_ARRAY,
                                    _descriptor('per-joint acceleration limits, base to tip '
                                                '[rad/s^2 or m/s^2]; unset: '
-                                               'timing.default_acceleration_limit', string_array))
+                                               'timing.default_acceleration_limit', double_array))
             declare_groups(self)
         except InvalidParameterTypeException as error:
             name = str(error).split("'")[1]  # "Trying to set parameter 'NAME' to ..."

@@ -206,8 +206,11 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         path.append(q.copy())
     if len(path) > len(poses):  # the loop stopped before evaluating the last step
         path.pop()
-    return PlanResult(status is PlanStatus.CONVERGED, status,
-                      _message(chain, status, q, position_error, orientation_error, iteration),
+    message = _message(chain, status, q, position_error, orientation_error, iteration)
+    if reanchors:
+        message += (f'; the tip could not follow the one screw and it was re-anchored '
+                    f'{reanchors} times, so the path leaves the straight screw')
+    return PlanResult(status is PlanStatus.CONVERGED, status, message,
                       np.array(path), poses, position_error, orientation_error, iteration,
                       reanchors, np.array(progress))
 

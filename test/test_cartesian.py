@@ -73,3 +73,13 @@ def test_screw_deviation_against_pinocchio():
     distance, _ = screw_deviation([DualQuaternion.from_se3(shifted)],
                                   DualQuaternion.from_se3(a), DualQuaternion.from_se3(b))
     assert distance[0] == pytest.approx(0.01, abs=2e-3)
+
+
+def test_a_joint_space_jump_ends_the_path(panda):
+    # A threshold just above 1: any step larger than the mean so far counts as a flip.
+    result = plan_cartesian_path(panda, panda.center, square(panda, 0.2),
+                                 PlannerConfig(jump_threshold=1.01))
+    assert not result.plan.success and result.fraction < 1.0
+    assert 'joint-space jump' in result.message
+    steps = np.abs(np.diff(result.plan.path, axis=0)).max(axis=1)
+    assert np.all(steps <= 1.01 * steps.mean() * len(steps))  # nothing past the jump kept

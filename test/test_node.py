@@ -53,13 +53,18 @@ def panda_node(tmp_path_factory):
     assert node.stop() == 0, node.output()
 
 
-@pytest.fixture
-def panda(panda_node, client_factory):
-    """A client of the shared Panda node, playing the robot at PANDA_HOME."""
-    client = client_factory()
+def panda_client(client_factory, namespace=''):
+    """A client of a Panda node that is up, playing the robot at rest at PANDA_HOME."""
+    client = client_factory(namespace)
     client.wait_ready()
     client.play_state(PANDA_JOINTS, PANDA_HOME)
-    yield client
+    return client
+
+
+@pytest.fixture
+def panda(panda_node, client_factory):
+    """A client of the shared Panda node."""
+    yield panda_client(client_factory)
     assert panda_node.alive(), panda_node.output()
 
 

@@ -17,7 +17,8 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from ros_harness import NodeProcess, stamped
 from sensor_msgs.msg import JointState
-from test_node import ik_request, PANDA_HOME, PANDA_JOINTS, PANDA_PARAMS, tcp_pose, UR5E_PARAMS
+from test_node import (ik_request, panda_client, PANDA_HOME, PANDA_JOINTS, PANDA_PARAMS,
+                       tcp_pose, UR5E_PARAMS)
 
 
 REACHABLE = tcp_pose(PANDA_HOME + 0.1)
@@ -33,9 +34,7 @@ def node(tmp_path_factory):
 
 @pytest.fixture
 def client(node, client_factory):
-    made = client_factory()
-    made.wait_ready()
-    made.play_state(PANDA_JOINTS, PANDA_HOME)
+    made = panda_client(client_factory)
     yield made
     assert node.alive(), node.output()
     made.play_state(PANDA_JOINTS, PANDA_HOME)
@@ -193,6 +192,19 @@ def test_robot_parameters_are_read_only(client, name, value):
     assert tuple(response.solution.name) == PANDA_JOINTS
 
 
+def test_a_plan_with_too_many_points_is_refused(client):
+    assert client.set_parameters(node__max_trajectory_points=3)[0].successful
+    try:
+        goal = tcp_pose(PANDA_HOME)
+        goal[:3, 3] += [0.1, 0.0, -0.1]
+        response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, '')))
+        assert response.error_code.val == PlannerErrorCode.PLANNING_FAILED
+        assert 'more than node.max_trajectory_points = 3' in response.message
+        assert not response.trajectory.points
+    finally:
+        client.set_parameters(node__max_trajectory_points=20000)
+
+
 def test_cartesian_requests_are_bounded(client):
     response = client.call('plan_cartesian_path', PlanCartesianPath.Request(waypoints=[]))
     assert response.error_code.val == PlannerErrorCode.INVALID_REQUEST
@@ -284,9 +296,7 @@ def test_signals_end_the_node_cleanly_and_it_restarts_at_once(tmp_path, ros, cli
     for attempt in range(2):  # the second start right after the first stop
         namespace = f'/signal_{int(sig)}'
         process = NodeProcess(tmp_path, PANDA_PARAMS, namespace=namespace)
-        client = client_factory(namespace)
-        client.wait_ready()
-        client.play_state(PANDA_JOINTS, PANDA_HOME)
+        client = panda_client(client_factory, namespace)
         assert client.call('compute_ik', ik_request(REACHABLE)).success
         assert process.stop(sig) == 0, process.output()
         assert 'Traceback' not in process.output()
