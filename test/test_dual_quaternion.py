@@ -160,3 +160,19 @@ def test_quaternion_converters_and_rotation_vector_round_trip():
         assert np.allclose(quat.to_matrix(quat.from_rotation_vector(omega)), pin.exp3(omega))
     with pytest.raises(ValueError, match='full turn'):
         quat.to_rotation_vector(np.array([-1.0, 0, 0, 0]))
+
+
+@given(placements, st.floats(0.2, 5.0), st.floats(-3.0, 3.0))
+def test_dual_number_norm(m, scale, skew):
+    a = DualQuaternion.from_se3(m)
+    b = DualQuaternion(scale * a.real, scale * a.dual + scale * skew * a.real)
+    assert np.allclose(b.norm(), (scale, scale * skew), atol=1e-9)
+
+
+@given(placements, placements)
+def test_dual_number_conjugate_respects_products(m1, m2):
+    a, b = DualQuaternion.from_se3(m1), DualQuaternion.from_se3(m2)
+    left = (a * b).dual_number_conjugate()
+    right = a.dual_number_conjugate() * b.dual_number_conjugate()
+    assert np.allclose(left.real, right.real, atol=ATOL) and np.allclose(left.dual, right.dual,
+                                                                         atol=ATOL)
