@@ -186,18 +186,24 @@ def test_services_stay_responsive_while_a_plan_runs(panda):
         panda.set_parameters(planner__max_linear_step=0.01)
 
 
-def test_a_newer_goal_replaces_the_one_being_planned(panda):
-    assert all(r.successful for r in panda.set_parameters(planner__max_linear_step=5e-4))
+def test_a_newer_goal_replaces_the_one_being_planned(panda, panda_node):
+    # Small steps make the first plan long enough to be pre-empted; the budget is raised so
+    # that the answer does not depend on the machine's load (this tests pre-emption).
+    assert all(r.successful for r in panda.set_parameters(planner__max_linear_step=5e-4,
+                                                          node__planning_timeout=5.0))
     try:
         before = len(panda.trajectories)
         first, second = moved_goal(0.15, -0.15), moved_goal(-0.05, 0.1)
         panda.goal_pub.publish(stamped(first, 'panda_link0'))
         time.sleep(0.3)
         panda.goal_pub.publish(stamped(second, 'panda_link0'))
-        msg = panda.wait_trajectory(before + 1)
+        try:
+            msg = panda.wait_trajectory(before + 1)
+        except AssertionError:
+            raise AssertionError(f'no trajectory; the node said:\n{panda_node.output()}')
         time.sleep(1.0)
         assert len(panda.trajectories) == before + 1  # the first goal was never published
         end = tcp_pose(np.array(msg.points[-1].positions))
         assert np.linalg.norm(end[:3, 3] - second[:3, 3]) < 1e-4
     finally:
-        panda.set_parameters(planner__max_linear_step=0.01)
+        panda.set_parameters(planner__max_linear_step=0.01, node__planning_timeout=1.0)
