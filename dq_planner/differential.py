@@ -16,8 +16,6 @@ the step is the same; the residual then weighs tip position and rotation errors,
 what bounded and damped steps should trade off.
 """
 
-import math
-
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
 import numpy as np
@@ -66,12 +64,3 @@ def pose_error(pose: DualQuaternion, goal: DualQuaternion) -> tuple[float, float
     """Return (position error [m], orientation error [rad]) between two poses."""
     return (float(np.linalg.norm(goal.position() - pose.position())),
             quat.angle_between(pose.real, goal.real))
-
-
-def twist_errors(twist: np.ndarray) -> tuple[float, float]:
-    """Return (position [m], orientation [rad]) errors of a tip step ``[dp; 2 vec(a_n a*)]``.
-
-    The rotation part has norm ``2 sin(angle / 2)`` (the quaternions in one hemisphere).
-    """
-    rotation = math.sqrt(twist[3:] @ twist[3:])
-    return math.sqrt(twist[:3] @ twist[:3]), 2.0 * math.asin(min(1.0, 0.5 * rotation))

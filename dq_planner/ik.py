@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+import math
 import time
 
 from dq_planner.config import IkConfig
-from dq_planner.differential import pose_error, twist_errors
+from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.planner import as_goal
 from dq_planner.robot import RobotChain
@@ -128,7 +129,8 @@ def _attempt(chain: RobotChain, q: np.ndarray, goal: GoalError, config: IkConfig
     for iteration in range(config.max_iterations):
         p, a, jacobian = chain.pose_and_jacobian(q)
         twist = goal.twist(p, a)
-        position_error, orientation_error = twist_errors(twist)
+        position_error = math.sqrt(twist[:3] @ twist[:3])
+        orientation_error = 2.0 * math.asin(min(1.0, 0.5 * math.sqrt(twist[3:] @ twist[3:])))
         if (position_error <= config.position_tolerance
                 and orientation_error <= config.orientation_tolerance):
             return q, True, iteration, (position_error, orientation_error)

@@ -268,10 +268,14 @@ class PlannerNode(Node):
             for name, value in positions.items():
                 self._joints[name] = _JointSample(value, now)
 
-    def _latest_positions(self) -> dict[str, float]:
-        """Return name -> position of the merged joint state (empty before any message)."""
+    def _latest_positions(self) -> tuple[dict[str, float], float]:
+        """Return (name -> position, age [s] of the oldest sample) of the merged state."""
         with self._lock:
-            return {name: sample.position for name, sample in self._joints.items()}
+            samples = dict(self._joints)
+        if not samples:
+            return {}, float('inf')
+        return ({n: s.position for n, s in samples.items()},
+                time.monotonic() - min(s.received for s in samples.values()))
 
     def _start_state(self, chain: RobotChain, settings: dict, given: JointState | None,
                      field: str) -> np.ndarray:
@@ -282,7 +286,7 @@ class PlannerNode(Node):
                 q = conv.chain_positions(conv.joint_positions(given, field), chain.joint_names,
                                          field)
             else:
-                positions = self._latest_positions()
+                positions, _ = self._latest_positions()
                 if not positions:
                     raise RequestError(PlannerErrorCode.INVALID_START_STATE,
                                        'no joint state received on joint_states yet')
@@ -309,7 +313,7 @@ class PlannerNode(Node):
         frame = stamped.header.frame_id.lstrip('/')
         if frame in ('', chain.base_link):
             return pose
-        positions = self._latest_positions()
+        positions, _ = self._latest_positions()
         try:
             return chain.link_pose(frame, positions) @ pose
         except InvalidInputError:

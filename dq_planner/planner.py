@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import enum
 
 from dq_planner.config import PlannerConfig
-from dq_planner.differential import gamma_step, tip_twist, twist_errors
+from dq_planner.differential import gamma_step, tip_twist
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.errors import InvalidInputError
 from dq_planner.robot import RobotChain
@@ -124,6 +124,11 @@ def screw_fraction(travel: float, angle: float, config: PlannerConfig) -> float:
     return tau
 
 
+def _rotation_angle(twist: np.ndarray) -> float:
+    """Return the angle [rad] of the rotation step in a tip twist ``[dp; 2 vec(a_n a*)]``."""
+    return 2.0 * float(np.arcsin(min(1.0, 0.5 * np.linalg.norm(twist[3:]))))
+
+
 def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQuaternion,
                  config: PlannerConfig | None = None,
                  should_stop: Callable[[], bool] | None = None) -> PlanResult:
@@ -165,7 +170,8 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         poses.append(pose)
         progress.append(tau)
         error = tip_twist(a, gamma_step(p, a, goal))
-        position_error, orientation_error = twist_errors(error)
+        position_error = float(np.linalg.norm(error[:3]))
+        orientation_error = _rotation_angle(error)
         if (position_error <= config.position_tolerance
                 and orientation_error <= config.orientation_tolerance):
             status = PlanStatus.CONVERGED
@@ -226,8 +232,9 @@ def _on_screw(start: DualQuaternion, screw: np.ndarray, tau: float) -> DualQuate
 
 def _keeps_up(a: np.ndarray, dgamma: np.ndarray, config: PlannerConfig) -> bool:
     """Return whether the tip is within one step of its current target on the screw."""
-    position_lag, angle_lag = twist_errors(tip_twist(a, dgamma))
-    return position_lag <= config.max_linear_step and angle_lag <= config.max_angular_step
+    lag = tip_twist(a, dgamma)
+    return (float(np.linalg.norm(lag[:3])) <= config.max_linear_step
+            and _rotation_angle(lag) <= config.max_angular_step)
 
 
 def _stall_reason(chain: RobotChain, q: np.ndarray, jacobian: np.ndarray) -> PlanStatus:
