@@ -145,10 +145,17 @@ def test_joint_state_faults(client):
     # extra joints are ignored; a message with mismatched lengths is dropped (old state kept)
     client.play_state(PANDA_JOINTS + ('panda_finger_joint1',), np.append(PANDA_HOME, 0.02))
     assert client.call('plan_to_pose', request).success
-    client.play_state((), None)
-    client.state_pub.publish(JointState(name=list(PANDA_JOINTS), position=[0.0] * 3))
-    time.sleep(0.2)
-    assert client.call('plan_to_pose', request).success
+    # The stream stops so that only the malformed message arrives; the age limit is raised
+    # so that this checks "dropped, old state kept", not staleness (tested on its own).
+    assert client.set_parameters(node__max_joint_state_age=10.0)[0].successful
+    try:
+        client.play_state((), None)
+        client.state_pub.publish(JointState(name=list(PANDA_JOINTS), position=[0.0] * 3))
+        time.sleep(0.2)
+        response = client.call('plan_to_pose', request)
+        assert response.success, response.message
+    finally:
+        client.set_parameters(node__max_joint_state_age=1.0)
 
 
 def test_stale_joint_state_is_refused(client):
