@@ -112,7 +112,7 @@ class IkConfig(_Validated):
                                         0.0)
     orientation_tolerance: float = setting(1e-5, 'solution accepted when the tip rotation is this'
                                            ' close', 'rad', 0.0)
-    damping: float = setting(1e-6, 'constant part of the Levenberg-Marquardt damping', 'm^2',
+    damping: float = setting(1e-10, 'constant part of the Levenberg-Marquardt damping', 'm^2',
                              0.0)
     error_damping: float = setting(0.02, 'damping added per squared pose error', '', 0.0,
                                    low_open=False)

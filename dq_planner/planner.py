@@ -48,6 +48,7 @@ SINGULAR_VALUE = 1e-3
 MAX_JOINT_STEP = 0.1
 # Iterations the tip may lag behind the screw before the screw is re-anchored at the tip.
 REANCHOR_ITERATIONS = 10
+_IDENTITY3 = np.eye(3)
 
 
 class PlanStatus(enum.Enum):
@@ -103,7 +104,9 @@ def as_goal(goal: np.ndarray | DualQuaternion, field: str = 'goal') -> DualQuate
     if pose.shape != (4, 4) or not np.isfinite(pose).all():
         raise InvalidInputError(field, 'expected a finite 4x4 homogeneous matrix')
     rotation = pose[:3, :3]
-    if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
+    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
+    determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if np.abs(rotation @ rotation.T - _IDENTITY3).max() > 1e-6 or determinant < 0.0:
         raise InvalidInputError(field, 'the 3x3 block is not a rotation matrix')
     return DualQuaternion.from_matrix(pose)
 

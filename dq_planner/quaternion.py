@@ -7,6 +7,8 @@ stored scalar first, ``(w, x, y, z)``. geometry_msgs and Pinocchio store ``(x, y
 they are converted only through :func:`wxyz_from_xyzw` and :func:`xyzw_from_wxyz`.
 """
 
+import math
+
 import numpy as np
 
 
@@ -16,8 +18,9 @@ SMALL_ANGLE = 1e-9
 
 def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Return the Hamilton product ``p q`` of two (w, x, y, z) quaternions."""
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
+    # Python floats: scalar arithmetic on numpy elements is several times slower.
+    pw, px, py, pz = np.asarray(p, dtype=float).tolist()
+    qw, qx, qy, qz = np.asarray(q, dtype=float).tolist()
     return np.array([
         pw * qw - px * qx - py * qy - pz * qz,
         pw * qx + px * qw + py * qz - pz * qy,
@@ -33,8 +36,8 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 
 def angle_between(p: np.ndarray, q: np.ndarray) -> float:
     """Return the rotation angle [rad] in [0, pi] taking unit quaternion p to q."""
-    d = multiply(q, conjugate(p))
-    return 2.0 * float(np.arctan2(np.linalg.norm(d[1:]), abs(d[0])))
+    w, x, y, z = multiply(q, conjugate(p)).tolist()
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
 
 
 def from_rotation_vector(omega: np.ndarray) -> np.ndarray:
@@ -57,26 +60,22 @@ def to_rotation_vector(q: np.ndarray) -> np.ndarray:
 
 def from_matrix(rotation: np.ndarray) -> np.ndarray:
     """Return the unit quaternion (w >= 0) of a 3x3 rotation matrix (Shepperd's method)."""
-    m = rotation
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(rotation, dtype=float).tolist()
+    trace = m00 + m11 + m22
     if trace > 0.0:
-        s = 2.0 * np.sqrt(1.0 + trace)
-        q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s,
-                      (m[1, 0] - m[0, 1]) / s])
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = np.array([(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s,
-                      (m[0, 2] + m[2, 0]) / s])
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = np.array([(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s,
-                      (m[1, 2] + m[2, 1]) / s])
+        s = 2.0 * math.sqrt(1.0 + trace)
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
     else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = np.array([(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s,
-                      (m[1, 2] + m[2, 1]) / s, 0.25 * s])
-    q = q / np.linalg.norm(q)
-    return -q if q[0] < 0.0 else q
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return np.array(q) * (-1.0 / norm if q[0] < 0.0 else 1.0 / norm)
 
 
 def to_matrix(q: np.ndarray) -> np.ndarray:

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import io
 from pathlib import Path
 
-from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError, UnknownLinkError,
                                UnsupportedJointError, UrdfError)
@@ -31,6 +30,7 @@ import yourdfpy
 MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
 # Range [rad] that random restarts sample for a continuous joint.
 CONTINUOUS_SAMPLE_RANGE = np.pi
+FULL_TURN = 2.0 * np.pi
 
 
 @dataclass(frozen=True)
@@ -121,6 +121,13 @@ class RobotChain:
         self.velocity_limits = np.array([j.velocity for j in self.joints])
         finite = np.isfinite(self.lower)
         self.center = 0.5 * (np.where(finite, self.lower, 0.0) + np.where(finite, self.upper, 0.0))
+        self._sample_lower = np.where(finite, self.lower, -CONTINUOUS_SAMPLE_RANGE)
+        self._sample_span = (np.where(finite, self.upper, CONTINUOUS_SAMPLE_RANGE)
+                             - self._sample_lower)
+        # Revolute joints whose range spans a whole turn: q and q +- 2 pi are the same pose.
+        self._turnable = np.array([j.kind == 'revolute' and j.upper - j.lower >= FULL_TURN
+                                   for j in self.joints])
+        self._turn_scale = self._turnable / FULL_TURN
         try:
             self._full_model = pin.buildModelFromXML(urdf_xml)
         except Exception as error:
@@ -171,11 +178,24 @@ class RobotChain:
                 out[start] = value
         return out
 
-    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
-        """Return joint coordinates drawn uniformly within the limits."""
-        lower = np.where(np.isfinite(self.lower), self.lower, -CONTINUOUS_SAMPLE_RANGE)
-        upper = np.where(np.isfinite(self.upper), self.upper, CONTINUOUS_SAMPLE_RANGE)
-        return rng.uniform(lower, upper)
+    def random_configuration(self, rng: np.random.Generator,
+                             count: int | None = None) -> np.ndarray:
+        """Return joint coordinates drawn uniformly within the limits, (dof,) or (count, dof)."""
+        size = self.dof if count is None else (count, self.dof)
+        return self._sample_lower + self._sample_span * rng.random(size)
+
+    def turned_towards(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """Return q with whole turns added to revolute joints of range >= 2 pi.
+
+        Each such joint gets the value, among ``q_i + 2 pi k`` within its limits, nearest
+        to ``reference_i`` (in the limits too); the tip pose does not change. Other joints
+        are returned as they are. q and reference must be within the limits; q may be a
+        stack of configurations (n, dof).
+        """
+        turned = q + FULL_TURN * np.rint((reference - q) * self._turn_scale)
+        turned -= FULL_TURN * (turned > self.upper)
+        turned += FULL_TURN * (turned < self.lower)
+        return turned
 
     def clip(self, q: np.ndarray) -> np.ndarray:
         """Return q clipped into the joint limits."""
@@ -219,22 +239,34 @@ class RobotChain:
         """Return the tip pose in the base frame as a unit dual quaternion."""
         return DualQuaternion.from_se3(self.tip_placement(q))
 
+    def gamma_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return the tip's ``gamma = [p; a]`` (7,) and the tip Jacobian at q.
+
+        ``p`` is the tip position [m] and ``a`` its quaternion (w, x, y, z), w >= 0. The
+        Jacobian (6 x dof) maps joint velocities to ``[pdot; omega]``: the velocity of the
+        tip origin and the angular velocity, both in base-frame axes (Pinocchio's
+        LOCAL_WORLD_ALIGNED with the base as world). This is the loops' hot path.
+        """
+        # One call does the kinematics of the joints up to the tip and fills oMf[tip].
+        jacobian = pin.computeFrameJacobian(self._model, self._data,
+                                            self.pinocchio_configuration(q), self._tip,
+                                            pin.LOCAL_WORLD_ALIGNED)
+        placement = self._data.oMf[self._tip]
+        if not self._base_is_root:
+            placement = self._base_inverse * placement
+            rotation = self._base_rotation_t
+            jacobian = np.vstack((rotation.dot(jacobian[:3]), rotation.dot(jacobian[3:])))
+        x, y, z, w = pin.Quaternion(placement.rotation).coeffs().tolist()
+        px, py, pz = placement.translation.tolist()
+        return np.array((px, py, pz, w, x, y, z)), jacobian
+
     def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return tip position [m], tip quaternion (w, x, y, z) and tip Jacobian at q.
 
-        The Jacobian (6 x dof) maps joint velocities to ``[pdot; omega]``: the velocity of
-        the tip origin and the angular velocity, both in base-frame axes (Pinocchio's
-        LOCAL_WORLD_ALIGNED with the base as world).
+        The Jacobian is the one of :meth:`gamma_and_jacobian`.
         """
-        pin.computeJointJacobians(self._model, self._data, self.pinocchio_configuration(q))
-        placement = self._tip_placement()
-        jacobian = pin.getFrameJacobian(self._model, self._data, self._tip,
-                                        pin.LOCAL_WORLD_ALIGNED)
-        if not self._base_is_root:
-            rotation = self._base_rotation_t
-            jacobian = np.vstack((rotation @ jacobian[:3], rotation @ jacobian[3:]))
-        rotation_xyzw = pin.Quaternion(placement.rotation).coeffs()
-        return placement.translation.copy(), quat.wxyz_from_xyzw(rotation_xyzw), jacobian
+        gamma, jacobian = self.gamma_and_jacobian(q)
+        return gamma[:3], gamma[3:], jacobian
 
     def spatial_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Return the spatial Jacobian ``J_s`` (6 x dof) in the base frame.

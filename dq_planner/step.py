@@ -22,6 +22,7 @@ from scipy.linalg.lapack import dposv
 # daqp exit flags of 1 and above mean a solution was found.
 _DAQP_SOLVED = 1
 _NO_CONSTRAINT_ROWS = {}
+_IDENTITIES = {}
 
 
 def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
@@ -39,7 +40,7 @@ def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
         posture: optional preferred joint step (dof,); its null-space part is added.
     """
     step = _unconstrained_step(jacobian, twist, damping)
-    if step is None or np.any(step < lower) or np.any(step > upper):
+    if step is None or ((step < lower) | (step > upper)).any():
         step = _box_step(jacobian, twist, lower, upper, damping)
     if posture is not None:
         step = step + _within_box(null_space_projection(jacobian, posture), step, lower, upper)
@@ -51,21 +52,22 @@ def _unconstrained_step(jacobian: np.ndarray, twist: np.ndarray,
     """Return ``J^T (J J^T + damping I)^-1 twist``, or None if LAPACK's Cholesky fails.
 
     When it lies inside the box it is the optimum of the bounded problem too (convex), so
-    most steps need no QP; LAPACK's dposv is three times faster than numpy's solve here.
+    most steps need no QP; LAPACK's dposv is three times faster than numpy's solve here
+    (and ``ndarray.dot`` faster than ``@`` on these small matrices).
     """
-    gram = jacobian @ jacobian.T
-    gram.flat[::gram.shape[0] + 1] += damping
+    gram = jacobian.dot(jacobian.T)
+    gram += damping * _identity(gram.shape[0])
     _, solution, info = dposv(gram, twist)
-    return jacobian.T @ solution if info == 0 else None
+    return jacobian.T.dot(solution) if info == 0 else None
 
 
 def _box_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               damping: float) -> np.ndarray:
     """Return the damped least-squares step within ``lower <= dq <= upper`` (daqp)."""
     n = jacobian.shape[1]
-    hessian = jacobian.T @ jacobian
-    hessian.flat[::n + 1] += damping
-    gradient = -(jacobian.T @ twist)
+    hessian = jacobian.T.dot(jacobian)
+    hessian += damping * _identity(n)
+    gradient = -jacobian.T.dot(twist)
     rows = _NO_CONSTRAINT_ROWS.get(n)
     if rows is None:
         rows = _NO_CONSTRAINT_ROWS[n] = np.zeros((0, n))
@@ -74,6 +76,15 @@ def _box_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray, upper:
         # Not seen in practice (the box is never empty); fall back to the clipped step.
         step = np.clip(np.linalg.lstsq(hessian, -gradient, rcond=None)[0], lower, upper)
     return np.asarray(step)
+
+
+def _identity(n: int) -> np.ndarray:
+    """Return a shared n x n identity matrix (read only)."""
+    identity = _IDENTITIES.get(n)
+    if identity is None:
+        identity = _IDENTITIES[n] = np.eye(n)
+        identity.flags.writeable = False
+    return identity
 
 
 def _within_box(motion: np.ndarray, step: np.ndarray, lower: np.ndarray,

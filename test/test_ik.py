@@ -96,4 +96,20 @@ def test_precomputed_goal_error_equals_the_notes_step(panda):
         p, a, _ = panda.pose_and_jacobian(panda.random_configuration(rng))
         for sign in (1.0, -1.0):  # either hemisphere of the current quaternion
             expected = tip_twist(sign * a, gamma_step(p, sign * a, goal))
-            assert np.allclose(GoalError(goal).twist(p, sign * a), expected, atol=1e-12)
+            twist = GoalError(goal).twist(np.concatenate((p, sign * a)))
+            assert np.allclose(twist, expected, atol=1e-12)
+
+
+def test_answer_takes_the_whole_turn_nearest_the_seed(chains):
+    ur5e = chains['ur5e']  # every joint spans +-2 pi: q and q +- 2 pi give the same pose
+    rng = np.random.default_rng(36)
+    for _ in range(20):
+        q_true, seed = ur5e.random_configuration(rng, 2)
+        result = solve_ik(ur5e, ur5e.forward_kinematics(q_true), seed=seed, timeout=TIMEOUT)
+        assert result.success
+        assert np.all(result.q >= ur5e.lower) and np.all(result.q <= ur5e.upper)
+        # the same pose a whole turn of one joint away is never nearer the seed
+        for turn in (-2 * np.pi, 2 * np.pi):
+            other = result.q + turn
+            inside = (other >= ur5e.lower) & (other <= ur5e.upper)
+            assert np.all(np.abs(other - seed)[inside] >= np.abs(result.q - seed)[inside])

@@ -193,3 +193,26 @@ def test_link_pose_uses_the_given_joint_positions(panda):
     assert np.allclose(panda.link_pose('panda_link0', positions), np.eye(4))
     with pytest.raises(InvalidInputError, match='frame_id'):
         panda.link_pose('no_such_link', positions)
+
+
+def test_whole_turns_keep_the_pose_and_stay_in_the_limits(chains):
+    ur5e, panda = chains['ur5e'], chains['panda']
+    rng = np.random.default_rng(41)
+    turnable = (ur5e.upper - ur5e.lower) >= 2 * np.pi
+    assert turnable.all()  # +-360 deg on every joint (data sheet)
+    for _ in range(50):
+        q, reference = ur5e.random_configuration(rng, 2)
+        turned = ur5e.turned_towards(q, reference)
+        assert np.allclose(ur5e.forward_kinematics(turned), ur5e.forward_kinematics(q),
+                           atol=1e-12)
+        assert np.all(turned >= ur5e.lower) and np.all(turned <= ur5e.upper)
+        turns = (turned - q) / (2 * np.pi)
+        assert np.allclose(turns, np.round(turns))
+        # no other whole turn within the limits is nearer the reference
+        for k in (-2, -1, 1, 2):
+            other = turned + 2 * np.pi * k
+            inside = (other >= ur5e.lower) & (other <= ur5e.upper) & turnable
+            assert np.all(np.abs(other - reference)[inside]
+                          >= np.abs(turned - reference)[inside] - 1e-12)
+    q = panda.random_configuration(rng)  # no Panda joint spans a whole turn
+    assert np.array_equal(panda.turned_towards(q, panda.center), q)
