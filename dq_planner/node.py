@@ -11,7 +11,10 @@ Topics (relative names, so namespaces and remaps move them):
     planned_path (nav_msgs/Path, out): the planned tip poses, for RViz.
 Services: compute_ik, plan_to_pose, plan_cartesian_path (dq_planner_interfaces).
 
-The node converts messages and parameters and delegates to the core; every trajectory it
+The node converts messages and parameters and delegates to the core, which runs in child
+processes (:mod:`dq_planner.core_process`): one for goal_pose, one for compute_ik, one for
+plan_to_pose and plan_cartesian_path, so that planning neither competes with the
+executor for the interpreter nor delays the other services. Every trajectory the node
 hands out, published or in a response, passes :func:`dq_planner.safety.check_trajectory`.
 """
 
@@ -29,15 +32,14 @@ import time
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 from dq_planner import ros_conversions as conv
-from dq_planner.cartesian import plan_cartesian_path
 from dq_planner.config import describe, IkConfig, TimingConfig
+from dq_planner.core_process import CoreProcess, CoreProcessError
 from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
-from dq_planner.ik import solve_ik
 from dq_planner.node_parameters import declare_groups, expected_type, GROUPS, read_groups
-from dq_planner.planner import plan_to_pose, PlanResult, PlanStatus
+from dq_planner.planner import PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
 from dq_planner.safety import check_trajectory, UnsafeTrajectoryError
-from dq_planner.timing import acceleration_limits, time_parametrize, TimedTrajectory
+from dq_planner.timing import acceleration_limits, TimedTrajectory
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
@@ -60,6 +62,8 @@ from trajectory_msgs.msg import JointTrajectory
 NODE_NAME = 'dq_planner'
 PACKAGE = 'dq_planner'
 ROBOT_PARAMETERS = ('robot_description', 'urdf_path', 'base_link', 'tip_link')
+# Which core process serves each kind of work.
+CORE_OF_ROLE = {'goal': 'goal', 'ik': 'ik', 'plan': 'plan', 'cartesian': 'plan'}
 # Depth of every request and goal queue: a flood drops the oldest, never grows memory.
 QUEUE_DEPTH = 10
 # Seconds between repeats of the same warning about the joint_states stream.
@@ -107,6 +111,9 @@ def _served(name: str) -> Callable:
                 return handler(self, request, response)
             except RequestError as error:
                 code, message = error.code, error.message
+            except CoreProcessError as error:
+                self.get_logger().error(f'{name}: {error}')
+                code, message = PlannerErrorCode.PLANNING_FAILED, str(error)
             except DqPlannerError as error:
                 code, message = PlannerErrorCode.INVALID_REQUEST, str(error)
             except Exception as error:  # a bug must not take the node down
@@ -133,6 +140,7 @@ class PlannerNode(Node):
         self._joints: dict[str, _JointSample] = {}
         self._chain: RobotChain | None = None
         self._chains: dict[str, RobotChain] = {}
+        self._cores: dict[str, CoreProcess] = {}
         self._pending_goal: PoseStamped | None = None
         self._goal_serial = 0
         self._goal_event = threading.Event()
@@ -241,19 +249,30 @@ class PlannerNode(Node):
             self.get_logger().error(f'cannot load the robot from {source}: {error}; still '
                                     f'waiting for a valid description')
             return
-        _warm_up(chain)
+        cores = {name: CoreProcess(urdf, base, tip, name) for name in set(CORE_OF_ROLE.values())}
+        try:
+            for core in cores.values():
+                core.wait_ready()
+        except CoreProcessError as error:
+            for core in cores.values():
+                core.close()
+            if fatal:
+                raise StartupError(str(error)) from None
+            self.get_logger().error(f'{error}; still waiting for a valid description')
+            return
         with self._lock:
-            self._chains = {role: chain.clone() for role in ('goal', 'ik', 'plan', 'cartesian')}
+            self._chains = {role: chain.clone() for role in CORE_OF_ROLE}
+            self._cores = cores
             self._chain = chain
         self.get_logger().info(f'robot loaded from {source}: {chain.dof} joints '
                                f'({", ".join(chain.joint_names)}), {base} -> {tip}')
 
-    def _robot(self, role: str) -> tuple[RobotChain, dict]:
+    def _robot(self, role: str) -> tuple[RobotChain, CoreProcess, dict]:
         with self._lock:
             if self._chain is None:
                 raise RequestError(PlannerErrorCode.ROBOT_NOT_READY,
                                    'no robot model yet: waiting for robot_description')
-            return self._chains[role], self._settings
+            return self._chains[role], self._cores[CORE_OF_ROLE[role]], self._settings
 
     # -- inputs -----------------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
@@ -341,9 +360,8 @@ class PlannerNode(Node):
                                f'{error.field} = {error.value}: {error.reason}') from None
 
     def _timed(self, chain: RobotChain, settings: dict, result: PlanResult,
-               timing: TimingConfig) -> _Plan:
-        trajectory = time_parametrize(result.path, chain.velocity_limits,
-                                      self._acceleration_limits(chain, timing), timing)
+               trajectory: TimedTrajectory) -> _Plan:
+        """Return the plan's messages once its size and its contents pass the checks."""
         cap = settings['node'].max_trajectory_points
         if len(trajectory.times) > cap:
             raise RequestError(PlannerErrorCode.PLANNING_FAILED,
@@ -382,14 +400,14 @@ class PlannerNode(Node):
     def _plan_to(self, role: str, goal: PoseStamped, start: JointState | None,
                  timeout: float, velocity: float, acceleration: float,
                  superseded: Callable[[], bool]) -> tuple[_Plan, RobotChain, dict, str]:
-        chain, settings = self._robot(role)
+        chain, core, settings = self._robot(role)
         timing = self._timing(settings, velocity, acceleration)
         q0 = self._start_state(chain, settings, start, 'start_state')
         target = self._pose_in_base(chain, goal, 'goal')
         budget, note = self._budget(settings, timeout, settings['node'].planning_timeout)
-        deadline = time.monotonic() + budget
-        result = plan_to_pose(chain, q0, target, settings['planner'],
-                              should_stop=lambda: superseded() or time.monotonic() > deadline)
+        planned = core.plan_to_pose(q0, target, settings['planner'], budget, timing,
+                                    self._acceleration_limits(chain, timing), superseded)
+        result = planned.result
         if result.status is PlanStatus.CANCELLED:
             if superseded():
                 raise RequestError(PlannerErrorCode.PREEMPTED, 'superseded by a newer goal')
@@ -398,7 +416,7 @@ class PlannerNode(Node):
                                f'{result.message}')
         if not result.success:
             raise RequestError(PlannerErrorCode.PLANNING_FAILED, result.message)
-        return self._timed(chain, settings, result, timing), chain, settings, note
+        return self._timed(chain, settings, result, planned.trajectory), chain, settings, note
 
     def _on_goal(self, msg: PoseStamped) -> None:
         with self._lock:
@@ -429,6 +447,8 @@ class PlannerNode(Node):
                 log = self.get_logger().info if error.code == PlannerErrorCode.PREEMPTED else \
                     self.get_logger().error
                 log(f'goal_pose not executed: {error.message}')
+            except DqPlannerError as error:
+                self.get_logger().error(f'goal_pose not executed: {error}')
             except Exception as error:  # never let the worker die
                 self.get_logger().error(f'goal_pose failed: internal error: {error!r}')
 
@@ -436,7 +456,7 @@ class PlannerNode(Node):
     @_served('compute_ik')
     def _on_compute_ik(self, request: ComputeIK.Request,
                        response: ComputeIK.Response) -> ComputeIK.Response:
-        chain, settings = self._robot('ik')
+        chain, core, settings = self._robot('ik')
         target = self._pose_in_base(chain, request.target, 'target')
         if request.seed.name:
             seed = self._start_state(chain, settings, request.seed, 'seed')
@@ -453,7 +473,7 @@ class PlannerNode(Node):
             value = getattr(request, name)
             if np.isfinite(value) and value > 0.0:
                 overrides[name] = value
-        result = solve_ik(chain, target, seed, config=replace(ik, **overrides))
+        result = core.solve_ik(target, seed, replace(ik, **overrides))
         response.solution = conv.joint_state(chain.joint_names, result.q)
         response.solution.header.stamp = self.get_clock().now().to_msg()
         response.position_error = result.position_error
@@ -485,7 +505,7 @@ class PlannerNode(Node):
     def _on_plan_cartesian_path(
             self, request: PlanCartesianPath.Request,
             response: PlanCartesianPath.Response) -> PlanCartesianPath.Response:
-        chain, settings = self._robot('cartesian')
+        chain, core, settings = self._robot('cartesian')
         node = settings['node']
         if not request.waypoints:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST, 'waypoints: the list is empty')
@@ -510,14 +530,14 @@ class PlannerNode(Node):
         except ConfigError as error:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
         budget, note = self._budget(settings, request.timeout, node.planning_timeout)
-        deadline = time.monotonic() + budget
-        result = plan_cartesian_path(chain, q0, poses, planner,
-                                     should_stop=lambda: time.monotonic() > deadline)
+        planned = core.plan_cartesian_path(q0, poses, planner, budget, timing,
+                                           self._acceleration_limits(chain, timing))
+        result = planned.result
         response.fraction = result.fraction
         response.max_position_deviation = result.max_position_deviation
         response.max_orientation_deviation = result.max_orientation_deviation
-        if len(result.plan.path) > 1:
-            plan = self._timed(chain, settings, result.plan, timing)
+        if planned.trajectory is not None:
+            plan = self._timed(chain, settings, result.plan, planned.trajectory)
             response.trajectory, response.planned_path = plan.trajectory, plan.path
             if request.execute and result.fraction > 0.0:
                 self._publish(chain, settings, plan)
@@ -529,20 +549,14 @@ class PlannerNode(Node):
 
     # -- shutdown ---------------------------------------------------------------------
     def stop(self) -> None:
-        """Stop the goal worker (any plan in progress is cancelled)."""
+        """Stop the goal worker (any plan in progress is cancelled) and the core processes."""
         self._stopping.set()
         self._goal_event.set()
         self._worker.join(timeout=5.0)
-
-
-def _warm_up(chain: RobotChain) -> None:
-    """Run IK, a plan and the timing once, so that the first request meets its budget."""
-    q = chain.center
-    goal = chain.forward_kinematics(q)
-    goal[:3, 3] += 0.01
-    solve_ik(chain, goal, q, timeout=0.05)
-    plan = plan_to_pose(chain, q, goal)
-    time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
+        with self._lock:
+            cores, self._cores = self._cores, {}
+        for core in cores.values():
+            core.close()
 
 
 def _request_qos() -> QoSProfile:

@@ -1,0 +1,324 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The core (IK, planning, timing) run in a child process, one call at a time.
+
+Python runs one thread at a time (the GIL). In the ROS node the executor runs Python for
+every joint_states message and every request; a plan computed in a thread of the node's
+process slowed down 4-6x under a 50-250 Hz joint-state stream, and a newer goal could not
+pre-empt it until the planning thread let go of the interpreter. A :class:`CoreProcess`
+holds its own :class:`RobotChain` in a child process (``python -m
+dq_planner.core_process``) with its own interpreter; the caller waits on a socket, which
+takes no interpreter time.
+
+Calls and answers are pickled over a socket pair; a caller that wants a plan to stop
+sends a cancel message, which the child looks for every CANCEL_CHECK_PERIOD. The child
+ignores SIGINT (a Ctrl-C in a terminal reaches the whole process group; the parent decides
+when to stop) and exits when the socket closes, so it never outlives the parent. A call
+that does not come back within its time limit kills the child; the next call starts a new
+one. This module imports no ROS.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+import itertools
+from multiprocessing.connection import Connection
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+from dq_planner.cartesian import CartesianResult, plan_cartesian_path
+from dq_planner.config import IkConfig, PlannerConfig, TimingConfig
+from dq_planner.errors import DqPlannerError
+from dq_planner.ik import IkResult, solve_ik
+from dq_planner.planner import plan_to_pose, PlanResult
+from dq_planner.robot import RobotChain
+from dq_planner.timing import time_parametrize, TimedTrajectory
+import numpy as np
+
+
+# How often a waiting caller polls its stop condition [s].
+POLL_PERIOD = 0.005
+# How often a planning child looks for a cancel message [s].
+CANCEL_CHECK_PERIOD = 0.005
+# Time for a child to import the core and load the robot [s].
+STARTUP_TIMEOUT = 60.0
+# Time a call may take beyond its budget (timing, pickling, a loaded machine) [s].
+GRACE = 10.0
+
+
+class CoreProcessError(DqPlannerError):
+    """The child process failed (did not start, died, or did not answer in time)."""
+
+
+@dataclass
+class TimedPlan:
+    """A plan and, when it succeeded, its time parametrization."""
+
+    result: PlanResult
+    trajectory: TimedTrajectory | None
+
+
+@dataclass
+class TimedCartesianPath:
+    """A Cartesian path and, when it has a path, its time parametrization."""
+
+    result: CartesianResult
+    trajectory: TimedTrajectory | None
+
+
+class CoreProcess:
+    """A child process serving IK, planning and timing for one robot, a call at a time.
+
+    Thread-safe: concurrent callers are served one after the other, in lock order.
+    """
+
+    def __init__(self, urdf_xml: str, base_link: str, tip_link: str, name: str) -> None:
+        """Start the child; :meth:`wait_ready` (or the first call) waits for it."""
+        self._robot = (urdf_xml, base_link, tip_link)
+        self.name = name
+        self._calls = itertools.count(1)
+        self._lock = threading.Lock()
+        self._process: subprocess.Popen | None = None
+        self._connection: Connection | None = None
+        self._ready = False
+        with self._lock:
+            self._launch()
+
+    # -- the calls --------------------------------------------------------------------
+    def solve_ik(self, target: np.ndarray, seed: np.ndarray, config: IkConfig) -> IkResult:
+        """Return :func:`dq_planner.solve_ik` of the target (4x4, base frame)."""
+        return self._call('ik', (target, seed, config), config.timeout)
+
+    def plan_to_pose(self, q_start: np.ndarray, goal: np.ndarray, config: PlannerConfig,
+                     budget: float, timing: TimingConfig, accelerations: np.ndarray,
+                     should_stop: Callable[[], bool] | None = None) -> TimedPlan:
+        """Plan to ``goal`` within ``budget`` [s]; time the path when planning succeeds.
+
+        ``should_stop`` is polled by the calling thread; once it returns True the plan is
+        cancelled (status CANCELLED), as when the budget runs out.
+        """
+        args = (q_start, goal, config, budget, timing, accelerations)
+        return self._call('plan', args, budget, should_stop)
+
+    def plan_cartesian_path(self, q_start: np.ndarray, waypoints: list[np.ndarray],
+                            config: PlannerConfig, budget: float, timing: TimingConfig,
+                            accelerations: np.ndarray) -> TimedCartesianPath:
+        """Follow the waypoints within ``budget`` [s]; time whatever path was achieved."""
+        args = (q_start, waypoints, config, budget, timing, accelerations)
+        return self._call('cartesian', args, budget)
+
+    def wait_ready(self) -> None:
+        """Wait until the child has loaded the robot; raises CoreProcessError if it fails."""
+        with self._lock:
+            self._await_ready()
+
+    def close(self) -> None:
+        """Ask the child to exit and wait for it briefly; kill it if it does not."""
+        with self._lock:
+            self._stop_child()
+
+    @property
+    def pid(self) -> int | None:
+        """The child's process id, None when no child runs."""
+        return None if self._process is None else self._process.pid
+
+    # -- the parent side --------------------------------------------------------------
+    def _launch(self) -> None:
+        parent, child = socket.socketpair()
+        self._process = subprocess.Popen(
+            [sys.executable, '-m', 'dq_planner.core_process', str(child.fileno())],
+            pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL)
+        child.close()
+        self._connection = Connection(parent.detach())
+        self._connection.send(self._robot)
+        self._ready = False
+
+    def _await_ready(self) -> None:
+        if self._process is None:
+            self._launch()
+        if self._ready:
+            return
+        ok, payload = self._receive(0, time.monotonic() + STARTUP_TIMEOUT, None)
+        if not ok:
+            self._stop_child()
+            raise CoreProcessError(f'{self.name} process did not start: {payload}')
+        self._ready = True
+
+    def _call(self, function: str, args: tuple, budget: float,
+              should_stop: Callable[[], bool] | None = None) -> Any:
+        with self._lock:
+            if self._process is not None and self._process.poll() is not None:
+                self._stop_child()  # died since the last call: start afresh
+            self._await_ready()
+            number = next(self._calls)
+            try:
+                self._connection.send((number, function, args))
+            except OSError as error:
+                self._stop_child()
+                raise CoreProcessError(f'{self.name} process is gone: {error}') from None
+            ok, payload = self._receive(number, time.monotonic() + budget + GRACE, should_stop)
+        if not ok:
+            raise DqPlannerError(payload)
+        return payload
+
+    def _receive(self, number: int, deadline: float,
+                 should_stop: Callable[[], bool] | None) -> tuple[bool, Any]:
+        """Wait for the answer to call ``number``; stop the child if it never comes."""
+        cancelled = False
+        while True:
+            try:
+                if self._connection.poll(POLL_PERIOD):
+                    answered, ok, payload = self._connection.recv()
+                    if answered == number:
+                        return ok, payload
+                    continue  # the late answer to a call that was given up on
+            except (EOFError, OSError):
+                code = self._process.poll()
+                self._stop_child()
+                raise CoreProcessError(f'{self.name} process died (exit code {code})') from None
+            if not cancelled and should_stop is not None and should_stop():
+                self._connection.send(('cancel', number))
+                cancelled = True
+            if time.monotonic() > deadline:
+                self._stop_child()
+                raise CoreProcessError(f'{self.name} process did not answer in time; it was '
+                                       f'stopped and will be restarted')
+
+    def _stop_child(self) -> None:
+        process, connection = self._process, self._connection
+        self._process = self._connection = None
+        self._ready = False
+        if process is None:
+            return
+        try:
+            connection.send(None)
+        except OSError:
+            pass
+        connection.close()
+        try:
+            process.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=2.0)
+
+
+# -- the child side -------------------------------------------------------------------
+class _Inbox:
+    """The child's end of the socket: calls in, answers out, cancels looked for."""
+
+    def __init__(self, connection: Connection) -> None:
+        self.connection = connection
+        self.current = 0  # number of the call being served
+        self.cancelled = False
+        self.closing = False
+        self._next_check = 0.0
+
+    def should_stop(self) -> bool:
+        """Return whether the call being served was cancelled (polled by the loops)."""
+        now = time.monotonic()
+        if not self.cancelled and now >= self._next_check:
+            self._next_check = now + CANCEL_CHECK_PERIOD
+            while self.connection.poll(0):
+                message = self.connection.recv()
+                if message is None:
+                    self.closing = self.cancelled = True
+                elif message == ('cancel', self.current):
+                    self.cancelled = True
+        return self.cancelled
+
+
+def serve(connection: Connection) -> None:
+    """Load the robot sent first, then serve calls until the socket closes or None comes."""
+    try:
+        urdf_xml, base_link, tip_link = connection.recv()
+        chain = RobotChain(urdf_xml, base_link, tip_link)
+        _warm_up(chain)
+    except (EOFError, OSError):
+        return
+    except Exception as error:  # reported to the parent, which raises it
+        connection.send((0, False, f'{type(error).__name__}: {error}'))
+        return
+    connection.send((0, True, None))
+    inbox = _Inbox(connection)
+    while not inbox.closing:
+        try:
+            message = connection.recv()
+        except (EOFError, OSError):
+            return
+        if message is None:
+            return
+        if message[0] == 'cancel':
+            continue  # for a call already answered
+        inbox.current, function, args = message
+        inbox.cancelled = False
+        try:
+            answer = (True, _FUNCTIONS[function](chain, inbox.should_stop, *args))
+        except DqPlannerError as error:
+            answer = (False, str(error))
+        except Exception as error:  # a bug: report it, keep serving
+            answer = (False, f'internal error: {error!r}')
+        try:
+            connection.send((inbox.current, *answer))
+        except OSError:
+            return
+
+
+def _ik(chain: RobotChain, stopped: Callable[[], bool], target: np.ndarray, seed: np.ndarray,
+        config: IkConfig) -> IkResult:
+    return solve_ik(chain, target, seed, config=config)
+
+
+def _plan(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
+          goal: np.ndarray, config: PlannerConfig, budget: float, timing: TimingConfig,
+          accelerations: np.ndarray) -> TimedPlan:
+    deadline = time.monotonic() + budget
+    result = plan_to_pose(chain, q_start, goal, config,
+                          should_stop=lambda: stopped() or time.monotonic() > deadline)
+    trajectory = None
+    if result.success:
+        trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing)
+    return TimedPlan(result, trajectory)
+
+
+def _cartesian(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
+               waypoints: list[np.ndarray], config: PlannerConfig, budget: float,
+               timing: TimingConfig, accelerations: np.ndarray) -> TimedCartesianPath:
+    deadline = time.monotonic() + budget
+    result = plan_cartesian_path(chain, q_start, waypoints, config,
+                                 should_stop=lambda: stopped() or time.monotonic() > deadline)
+    trajectory = None
+    if len(result.plan.path) > 1:
+        trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,
+                                      timing)
+    return TimedCartesianPath(result, trajectory)
+
+
+_FUNCTIONS = {'ik': _ik, 'plan': _plan, 'cartesian': _cartesian}
+
+
+def _warm_up(chain: RobotChain) -> None:
+    """Run IK, a plan and the timing once, so that the first call meets its budget."""
+    q = chain.center
+    goal = chain.forward_kinematics(q)
+    goal[:3, 3] += 0.01
+    solve_ik(chain, goal, q, timeout=0.05)
+    plan = plan_to_pose(chain, q, goal)
+    time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
+
+
+def main() -> None:
+    """Serve the socket whose file descriptor is the only argument."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    serve(Connection(int(sys.argv[1])))
+
+
+if __name__ == '__main__':
+    # Serve from the imported module, so that pickled answers name dq_planner.core_process.
+    from dq_planner import core_process
+    core_process.main()

@@ -1,0 +1,90 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The core in a child process: same answers as in-process, cancel, errors, restarts."""
+
+import os
+import signal
+import threading
+import time
+
+from conftest import ARMS
+from dq_planner import DqPlannerError, IkConfig, PlannerConfig, PlanStatus, solve_ik, TimingConfig
+from dq_planner.core_process import CoreProcess, CoreProcessError
+import numpy as np
+import psutil
+import pytest
+
+
+@pytest.fixture(scope='module')
+def core():
+    path, base, tip = ARMS['panda']
+    process = CoreProcess(path.read_text(), base, tip, 'test')
+    process.wait_ready()
+    yield process
+    process.close()
+
+
+def test_ik_answers_equal_the_in_process_ones(core, panda):
+    rng = np.random.default_rng(51)
+    config = IkConfig(timeout=0.05)
+    for _ in range(5):
+        target = panda.forward_kinematics(panda.random_configuration(rng))
+        remote = core.solve_ik(target, panda.center, config)
+        local = solve_ik(panda, target, panda.center, config=config)
+        assert remote.success and local.success
+        # same seed, same restarts: the same answer unless the clock cut an attempt short
+        if remote.attempts == local.attempts:
+            assert np.allclose(remote.q, local.q, atol=1e-12)
+        assert np.allclose(panda.forward_kinematics(remote.q), target, atol=1e-5)
+
+
+def test_a_plan_is_timed_and_a_stop_request_cancels_a_long_one(core, panda):
+    goal = panda.forward_kinematics(panda.center)
+    goal[:3, 3] += [0.1, -0.1, 0.0]
+    accelerations = np.full(panda.dof, 5.0)
+    plan = core.plan_to_pose(panda.center, goal, PlannerConfig(), 2.0, TimingConfig(),
+                             accelerations)
+    assert plan.result.success and plan.trajectory is not None
+    assert np.allclose(plan.trajectory.positions[-1], plan.result.path[-1])
+
+    stop = threading.Event()
+    threading.Timer(0.2, stop.set).start()
+    started = time.monotonic()
+    # about 14 000 steps, far beyond 0.2 s; stall detection off so that only a stop ends it
+    slow = PlannerConfig(max_linear_step=1e-5, max_iterations=10**6, stall_iterations=10**6)
+    plan = core.plan_to_pose(panda.center, goal, slow, 30.0, TimingConfig(), accelerations,
+                             should_stop=stop.is_set)
+    assert plan.result.status is PlanStatus.CANCELLED and plan.trajectory is None
+    assert time.monotonic() - started < 1.0
+    # the next call is not affected by the cancel of the previous one
+    plan = core.plan_to_pose(panda.center, goal, PlannerConfig(), 2.0, TimingConfig(),
+                             accelerations, should_stop=lambda: False)
+    assert plan.result.success
+
+
+def test_bad_input_raises_the_cores_error_and_the_child_keeps_serving(core, panda):
+    with pytest.raises(DqPlannerError, match='target: expected a finite 4x4'):
+        core.solve_ik(np.full((4, 4), np.nan), panda.center, IkConfig())
+    target = panda.forward_kinematics(panda.center)
+    assert core.solve_ik(target, panda.center, IkConfig()).success
+
+
+def test_a_killed_child_is_replaced_on_the_next_call(core, panda):
+    old = core.pid
+    os.kill(old, signal.SIGKILL)
+    psutil.Process(old).wait(timeout=5)
+    target = panda.forward_kinematics(panda.center)
+    assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
+    assert core.pid not in (None, old)
+
+
+def test_close_ends_the_child_and_a_bad_robot_fails_to_start():
+    path, base, tip = ARMS['panda']
+    process = CoreProcess(path.read_text(), base, tip, 'short-lived')
+    process.wait_ready()
+    child = psutil.Process(process.pid)
+    process.close()
+    assert not child.is_running() or child.status() == psutil.STATUS_ZOMBIE
+    broken = CoreProcess(path.read_text(), base, 'no_such_link', 'broken')
+    with pytest.raises(CoreProcessError, match="tip_link 'no_such_link' is not a link"):
+        broken.wait_ready()
