@@ -4,6 +4,10 @@
 
 Topics (relative names, so namespaces and remaps move them):
     joint_states (sensor_msgs/JointState, in): the current state; merged by joint name.
+        Read when a request needs it (the newest JOINT_STATE_HISTORY messages), not per
+        message: robots publish at 100-1000 Hz, and a Python callback per message costs
+        the executor about 1 ms each. The reader belongs to a helper node,
+        ``<name>_joint_states``, which no executor spins.
     goal_pose (geometry_msgs/PoseStamped, in): plan from the latest state and publish.
     robot_description (std_msgs/String, in, transient local): read only when neither the
         robot_description nor the urdf_path parameter is set.
@@ -53,7 +57,7 @@ from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -66,6 +70,8 @@ ROBOT_PARAMETERS = ('robot_description', 'urdf_path', 'base_link', 'tip_link')
 CORE_OF_ROLE = {'goal': 'goal', 'ik': 'ik', 'plan': 'plan', 'cartesian': 'plan'}
 # Depth of every request and goal queue: a flood drops the oldest, never grows memory.
 QUEUE_DEPTH = 10
+# joint_states messages kept by the middleware between two reads (newest first to go).
+JOINT_STATE_HISTORY = 50
 # Seconds between repeats of the same warning about the joint_states stream.
 WARN_EVERY = 5.0
 
@@ -85,7 +91,7 @@ class RequestError(Exception):
 @dataclass
 class _JointSample:
     position: float
-    received: float  # time.monotonic() of arrival [s]
+    received: float  # time.time() of arrival [s], from the middleware's reception stamp
 
 
 @dataclass
@@ -148,11 +154,14 @@ class PlannerNode(Node):
         self._declare_parameters()
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        state_group = MutuallyExclusiveCallbackGroup()
-        self.create_subscription(JointState, 'joint_states', self._on_joint_state,
-                                 qos_profile_sensor_data, callback_group=state_group)
+        self._state_node = Node(f'{self.get_name()}_joint_states', namespace=self.get_namespace(),
+                                context=self.context, use_global_arguments=False,
+                                start_parameter_services=False, enable_rosout=False)
+        self._state_reader = self._state_node.create_subscription(
+            JointState, self.resolve_topic_name('joint_states'), lambda msg: None,
+            QoSProfile(depth=JOINT_STATE_HISTORY, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, QUEUE_DEPTH,
-                                 callback_group=state_group)
+                                 callback_group=MutuallyExclusiveCallbackGroup())
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory',
                                                      QUEUE_DEPTH)
         self._path_pub = self.create_publisher(PathMsg, 'planned_path', QUEUE_DEPTH)
@@ -275,26 +284,34 @@ class PlannerNode(Node):
             return self._chains[role], self._cores[CORE_OF_ROLE[role]], self._settings
 
     # -- inputs -----------------------------------------------------------------------
-    def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            positions = conv.joint_positions(msg)
-        except InvalidInputError as error:
-            self.get_logger().warning(f'joint_states message ignored: {error}',
-                                      throttle_duration_sec=WARN_EVERY)
-            return
-        now = time.monotonic()
+    def _read_joint_states(self) -> None:
+        """Merge the joint_states messages that arrived since the last read, oldest first."""
         with self._lock:
-            for name, value in positions.items():
-                self._joints[name] = _JointSample(value, now)
+            while True:
+                with self._state_reader.handle:
+                    taken = self._state_reader.handle.take_message(JointState, False)
+                if taken is None:
+                    return
+                msg, info = taken
+                try:
+                    positions = conv.joint_positions(msg)
+                except InvalidInputError as error:
+                    self.get_logger().warning(f'joint_states message ignored: {error}',
+                                              throttle_duration_sec=WARN_EVERY)
+                    continue
+                received = info['received_timestamp'] * 1e-9
+                for name, value in positions.items():
+                    self._joints[name] = _JointSample(value, received)
 
     def _latest_positions(self) -> tuple[dict[str, float], float]:
         """Return (name -> position, age [s] of the oldest sample) of the merged state."""
+        self._read_joint_states()
         with self._lock:
             samples = dict(self._joints)
         if not samples:
             return {}, float('inf')
         return ({n: s.position for n, s in samples.items()},
-                time.monotonic() - min(s.received for s in samples.values()))
+                time.time() - min(s.received for s in samples.values()))
 
     def _start_state(self, chain: RobotChain, settings: dict, given: JointState | None,
                      field: str) -> np.ndarray:
@@ -321,7 +338,7 @@ class PlannerNode(Node):
 
     def _chain_state_age(self, chain: RobotChain) -> float:
         with self._lock:
-            return time.monotonic() - min(self._joints[n].received for n in chain.joint_names)
+            return time.time() - min(self._joints[n].received for n in chain.joint_names)
 
     def _pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str) -> np.ndarray:
         """Return a PoseStamped as a 4x4 pose in the base frame."""
@@ -557,6 +574,11 @@ class PlannerNode(Node):
             cores, self._cores = self._cores, {}
         for core in cores.values():
             core.close()
+
+    def destroy_node(self) -> None:
+        """Destroy the joint-state helper node too."""
+        self._state_node.destroy_node()
+        super().destroy_node()
 
 
 def _request_qos() -> QoSProfile:

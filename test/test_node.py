@@ -187,13 +187,15 @@ def test_services_stay_responsive_while_a_plan_runs(panda):
 
 
 def test_a_newer_goal_replaces_the_one_being_planned(panda, panda_node):
-    # Small steps make the first plan long enough to be pre-empted; the budget is raised so
-    # that the answer does not depend on the machine's load (this tests pre-emption).
-    assert all(r.successful for r in panda.set_parameters(planner__max_linear_step=5e-4,
-                                                          node__planning_timeout=5.0))
+    # Tiny steps (stall detection off) make the first plan take seconds, so that it is still
+    # running when the second goal comes; the budget is raised so that the answer does not
+    # depend on the machine's load (this tests pre-emption). The second goal is near.
+    assert all(r.successful for r in panda.set_parameters(
+        planner__max_linear_step=2e-5, planner__stall_iterations=10**6,
+        planner__max_iterations=10**6, node__planning_timeout=5.0))
     try:
         before = len(panda.trajectories)
-        first, second = moved_goal(0.15, -0.15), moved_goal(-0.05, 0.1)
+        first, second = moved_goal(0.15, -0.15), moved_goal(-0.002, 0.001)
         panda.goal_pub.publish(stamped(first, 'panda_link0'))
         time.sleep(0.3)
         panda.goal_pub.publish(stamped(second, 'panda_link0'))
@@ -206,4 +208,5 @@ def test_a_newer_goal_replaces_the_one_being_planned(panda, panda_node):
         end = tcp_pose(np.array(msg.points[-1].positions))
         assert np.linalg.norm(end[:3, 3] - second[:3, 3]) < 1e-4
     finally:
-        panda.set_parameters(planner__max_linear_step=0.01, node__planning_timeout=1.0)
+        panda.set_parameters(planner__max_linear_step=0.01, planner__stall_iterations=40,
+                             planner__max_iterations=3000, node__planning_timeout=1.0)
