@@ -78,9 +78,13 @@ class CoreProcess:
     Thread-safe: concurrent callers are served one after the other, in lock order.
     """
 
-    def __init__(self, urdf_xml: str, base_link: str, tip_link: str, name: str) -> None:
-        """Start the child; :meth:`wait_ready` (or the first call) waits for it."""
-        self._robot = (urdf_xml, base_link, tip_link)
+    def __init__(self, chain: RobotChain, name: str, plans: bool = True) -> None:
+        """Start a child serving ``chain``; :meth:`wait_ready` (or the first call) waits.
+
+        ``plans`` False: the child serves only IK, and skips loading and warming up the
+        planning and timing code (a faster start).
+        """
+        self._robot = (chain, plans)
         self.name = name
         self._calls = itertools.count(1)
         self._lock = threading.Lock()
@@ -234,11 +238,10 @@ class _Inbox:
 
 
 def serve(connection: Connection) -> None:
-    """Load the robot sent first, then serve calls until the socket closes or None comes."""
+    """Take the chain sent first, then serve calls until the socket closes or None comes."""
     try:
-        urdf_xml, base_link, tip_link = connection.recv()
-        chain = RobotChain(urdf_xml, base_link, tip_link)
-        _warm_up(chain)
+        chain, plans = connection.recv()
+        _warm_up(chain, plans)
     except (EOFError, OSError):
         return
     except Exception as error:  # reported to the parent, which raises it
@@ -302,14 +305,15 @@ def _cartesian(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarr
 _FUNCTIONS = {'ik': _ik, 'plan': _plan, 'cartesian': _cartesian}
 
 
-def _warm_up(chain: RobotChain) -> None:
-    """Run IK, a plan and the timing once, so that the first call meets its budget."""
+def _warm_up(chain: RobotChain, plans: bool) -> None:
+    """Run IK (and a plan and its timing) once, so that the first call meets its budget."""
     q = chain.center
     goal = chain.forward_kinematics(q)
     goal[:3, 3] += 0.01
     solve_ik(chain, goal, q, timeout=0.05)
-    plan = plan_to_pose(chain, q, goal)
-    time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
+    if plans:
+        plan = plan_to_pose(chain, q, goal)
+        time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
 
 
 def main() -> None:

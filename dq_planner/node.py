@@ -24,7 +24,8 @@ hands out, published or in a response, passes :func:`dq_planner.safety.check_tra
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 import dataclasses
 from dataclasses import dataclass, replace
 import functools
@@ -41,6 +42,7 @@ from dq_planner.core_process import CoreProcess, CoreProcessError
 from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
 from dq_planner.node_parameters import declare_groups, expected_type, GROUPS, read_groups
 from dq_planner.planner import PlanResult, PlanStatus
+from dq_planner.request_queue import QueueFullError, RequestQueue
 from dq_planner.robot import RobotChain
 from dq_planner.safety import check_trajectory, UnsafeTrajectoryError
 from dq_planner.timing import acceleration_limits, TimedTrajectory
@@ -52,7 +54,7 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -68,8 +70,16 @@ PACKAGE = 'dq_planner'
 ROBOT_PARAMETERS = ('robot_description', 'urdf_path', 'base_link', 'tip_link')
 # Which core process serves each kind of work.
 CORE_OF_ROLE = {'goal': 'goal', 'ik': 'ik', 'plan': 'plan', 'cartesian': 'plan'}
-# Depth of every request and goal queue: a flood drops the oldest, never grows memory.
+# Depth of the goal and publisher queues: a flood drops the oldest, never grows memory.
 QUEUE_DEPTH = 10
+# Requests a core process may have waiting or in progress (compute_ik; plan_to_pose and
+# plan_cartesian_path together); more are answered BUSY at once, and logged.
+REQUEST_QUEUE = 8
+# The middleware's request queue is deeper, so that the node, not DDS, does the dropping.
+MIDDLEWARE_REQUEST_DEPTH = 100
+# Executor threads: one per queued request, and some free to refuse requests and to serve
+# parameter changes while both queues are full.
+EXECUTOR_THREADS = 2 * REQUEST_QUEUE + 4
 # joint_states messages kept by the middleware between two reads (newest first to go).
 JOINT_STATE_HISTORY = 50
 # Seconds between repeats of the same warning about the joint_states stream.
@@ -165,13 +175,18 @@ class PlannerNode(Node):
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory',
                                                      QUEUE_DEPTH)
         self._path_pub = self.create_publisher(PathMsg, 'planned_path', QUEUE_DEPTH)
+        self._queues = {'ik': RequestQueue(REQUEST_QUEUE), 'plan': RequestQueue(REQUEST_QUEUE)}
+        # A robot named by parameters is loaded (core processes ready) before the services
+        # appear, so that a client seeing them is served at once; a robot awaited on the
+        # topic is not, and the services answer ROBOT_NOT_READY until it comes.
+        self._load_robot()
         services = ((ComputeIK, 'compute_ik', self._on_compute_ik),
                     (PlanToPose, 'plan_to_pose', self._on_plan_to_pose),
                     (PlanCartesianPath, 'plan_cartesian_path', self._on_plan_cartesian_path))
+        services_group = ReentrantCallbackGroup()  # requests wait in self._queues instead
         for kind, name, handler in services:
             self.create_service(kind, name, handler, qos_profile=_request_qos(),
-                                callback_group=MutuallyExclusiveCallbackGroup())
-        self._load_robot()
+                                callback_group=services_group)
         self._worker = threading.Thread(target=self._goal_worker, name='goal_worker', daemon=True)
         self._worker.start()
 
@@ -258,7 +273,8 @@ class PlannerNode(Node):
             self.get_logger().error(f'cannot load the robot from {source}: {error}; still '
                                     f'waiting for a valid description')
             return
-        cores = {name: CoreProcess(urdf, base, tip, name) for name in set(CORE_OF_ROLE.values())}
+        cores = {name: CoreProcess(chain, name, plans=name != 'ik')
+                 for name in set(CORE_OF_ROLE.values())}
         try:
             for core in cores.values():
                 core.wait_ready()
@@ -358,6 +374,24 @@ class PlannerNode(Node):
                                f'(use {chain.base_link!r}, empty, or a URDF link)') from None
 
     # -- planning ---------------------------------------------------------------------
+    @contextmanager
+    def _turn(self, role: str) -> Iterator[None]:
+        """Hold the turn of ``role``'s core process; a full queue drops the request (logged).
+
+        The goal worker is the only caller for goals (a newer goal pre-empts instead).
+        """
+        queue = self._queues.get(CORE_OF_ROLE[role])
+        if queue is None:
+            yield
+            return
+        try:
+            with queue.turn():
+                yield
+        except QueueFullError as error:  # logged with the failed response, as any failure
+            raise RequestError(PlannerErrorCode.BUSY,
+                               f'busy: {error} (the most is {queue.capacity}); request dropped '
+                               f'({queue.dropped} since start), try again later') from None
+
     def _budget(self, settings: dict, requested: float, default: float) -> tuple[float, str]:
         """Return (timeout [s], note for the response) after the default and the cap."""
         cap = settings['node'].max_request_timeout
@@ -422,8 +456,9 @@ class PlannerNode(Node):
         q0 = self._start_state(chain, settings, start, 'start_state')
         target = self._pose_in_base(chain, goal, 'goal')
         budget, note = self._budget(settings, timeout, settings['node'].planning_timeout)
-        planned = core.plan_to_pose(q0, target, settings['planner'], budget, timing,
-                                    self._acceleration_limits(chain, timing), superseded)
+        with self._turn(role):
+            planned = core.plan_to_pose(q0, target, settings['planner'], budget, timing,
+                                        self._acceleration_limits(chain, timing), superseded)
         result = planned.result
         if result.status is PlanStatus.CANCELLED:
             if superseded():
@@ -490,7 +525,8 @@ class PlannerNode(Node):
             value = getattr(request, name)
             if np.isfinite(value) and value > 0.0:
                 overrides[name] = value
-        result = core.solve_ik(target, seed, replace(ik, **overrides))
+        with self._turn('ik'):
+            result = core.solve_ik(target, seed, replace(ik, **overrides))
         response.solution = conv.joint_state(chain.joint_names, result.q)
         response.solution.header.stamp = self.get_clock().now().to_msg()
         response.position_error = result.position_error
@@ -547,8 +583,9 @@ class PlannerNode(Node):
         except ConfigError as error:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
         budget, note = self._budget(settings, request.timeout, node.planning_timeout)
-        planned = core.plan_cartesian_path(q0, poses, planner, budget, timing,
-                                           self._acceleration_limits(chain, timing))
+        with self._turn('cartesian'):
+            planned = core.plan_cartesian_path(q0, poses, planner, budget, timing,
+                                               self._acceleration_limits(chain, timing))
         result = planned.result
         response.fraction = result.fraction
         response.max_position_deviation = result.max_position_deviation
@@ -574,6 +611,10 @@ class PlannerNode(Node):
             cores, self._cores = self._cores, {}
         for core in cores.values():
             core.close()
+        dropped = {name: queue.dropped for name, queue in self._queues.items() if queue.dropped}
+        if dropped:
+            self.get_logger().warning(f'requests dropped because a queue was full, by core '
+                                      f'process: {dropped}')
 
     def destroy_node(self) -> None:
         """Destroy the joint-state helper node too."""
@@ -582,7 +623,7 @@ class PlannerNode(Node):
 
 
 def _request_qos() -> QoSProfile:
-    return QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    return QoSProfile(depth=MIDDLEWARE_REQUEST_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def _path_length(start: np.ndarray, poses: list[np.ndarray]) -> float:
@@ -631,7 +672,7 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=4)
+        executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         try:
             executor.spin()

@@ -17,6 +17,7 @@ import copy
 from dataclasses import dataclass
 import io
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError, UnknownLinkError,
@@ -24,7 +25,9 @@ from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError,
 from lxml import etree
 import numpy as np
 import pinocchio as pin
-import yourdfpy
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 
 MOVABLE_TYPES = ('revolute', 'continuous', 'prismatic')
@@ -45,6 +48,9 @@ class ChainJoint:
 
 
 def _parse(urdf_xml: str) -> yourdfpy.URDF:
+    # Imported here: yourdfpy imports trimesh (about 1 s), which a process that receives a
+    # built (pickled) chain, such as a core process, never needs.
+    import yourdfpy
     try:  # yourdfpy quietly recovers from broken XML; a robot description must not be broken
         etree.fromstring(urdf_xml.encode('utf-8'))
     except etree.XMLSyntaxError as error:

@@ -16,10 +16,6 @@ import logging
 from dq_planner.config import TimingConfig
 from dq_planner.errors import DqPlannerError, InvalidInputError
 import numpy as np
-import toppra
-import toppra.algorithm
-import toppra.constraint
-import toppra.interpolator
 
 
 # Consecutive grid points closer than this [path length] are one point.
@@ -80,6 +76,12 @@ def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
     if len(path) == 1:
         zeros = np.zeros((1, dof))
         return TimedTrajectory(np.zeros(1), path, zeros, zeros.copy())
+    # Imported on first use: toppra imports matplotlib.pyplot and scipy (about 1 s), which
+    # the node process and the IK process never need.
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+    import toppra.interpolator
     path = _dense_enough(path)
     arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
     geometric = toppra.SplineInterpolator(arc, path)

@@ -31,7 +31,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 NODE_EXE = ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'
-WAIT = 15.0  # [s] for a node to come up or an answer to arrive
+WAIT = 30.0  # [s] for a node to come up (its core processes too) or an answer to arrive
 _count = itertools.count()
 
 

@@ -2,12 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """The core in a child process: same answers as in-process, cancel, errors, restarts."""
 
+import copy
 import os
 import signal
 import threading
 import time
 
-from conftest import ARMS
 from dq_planner import DqPlannerError, IkConfig, PlannerConfig, PlanStatus, solve_ik, TimingConfig
 from dq_planner.core_process import CoreProcess, CoreProcessError
 import numpy as np
@@ -16,9 +16,8 @@ import pytest
 
 
 @pytest.fixture(scope='module')
-def core():
-    path, base, tip = ARMS['panda']
-    process = CoreProcess(path.read_text(), base, tip, 'test')
+def core(panda):
+    process = CoreProcess(panda, 'test')
     process.wait_ready()
     yield process
     process.close()
@@ -78,13 +77,13 @@ def test_a_killed_child_is_replaced_on_the_next_call(core, panda):
     assert core.pid not in (None, old)
 
 
-def test_close_ends_the_child_and_a_bad_robot_fails_to_start():
-    path, base, tip = ARMS['panda']
-    process = CoreProcess(path.read_text(), base, tip, 'short-lived')
+def test_close_ends_the_child_and_a_child_that_cannot_start_says_why(panda):
+    process = CoreProcess(panda, 'short-lived', plans=False)
     process.wait_ready()
     child = psutil.Process(process.pid)
     process.close()
     assert not child.is_running() or child.status() == psutil.STATUS_ZOMBIE
-    broken = CoreProcess(path.read_text(), base, 'no_such_link', 'broken')
-    with pytest.raises(CoreProcessError, match="tip_link 'no_such_link' is not a link"):
-        broken.wait_ready()
+    broken = copy.copy(panda)
+    broken.center = np.zeros(2)  # the warm-up IK fails on a seed of the wrong size
+    with pytest.raises(CoreProcessError, match='(?s)did not start: .*wrong argument size'):
+        CoreProcess(broken, 'broken').wait_ready()

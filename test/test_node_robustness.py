@@ -240,6 +240,46 @@ def test_a_flood_from_one_client_does_not_starve_another(client, client_factory)
     assert sum(f.done() for f in floods) < 50  # the flood was still being served meanwhile
 
 
+def test_a_burst_beyond_the_queue_is_answered_busy_and_logged(node, client, client_factory):
+    flooder = client_factory()
+    flooder.wait_ready()
+    far = pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0))
+    # 30 requests at once, each using the whole capped budget of 0.5 s; the node queues 8.
+    burst = [flooder.call_async('compute_ik', ComputeIK.Request(target=far, timeout=0.5))
+             for _ in range(30)]
+    end = time.monotonic() + 8 * 0.5 + 5.0  # the queue's work plus a margin
+    while not all(f.done() for f in burst) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert all(f.done() for f in burst), 'a request of the burst was never answered'
+    codes = [f.result().error_code.val for f in burst]
+    busy = [f.result() for f in burst if f.result().error_code.val == PlannerErrorCode.BUSY]
+    assert 1 <= codes.count(PlannerErrorCode.NO_IK_SOLUTION) <= 8 + 1  # +1: one may be done
+    assert len(busy) + codes.count(PlannerErrorCode.NO_IK_SOLUTION) == 30
+    assert all('request dropped' in r.message and 'try again later' in r.message for r in busy)
+    assert node.wait_for_log('compute_ik failed: busy'), node.output()[-2000:]
+
+
+def test_a_client_keeping_requests_outstanding_does_not_starve_another(client, client_factory):
+    flooder = client_factory()
+    flooder.wait_ready()
+    far = pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0))
+    request = ComputeIK.Request(target=far, timeout=0.5)
+    outstanding = [flooder.call_async('compute_ik', request) for _ in range(2)]
+    end = time.monotonic() + 4.0
+    waits = []
+    while time.monotonic() < end:  # the flooder re-sends each answered request at once
+        outstanding = [f if not f.done() else flooder.call_async('compute_ik', request)
+                       for f in outstanding]
+        if len(waits) < 3 and time.monotonic() > end - 3.5 + len(waits):
+            started = time.monotonic()
+            response = client.call('compute_ik', ik_request(REACHABLE))
+            assert response.success, response.message
+            waits.append(time.monotonic() - started)
+        time.sleep(0.01)
+    # served in order: behind at most the flooder's two requests of 0.5 s each
+    assert len(waits) == 3 and max(waits) < 2 * 0.5 + 0.5, waits
+
+
 def test_goal_before_any_joint_state_and_bad_goals_are_logged(tmp_path, ros, client_factory):
     process = NodeProcess(tmp_path, PANDA_PARAMS, namespace='/fresh')
     try:

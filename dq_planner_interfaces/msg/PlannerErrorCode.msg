@@ -21,3 +21,5 @@ int32 ROBOT_NOT_READY = -7
 int32 PARTIAL_PATH = -8
 # The request was superseded by a newer one or the node is shutting down.
 int32 PREEMPTED = -7000
+# The service's request queue was full: the request was dropped (and logged); try later.
+int32 BUSY = -9
