@@ -165,6 +165,11 @@ def goal_burst(count: int) -> int:
     return len(received)
 
 
+def _resident(process: psutil.Process) -> int:
+    """Return the resident set [bytes] of the node and its core processes together."""
+    return sum(p.memory_info().rss for p in [process, *process.children(recursive=True)])
+
+
 def _in_process(context, function, *args):
     """Run ``function(*args)`` in a fresh process (rclpy is initialised once per process)."""
     with context.Pool(1) as pool:
@@ -190,10 +195,13 @@ def main() -> None:
     trigger.start()
     try:
         process = psutil.Process(node.pid)
+        ready = time.monotonic() + 60.0  # the node and its core processes start up
+        while 'robot loaded' not in Path(log.name).read_text() and time.monotonic() < ready:
+            time.sleep(0.2)
         run_clients(1, WARMUP)
         floor = _in_process(context, sequential_latency, 'trigger', 300)
         single = _in_process(context, sequential_latency, 'compute_ik', 300)
-        before = process.memory_info().rss
+        before = _resident(process)
         latencies, failures, lost, wall = [], 0, 0, 0.0
         # Fresh client processes per round: an rclpy client slows down over thousands of
         # calls through one executor (its task bookkeeping grows), which would measure the
@@ -205,7 +213,7 @@ def main() -> None:
             failures += round_failures
             lost += round_lost
             wall += round_wall
-        after = process.memory_info().rss
+        after = _resident(process)
         trajectories = goal_burst(options.goals)
         alive = node.poll() is None
     finally:
@@ -237,8 +245,10 @@ Targets: random reachable Panda poses (5 ms IK budget, the node's default), one
 outstanding call per client process, in {options.rounds} rounds of fresh client processes
 against the same node; latency is the client's round trip; calls/s counts the rounds'
 wall time including client start-up. "failed" are IK answers without a solution in the
-5 ms budget (the 4 clients load the 2 cores too), "unanswered" calls got no response.
-Memory: the node's resident set after a {WARMUP}-call warm-up and after the run. The goal
+5 ms budget (the 4 clients load the 2 cores too) and BUSY answers (a full request queue;
+with one outstanding call per client there are none), "unanswered" calls got no response.
+Memory: the resident sets of the node and its three core processes, summed (shared
+library pages count once per process), after a {WARMUP}-call warm-up and after the run. The goal
 burst publishes {options.goals} goals at once: a newer goal pre-empts the one being planned,
 so few trajectories are expected, each the plan of a goal that was newest when it began.
 Node log: {Path(log.name)}""")
