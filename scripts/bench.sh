@@ -11,3 +11,4 @@ set +u; source env.sh; set -u
 python bench/ik_benchmark.py "$@"
 python bench/plan_benchmark.py
 python bench/stress.py
+python bench/joint_state_load.py
