@@ -5,9 +5,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+import os
 from pathlib import Path
 import platform
+import subprocess
 import sysconfig
+import tempfile
 import time
 
 from dq_planner import load_chain, RobotChain
@@ -41,6 +44,28 @@ ROBOTS = (
     Robot('ur5 (example-robot-data)', ERD / 'ur_description/urdf/ur5_robot.urdf', 'base_link',
           'tool0', (0.0, -1.2, 1.6, -1.9, -1.57, 0.0)),
 )
+
+
+def start_node(params_file: Path = ROOT / 'config/panda.yaml',
+               timeout: float = 60.0) -> tuple[subprocess.Popen, Path]:
+    """Start dq_planner_node (localhost discovery); return it and its log once it is ready.
+
+    Ready means the robot and the core processes are loaded (the log says 'robot loaded').
+    Runs in this process's ROS_DOMAIN_ID, or one of its own when none is set.
+    """
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    log = tempfile.NamedTemporaryFile('w', suffix='.log', delete=False)
+    node = subprocess.Popen([str(ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'),
+                             '--ros-args', '--params-file', str(params_file)],
+                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    path = Path(log.name)
+    end = time.monotonic() + timeout
+    while 'robot loaded' not in path.read_text() and time.monotonic() < end:
+        if node.poll() is not None:
+            raise RuntimeError(f'the node exited with {node.returncode}: {path.read_text()}')
+        time.sleep(0.2)
+    return node, path
 
 
 def stats_ms(seconds: list[float]) -> tuple[float, float, float]:

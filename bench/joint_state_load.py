@@ -14,14 +14,10 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
-import os
-from pathlib import Path
 import signal
-import subprocess
-import tempfile
 import time
 
-from common import ROOT, stats_ms, write_table
+from common import ROOT, start_node, stats_ms, write_table
 from dq_planner import load_chain, plan_to_pose
 from dq_planner.timing import time_parametrize
 import numpy as np
@@ -115,17 +111,9 @@ def main() -> None:
     parser.add_argument('--rates', default='0,250,500')
     options = parser.parse_args()
     rates = [float(r) for r in options.rates.split(',')]
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
-    log = tempfile.NamedTemporaryFile('w', suffix='.log', delete=False)
-    node = subprocess.Popen([str(ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'),
-                             '--ros-args', '--params-file', str(ROOT / 'config/panda.yaml')],
-                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    node, log = start_node()
     context = multiprocessing.get_context('spawn')
     rows = []
-    ready = time.monotonic() + 60.0  # the node and its core processes start up
-    while 'robot loaded' not in Path(log.name).read_text() and time.monotonic() < ready:
-        time.sleep(0.2)
     try:
         for rate in rates:
             stop = context.Event()
@@ -156,7 +144,7 @@ middle of the limits, each planned from the middle (start state in the request).
 rate's in-process baseline (planning and timing, no ROS) runs while the same stream flows
 to the node, so both see the same CPU load. The node round trip adds the rclpy service call
 (about 8 ms here, see latency.md) and the pickling to and from the core process, which
-plans with an interpreter of its own. Node log: {Path(log.name)}""")
+plans with an interpreter of its own. Node log: {log}""")
 
 
 if __name__ == '__main__':

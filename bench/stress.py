@@ -14,14 +14,10 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
-import os
-from pathlib import Path
 import signal
-import subprocess
-import tempfile
 import time
 
-from common import ROOT, write_table
+from common import ROOT, start_node, write_table
 import numpy as np
 import psutil
 
@@ -184,20 +180,12 @@ def main() -> None:
     parser.add_argument('--goals', type=int, default=50)
     parser.add_argument('--rounds', type=int, default=10)
     options = parser.parse_args()
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
-    log = tempfile.NamedTemporaryFile('w', suffix='.log', delete=False)
-    node = subprocess.Popen([str(ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'),
-                             '--ros-args', '--params-file', str(ROOT / 'config/panda.yaml')],
-                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    node, log = start_node()
     context = multiprocessing.get_context('spawn')
     trigger = context.Process(target=trigger_server)
     trigger.start()
     try:
         process = psutil.Process(node.pid)
-        ready = time.monotonic() + 60.0  # the node and its core processes start up
-        while 'robot loaded' not in Path(log.name).read_text() and time.monotonic() < ready:
-            time.sleep(0.2)
         run_clients(1, WARMUP)
         floor = _in_process(context, sequential_latency, 'trigger', 300)
         single = _in_process(context, sequential_latency, 'compute_ik', 300)
@@ -251,7 +239,7 @@ Memory: the resident sets of the node and its three core processes, summed (shar
 library pages count once per process), after a {WARMUP}-call warm-up and after the run. The goal
 burst publishes {options.goals} goals at once: a newer goal pre-empts the one being planned,
 so few trajectories are expected, each the plan of a goal that was newest when it began.
-Node log: {Path(log.name)}""")
+Node log: {log}""")
 
 
 if __name__ == '__main__':
