@@ -182,13 +182,13 @@ class CoreProcess:
                     if answered == number:
                         return ok, payload
                     continue  # the late answer to a call that was given up on
+                if not cancelled and should_stop is not None and should_stop():
+                    self._connection.send(('cancel', number))
+                    cancelled = True
             except (EOFError, OSError):
                 code = self._process.poll()
                 self._stop_child()
                 raise CoreProcessError(f'{self.name} process died (exit code {code})') from None
-            if not cancelled and should_stop is not None and should_stop():
-                self._connection.send(('cancel', number))
-                cancelled = True
             if time.monotonic() > deadline:
                 self._stop_child()
                 raise CoreProcessError(f'{self.name} process did not answer in time; it was '
