@@ -69,8 +69,12 @@ def test_bad_ik_targets_get_a_failed_response_with_a_reason(client, target, code
     assert not response.success
     assert response.error_code.val == getattr(PlannerErrorCode, code)
     assert text in response.message
-    if code == 'NO_IK_SOLUTION':  # the best errors reached are reported
-        assert response.position_error > 0.1 and len(response.solution.position) == 7
+    if code == 'NO_IK_SOLUTION':  # the best errors reached are reported, as FK confirms
+        reached = tcp_pose(np.array(response.solution.position))
+        goal = conv.pose_to_matrix(target.pose)
+        distance = np.linalg.norm(reached[:3, 3] - goal[:3, 3])
+        assert response.position_error == pytest.approx(distance, abs=1e-9)
+        assert response.position_error > 0.01  # clearly not a solution
 
 
 def test_near_unit_quaternion_is_normalised(client):
