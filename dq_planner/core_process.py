@@ -272,6 +272,12 @@ def serve(connection: Connection) -> None:
             return
 
 
+def _or_after(stopped: Callable[[], bool], budget: float) -> Callable[[], bool]:
+    """Return a stop condition: ``stopped()``, or ``budget`` seconds [s] passed from now."""
+    deadline = time.monotonic() + budget
+    return lambda: stopped() or time.monotonic() > deadline
+
+
 def _ik(chain: RobotChain, stopped: Callable[[], bool], target: np.ndarray, seed: np.ndarray,
         config: IkConfig) -> IkResult:
     return solve_ik(chain, target, seed, config=config)
@@ -280,9 +286,7 @@ def _ik(chain: RobotChain, stopped: Callable[[], bool], target: np.ndarray, seed
 def _plan(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
           goal: np.ndarray, config: PlannerConfig, budget: float, timing: TimingConfig,
           accelerations: np.ndarray) -> TimedPlan:
-    deadline = time.monotonic() + budget
-    result = plan_to_pose(chain, q_start, goal, config,
-                          should_stop=lambda: stopped() or time.monotonic() > deadline)
+    result = plan_to_pose(chain, q_start, goal, config, should_stop=_or_after(stopped, budget))
     trajectory = None
     if result.success:
         trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing)
@@ -292,9 +296,8 @@ def _plan(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
 def _cartesian(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
                waypoints: list[np.ndarray], config: PlannerConfig, budget: float,
                timing: TimingConfig, accelerations: np.ndarray) -> TimedCartesianPath:
-    deadline = time.monotonic() + budget
     result = plan_cartesian_path(chain, q_start, waypoints, config,
-                                 should_stop=lambda: stopped() or time.monotonic() > deadline)
+                                 should_stop=_or_after(stopped, budget))
     trajectory = None
     if len(result.plan.path) > 1:
         trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,
