@@ -10,6 +10,8 @@
   <maintainer email="dev@dq-planner.invalid">dq_planner developers</maintainer>
   <license>Apache-2.0</license>
 
+  <build_depend>cython3</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>dq_planner_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -20,7 +22,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-lxml</exec_depend>
   <!-- Not in rosdep for every platform: installed from PyPI (requirements.txt). -->
-  <!-- pin (Pinocchio), yourdfpy, toppra, daqp -->
+  <!-- pin (Pinocchio), yourdfpy, toppra -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

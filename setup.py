@@ -4,7 +4,7 @@
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 
 PACKAGE = 'dq_planner'
@@ -19,8 +19,12 @@ setup(
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
         (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf')),
     ],
+    # The IK's inner loop, compiled: see dq_planner/step_kernel.pyx. setuptools runs
+    # Cython on a .pyx source at build time (not when colcon reads this file's metadata).
+    ext_modules=[Extension(f'{PACKAGE}.step_kernel', [f'{PACKAGE}/step_kernel.pyx'],
+                           extra_compile_args=['-O3'])],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='dq_planner developers',
     maintainer_email='dev@dq-planner.invalid',
     description='Dual-quaternion (ScLERP) motion planning and IK for robot arms',

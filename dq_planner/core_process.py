@@ -24,6 +24,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 import itertools
 from multiprocessing.connection import Connection
+import os
+from pathlib import Path
 import signal
 import socket
 import subprocess
@@ -50,6 +52,8 @@ CANCEL_CHECK_PERIOD = 0.005
 STARTUP_TIMEOUT = 60.0
 # Time a call may take beyond its budget (timing, pickling, a loaded machine) [s].
 GRACE = 10.0
+# The directory this dq_planner package was imported from.
+_PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
 
 
 class CoreProcessError(DqPlannerError):
@@ -135,9 +139,13 @@ class CoreProcess:
     # -- the parent side --------------------------------------------------------------
     def _launch(self) -> None:
         parent, child = socket.socketpair()
+        # The child imports this very package (with its compiled step_kernel): its parent
+        # directory goes first on the path, and -P keeps the working directory off it.
+        path = os.pathsep.join(filter(None, (_PACKAGE_ROOT, os.environ.get('PYTHONPATH'))))
         self._process = subprocess.Popen(
-            [sys.executable, '-m', 'dq_planner.core_process', str(child.fileno())],
-            pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL)
+            [sys.executable, '-P', '-m', 'dq_planner.core_process', str(child.fileno())],
+            pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL,
+            env=dict(os.environ, PYTHONPATH=path))
         child.close()
         self._connection = Connection(parent.detach())
         self._connection.send(self._robot)

@@ -4,8 +4,10 @@
 
 Each attempt runs the loop with the whole remaining screw per step (tau = 1): the step
 ``J dq = X^-1 J2 (gamma_goal - gamma)`` is a Gauss-Newton step on the pose, damped
-Levenberg-Marquardt style and bounded by the joint limits. The first attempt starts from
-the seed; later ones from random configurations, until the time budget is spent.
+Levenberg-Marquardt style and bounded by the joint limits (compiled, in
+:class:`~dq_planner.step_kernel.GoalStep`; Pinocchio gives the kinematics). The first
+attempt starts from the seed; later ones from random configurations, until the time budget
+is spent.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.planner import as_goal
 from dq_planner.robot import RobotChain
-from dq_planner.step import bounded_step
+from dq_planner.step_kernel import GoalStep
 import numpy as np
 
 
@@ -79,7 +81,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         config = dataclasses.replace(config, **overrides)
     goal = as_goal(target, 'target')
     start = chain.center.copy() if seed is None else chain.check_configuration(seed, field='seed')
-    goal_error = GoalError(goal)
+    goal_step = _goal_step(chain, goal, config)
     deadline = started + config.timeout
     rng = None
     best_q, best_error, best_distance = start, (np.inf, np.inf), np.inf
@@ -88,7 +90,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
     q0 = start
     while True:
         attempts += 1
-        q, converged, used, error = _attempt(chain, q0, goal_error, config, deadline)
+        q, converged, used, error = _attempt(chain, q0, goal_step, config, deadline)
         iterations += used
         if converged:
             q = chain.turned_towards(q, start)
@@ -102,75 +104,41 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         if time.perf_counter() >= deadline:
             break
         rng = rng or np.random.default_rng(config.random_seed)
-        q0 = _restart(chain, goal_error, rng)
+        q0 = _restart(chain, goal_step, rng)
     return _verified(chain, goal, best_q, found, iterations, attempts, config)
 
 
-class GoalError:
-    """The tip step to a fixed goal, ``tip_twist(a, gamma_step(p, a, goal))``, precomputed.
-
-    Since ``J1(a) a = 0``, ``2 J1(a) (a_goal - a) = 2 vec(a_goal a*)``, which is linear in a:
-    a 3x4 matrix fixed by the goal. So the step is affine in ``gamma = [p; a]``:
-    ``offset + M gamma``, with the goal quaternion flipped into a's hemisphere.
-    """
-
-    def __init__(self, goal: DualQuaternion) -> None:
-        w, x, y, z = goal.real.tolist()
-        matrix = np.zeros((6, 7))
-        matrix[:3, :3] = -np.eye(3)
-        # rows: vector part of goal.real * conjugate(a), as a matrix acting on a
-        matrix[3:, 3:] = 2.0 * np.array([[x, -w, z, -y], [y, -z, -w, x], [z, y, -x, -w]])
-        flipped = matrix.copy()
-        flipped[3:] *= -1.0
-        self._matrices = (matrix, flipped)
-        self._offset = np.concatenate((goal.position(), np.zeros(3)))
-        self._real = goal.real
-
-    def twist(self, gamma: np.ndarray) -> np.ndarray:
-        """Return ``[dp; 2 J1(a) da]`` (6,) from the tip's ``gamma = [p; a]`` to the goal."""
-        flip = int(self._real.dot(gamma[3:]) < 0.0)
-        return self._offset + self._matrices[flip].dot(gamma)
-
-    def twists(self, gammas: np.ndarray) -> np.ndarray:
-        """Return :meth:`twist` of each row of ``gammas`` (n, 7), as rows (n, 6)."""
-        twists = self._offset + gammas.dot(self._matrices[0].T)
-        twists[gammas[:, 3:].dot(self._real) < 0.0, 3:] *= -1.0
-        return twists
+def _goal_step(chain: RobotChain, goal: DualQuaternion, config: IkConfig) -> GoalStep:
+    """Return the compiled iteration of :func:`_attempt` for this goal and chain."""
+    return GoalStep(goal.position(), goal.real, chain.base_from_world, chain.lower, chain.upper,
+                    config.damping, config.error_damping, config.position_tolerance,
+                    config.orientation_tolerance)
 
 
-def _restart(chain: RobotChain, goal: GoalError, rng: np.random.Generator) -> np.ndarray:
+def _restart(chain: RobotChain, goal: GoalStep, rng: np.random.Generator) -> np.ndarray:
     """Return the start, of RESTART_CANDIDATES random ones, whose tip is nearest the goal.
 
     A joint that can turn a whole turn starts in the turn with most room to move.
     """
     starts = chain.turned_towards(chain.random_configuration(rng, RESTART_CANDIDATES),
                                   chain.center)
-    twists = goal.twists(np.array([chain.gamma_and_jacobian(q)[0] for q in starts]))
-    errors = (np.linalg.norm(twists[:, :3], axis=1)
-              + RESTART_ROTATION_WEIGHT * np.linalg.norm(twists[:, 3:], axis=1))
-    return starts[int(np.argmin(errors))]
+    distances = [goal.distance(chain.world_tip(q), RESTART_ROTATION_WEIGHT) for q in starts]
+    return starts[distances.index(min(distances))]
 
 
-def _attempt(chain: RobotChain, q: np.ndarray, goal: GoalError, config: IkConfig,
+def _attempt(chain: RobotChain, q: np.ndarray, goal: GoalStep, config: IkConfig,
              deadline: float) -> tuple[np.ndarray, bool, int, tuple[float, float]]:
     """Run one attempt; return (q, converged, iterations, (position, orientation) error).
 
-    The hot loop of :func:`solve_ik`, written for speed: scalars as Python floats.
+    The hot loop of :func:`solve_ik`: Pinocchio's kinematics, then the compiled step.
     """
     history = []
     position_error = orientation_error = math.inf
-    lower, upper = chain.lower, chain.upper
-    position_tolerance = config.position_tolerance
-    orientation_tolerance = config.orientation_tolerance
-    damping, error_damping = config.damping, config.error_damping
-    clock = time.perf_counter
+    kinematics, update, clock = chain.world_jacobian_and_tip, goal.update, time.perf_counter
     for iteration in range(config.max_iterations):
-        gamma, jacobian = chain.gamma_and_jacobian(q)
-        twist = goal.twist(gamma)
-        dx, dy, dz, rx, ry, rz = twist.tolist()
-        position_error = math.sqrt(dx * dx + dy * dy + dz * dz)
-        orientation_error = 2.0 * math.asin(min(1.0, 0.5 * math.sqrt(rx * rx + ry * ry + rz * rz)))
-        if position_error <= position_tolerance and orientation_error <= orientation_tolerance:
+        jacobian, tip = kinematics(q)
+        converged, position_error, orientation_error, q_next = update(jacobian, tip, q)
+        if converged:
             return q, True, iteration, (position_error, orientation_error)
         error = position_error + orientation_error
         history.append(error)
@@ -178,9 +146,7 @@ def _attempt(chain: RobotChain, q: np.ndarray, goal: GoalError, config: IkConfig
                    and error > 0.5 * history[-PROGRESS_WINDOW - 1])
         if stalled or clock() >= deadline:
             break
-        step = bounded_step(jacobian, twist, lower - q, upper - q,
-                            damping + error_damping * error * error)
-        q = chain.clip(q + step)
+        q = q_next
     return q, False, len(history), (position_error, orientation_error)
 
 

@@ -134,6 +134,7 @@ class RobotChain:
         self._turnable = np.array([j.kind == 'revolute' and j.upper - j.lower >= FULL_TURN
                                    for j in self.joints])
         self._turn_scale = self._turnable / FULL_TURN
+        self._any_turnable = bool(self._turnable.any())
         try:
             self._full_model = pin.buildModelFromXML(urdf_xml)
         except Exception as error:
@@ -155,6 +156,8 @@ class RobotChain:
         self._base_inverse = self._data.oMf[base].inverse()
         self._base_rotation_t = self._base_inverse.rotation.copy()
         self._base_is_root = self._data.oMf[base].isIdentity(1e-12)
+        # Pinocchio's world (the reduced model's root) as seen from the base link.
+        self.base_from_world = self._base_inverse.homogeneous
 
     def clone(self) -> RobotChain:
         """Return a chain sharing this one's models with its own work buffers.
@@ -198,6 +201,8 @@ class RobotChain:
         are returned as they are. q and reference must be within the limits; q may be a
         stack of configurations (n, dof).
         """
+        if not self._any_turnable:
+            return q
         turned = q + FULL_TURN * np.rint((reference - q) * self._turn_scale)
         turned -= FULL_TURN * (turned > self.upper)
         turned += FULL_TURN * (turned < self.lower)
@@ -265,6 +270,23 @@ class RobotChain:
         x, y, z, w = pin.Quaternion(placement.rotation).coeffs().tolist()
         px, py, pz = placement.translation.tolist()
         return np.array((px, py, pz, w, x, y, z)), jacobian
+
+    def world_jacobian_and_tip(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return the tip Jacobian (6 x dof) and tip placement (4x4), in Pinocchio's world.
+
+        The raw form of :meth:`gamma_and_jacobian` for :class:`~dq_planner.step_kernel.GoalStep`,
+        which takes both to the base frame with ``base_from_world``: the Jacobian maps joint
+        velocities to ``[pdot; omega]`` of the tip origin in world axes.
+        """
+        jacobian = pin.computeFrameJacobian(self._model, self._data,
+                                            self.pinocchio_configuration(q), self._tip,
+                                            pin.LOCAL_WORLD_ALIGNED)
+        return jacobian, self._data.oMf[self._tip].homogeneous
+
+    def world_tip(self, q: np.ndarray) -> np.ndarray:
+        """Return the tip placement (4x4) in Pinocchio's world at q (see ``base_from_world``)."""
+        pin.forwardKinematics(self._model, self._data, self.pinocchio_configuration(q))
+        return pin.updateFramePlacement(self._model, self._data, self._tip).homogeneous
 
     def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return tip position [m], tip quaternion (w, x, y, z) and tip Jacobian at q.

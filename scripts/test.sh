@@ -6,4 +6,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST   # discovery stays on this machine
 set +u; source env.sh; set -u
-exec python -m pytest "${@:-test}"
+# pytest, not python -m pytest: the tests import the built package (with its compiled
+# step_kernel) from install/, not the source tree that the current directory would put first.
+exec pytest "${@:-test}"

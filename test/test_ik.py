@@ -3,9 +3,7 @@
 """One-shot IK: solutions verified by an independent forward kinematics (yourdfpy)."""
 
 from conftest import ARMS, random_targets
-from dq_planner import ConfigError, DualQuaternion, InvalidInputError, JointLimitError, solve_ik
-from dq_planner.differential import gamma_step, tip_twist
-from dq_planner.ik import GoalError
+from dq_planner import ConfigError, InvalidInputError, JointLimitError, solve_ik
 import numpy as np
 import pytest
 from test_robot import yourdfpy_pose
@@ -86,18 +84,6 @@ def test_bad_seed_and_settings_raise(panda):
         solve_ik(panda, target, timeout=0.0)
     with pytest.raises(ConfigError, match='mode'):
         solve_ik(panda, target, mode='fastest')
-
-
-def test_precomputed_goal_error_equals_the_notes_step(panda):
-    rng = np.random.default_rng(35)
-    for _ in range(20):
-        q_goal = panda.random_configuration(rng)
-        goal = DualQuaternion.from_matrix(panda.forward_kinematics(q_goal))
-        p, a, _ = panda.pose_and_jacobian(panda.random_configuration(rng))
-        for sign in (1.0, -1.0):  # either hemisphere of the current quaternion
-            expected = tip_twist(sign * a, gamma_step(p, sign * a, goal))
-            twist = GoalError(goal).twist(np.concatenate((p, sign * a)))
-            assert np.allclose(twist, expected, atol=1e-12)
 
 
 def test_answer_takes_the_whole_turn_nearest_the_seed(chains):

@@ -1,0 +1,125 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The compiled step against independent oracles: SciPy's BVLS and the Python differential."""
+
+from conftest import ARMS
+from dq_planner import load_chain
+from dq_planner.differential import gamma_step, pose_error, tip_twist
+from dq_planner.step_kernel import bounded_least_squares, GoalStep
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+
+def _random_problem(rng):
+    """Return (J, t, lower, upper, damping) of every kind the solver meets, and harder."""
+    n = int(rng.integers(1, 13))
+    jacobian = rng.normal(size=(6, n)) * 10.0 ** rng.uniform(-2, 1)
+    if n > 2 and rng.random() < 0.3:
+        jacobian[:, 1] = jacobian[:, 0]  # two joints with the same effect: rank deficient
+    twist = rng.normal(size=6) * 10.0 ** rng.uniform(-4, 0)
+    lower, upper = -rng.uniform(0, 1, n), rng.uniform(0, 1, n)
+    lower[rng.random(n) < 0.2] = 0.0  # a joint at its lower limit
+    upper[rng.random(n) < 0.1] = 0.0
+    upper[rng.random(n) < 0.1] = np.inf  # continuous joints
+    lower[rng.random(n) < 0.1] = -np.inf
+    if rng.random() < 0.5:
+        jacobian = np.asfortranarray(jacobian)  # Pinocchio's (Eigen's) column-major layout
+    return jacobian, twist, lower, upper, 10.0 ** rng.uniform(-10, -1)
+
+
+def test_bounded_least_squares_matches_scipy_bvls():
+    rng = np.random.default_rng(41)
+    for _ in range(3000):
+        jacobian, twist, lower, upper, damping = _random_problem(rng)
+        n = jacobian.shape[1]
+        x = bounded_least_squares(jacobian, twist, lower, upper, damping)
+        assert np.all(x >= lower) and np.all(x <= upper)
+        # SciPy needs lower < upper: a joint with lower == upper (0) is fixed at 0.
+        movable = lower < upper
+        stacked = np.vstack((jacobian[:, movable], np.sqrt(damping) * np.eye(movable.sum())))
+        reference = np.zeros(n)
+        if movable.any():
+            reference[movable] = lsq_linear(
+                stacked, np.concatenate((twist, np.zeros(movable.sum()))),
+                bounds=(lower[movable], upper[movable]), method='bvls', tol=1e-15).x
+
+        def cost(z):
+            return np.sum((jacobian @ z - twist) ** 2) + damping * z @ z
+
+        assert cost(x) <= cost(reference) + 1e-12 * (1.0 + cost(reference))
+        # KKT: the gradient vanishes on free variables and points out of active bounds.
+        gradient = jacobian.T @ (jacobian @ x - twist) + damping * x
+        scale = 1e-8 * (1.0 + np.abs(jacobian.T @ twist).max())
+        free = (x > lower) & (x < upper)
+        assert np.all(np.abs(gradient[free]) <= scale)
+        assert np.all(gradient[(x == lower) & (lower < upper)] >= -scale)
+        assert np.all(gradient[(x == upper) & (lower < upper)] <= scale)
+
+
+def test_an_unbounded_step_is_the_damped_pseudo_inverse():
+    rng = np.random.default_rng(42)
+    for n in (3, 6, 7, 9):
+        jacobian, twist = rng.normal(size=(6, n)), rng.normal(size=6)
+        free = np.full(n, np.inf)
+        x = bounded_least_squares(jacobian, twist, -free, free, 1e-3)
+        expected = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + 1e-3 * np.eye(6), twist)
+        assert np.allclose(x, expected, atol=1e-10)
+
+
+def test_bad_problems_are_refused():
+    jacobian, twist, bound = np.ones((6, 3)), np.ones(6), np.ones(3)
+    with pytest.raises(ValueError, match='sizes'):
+        bounded_least_squares(jacobian, np.ones(5), -bound, bound, 1e-3)
+    with pytest.raises(ValueError, match='damping'):
+        bounded_least_squares(jacobian, twist, -bound, bound, 0.0)
+    with pytest.raises(ValueError, match='lower'):
+        bounded_least_squares(jacobian, twist, bound, -bound, 1e-3)
+
+
+# A chain whose base link is not Pinocchio's root: base_from_world is not the identity.
+OFFSET_BASE = (ARMS['panda'][0], 'panda_link2', 'panda_hand')
+
+
+@pytest.mark.parametrize('spec', [ARMS['panda'], ARMS['ur5e'], OFFSET_BASE])
+def test_goal_step_twist_is_the_notes_step(spec):
+    chain = load_chain(*spec)
+    rng = np.random.default_rng(43)
+    for _ in range(20):
+        goal = chain.tip_pose(chain.random_configuration(rng))
+        q = chain.random_configuration(rng)
+        p, a, _ = chain.pose_and_jacobian(q)
+        expected = tip_twist(a, gamma_step(p, a, goal))
+        for real in (goal.real, -goal.real):  # either quaternion of the goal
+            step = GoalStep(goal.position(), real, chain.base_from_world, chain.lower,
+                            chain.upper, 1e-10, 0.0, 1e-5, 1e-5)
+            assert np.allclose(step.tip_twist(chain.world_tip(q)), expected, atol=1e-12)
+
+
+@pytest.mark.parametrize('spec', [ARMS['panda'], ARMS['ur5e'], OFFSET_BASE])
+def test_goal_step_update_converges_quadratically_within_the_limits(spec):
+    chain = load_chain(*spec)
+    rng = np.random.default_rng(44)
+    for _ in range(20):
+        q_goal = chain.random_configuration(rng)
+        goal = chain.tip_pose(q_goal)
+        step = GoalStep(goal.position(), goal.real, chain.base_from_world, chain.lower,
+                        chain.upper, 1e-10, 0.0, 1e-9, 1e-9)
+        q = chain.clip(q_goal + rng.uniform(-1e-3, 1e-3, chain.dof))
+        before = sum(pose_error(chain.tip_pose(q), goal))
+        converged, position_error, orientation_error, q_next = step.update(
+            *chain.world_jacobian_and_tip(q), q)
+        assert not converged
+        assert np.isclose(position_error + orientation_error, before, rtol=1e-9)
+        assert np.all(q_next >= chain.lower) and np.all(q_next <= chain.upper)
+        if np.all((q_goal > chain.lower + 2e-3) & (q_goal < chain.upper - 2e-3)):
+            # no bound in the way: a Gauss-Newton step squares the error (about 1e-3)
+            assert sum(pose_error(chain.tip_pose(q_next), goal)) < 1e-2 * before
+    goal = chain.tip_pose(chain.center)
+    step = GoalStep(goal.position(), goal.real, chain.base_from_world, chain.lower,
+                    chain.upper, 1e-10, 0.0, 1e-9, 1e-9)
+    converged, _, _, q_next = step.update(*chain.world_jacobian_and_tip(chain.center),
+                                          chain.center)
+    assert converged and q_next is chain.center
+    with pytest.raises(ValueError, match='does not match'):
+        step.update(*chain.world_jacobian_and_tip(chain.center), chain.center[:-1])
