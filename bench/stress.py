@@ -218,7 +218,7 @@ def main() -> None:
          f'{np.percentile(single, 50) / np.percentile(floor, 50):.2f}']], """
 Both measured in this run, one call at a time from one client process (rclpy and Fast DDS
 from PyPI, localhost discovery). The Trigger service is the floor of an rclpy round trip on
-this machine; compute_ik adds the IK solve (about 1 ms in-process, see ik.md).""")
+this machine; compute_ik adds the IK solve (about 0.3 ms in-process, see ik.md).""")
     ms = 1e3 * np.array(latencies)
     rows = [[options.requests, options.clients, f'{len(latencies) / wall:.0f}',
              float(np.percentile(ms, 50)), float(np.percentile(ms, 99)), failures, lost,
