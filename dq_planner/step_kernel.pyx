@@ -288,6 +288,9 @@ def bounded_least_squares(const double[:, :] jacobian, const double[:] twist,
     cdef _Scratch scratch = _SCRATCH.get(key)
     if scratch is None:
         scratch = _SCRATCH[key] = _Scratch(rows, n)
+    out = np.empty(n)
+    cdef double[::1] x = out
+    # From here to the copy out, no Python code runs: the GIL guards the shared scratch.
     for i in range(rows):
         scratch.t[i] = twist[i]
     for j in range(n):
@@ -297,8 +300,6 @@ def bounded_least_squares(const double[:, :] jacobian, const double[:] twist,
         for i in range(rows):
             scratch.jac[i * n + j] = jacobian[i, j]
     scratch.solve(scratch.t, damping)
-    out = np.empty(n)
-    cdef double[::1] x = out
     memcpy(&x[0], scratch.x, sizeof(double) * n)
     return out
 
@@ -355,6 +356,10 @@ cdef class GoalStep:
         self.orientation_tolerance = orientation_tolerance
         self.scratch = _Scratch(6, self.n)
 
+    cdef _check_tip(self, const double[:, :] world_tip):
+        if world_tip.shape[0] != 4 or world_tip.shape[1] != 4:
+            raise ValueError('GoalStep: the tip placement must be a 4x4 matrix')
+
     cdef void _tip_twist(self, const double[:, :] world_tip) noexcept nogil:
         """Set self.twist to ``[p_goal - p; 2 vec(a_goal a*)]`` for the tip at world_tip."""
         cdef double r[9]
@@ -394,11 +399,13 @@ cdef class GoalStep:
 
     def tip_twist(self, const double[:, :] world_tip):
         """Return the step ``[dp; 2 vec(a_goal a*)]`` (6,) from the tip at world_tip (4x4)."""
+        self._check_tip(world_tip)
         self._tip_twist(world_tip)
         return np.array([self.twist[i] for i in range(6)])
 
     def distance(self, const double[:, :] world_tip, double rotation_weight):
         """Return |dp| [m] + rotation_weight [m/rad] * |2 vec(a_goal a*)| for the tip."""
+        self._check_tip(world_tip)
         self._tip_twist(world_tip)
         cdef double* v = self.twist
         return (sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
@@ -418,12 +425,13 @@ cdef class GoalStep:
         within the limits.
         """
         cdef Py_ssize_t i, j, k, n = self.n
-        cdef double[::1] current = q
+        cdef const double[::1] current = q
         cdef double s, position_error, orientation_error, error
         cdef double* v = self.twist
         cdef _Scratch scratch = self.scratch
         if world_jacobian.shape[0] != 6 or world_jacobian.shape[1] != n or current.shape[0] != n:
             raise ValueError('GoalStep.update: the Jacobian or q does not match the chain')
+        self._check_tip(world_tip)
         with nogil:
             self._tip_twist(world_tip)
             position_error = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])

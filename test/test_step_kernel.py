@@ -121,5 +121,10 @@ def test_goal_step_update_converges_quadratically_within_the_limits(spec):
     converged, _, _, q_next = step.update(*chain.world_jacobian_and_tip(chain.center),
                                           chain.center)
     assert converged and q_next is chain.center
+    jacobian, tip = chain.world_jacobian_and_tip(chain.center)
     with pytest.raises(ValueError, match='does not match'):
-        step.update(*chain.world_jacobian_and_tip(chain.center), chain.center[:-1])
+        step.update(jacobian, tip, chain.center[:-1])
+    with pytest.raises(ValueError, match='4x4'):
+        step.update(jacobian, tip[:3], chain.center)
+    with pytest.raises(ValueError, match='4x4'):
+        step.distance(tip[:, :3], 0.3)
