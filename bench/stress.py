@@ -27,7 +27,10 @@ WARMUP = 200  # calls before the first memory reading
 
 
 def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None:
-    """Send ``count`` compute_ik calls one after another; put (latencies, failures, lost)."""
+    """Send ``count`` compute_ik calls one after another; put (latencies, failures, lost).
+
+    lost lists the positions (0 = first) of the calls that got no response.
+    """
     from dq_planner import load_chain
     from dq_planner import ros_conversions as conv
     from dq_planner_interfaces.srv import ComputeIK
@@ -45,8 +48,8 @@ def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None
     # writer matched this new client is dropped (the DDS discovery race of
     # ros2/rmw_cyclonedds#74). Let discovery settle before the first call.
     time.sleep(0.5)
-    latencies, failures, lost = [], 0, 0
-    for _ in range(count):
+    latencies, failures, lost = [], 0, []
+    for position in range(count):
         request = ComputeIK.Request()
         request.target.pose = conv.matrix_to_pose(
             chain.forward_kinematics(chain.random_configuration(rng)))
@@ -54,7 +57,7 @@ def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None
         future = client.call_async(request)
         executor.spin_until_future_complete(future, timeout_sec=CALL_TIMEOUT)
         if not future.done():
-            lost += 1
+            lost.append(position)
             client.remove_pending_request(future)
             continue
         latencies.append(time.perf_counter() - started)
@@ -111,8 +114,8 @@ def sequential_latency(service: str, count: int) -> np.ndarray:
     return 1e3 * np.array(latencies)
 
 
-def run_clients(clients: int, total: int) -> tuple[list[float], int, int, float]:
-    """Return (latencies, failures, unanswered, wall time) of one concurrent round."""
+def run_clients(clients: int, total: int) -> tuple[list[float], int, list[int], float]:
+    """Return (latencies, failures, unanswered positions, wall time) of a concurrent round."""
     context = multiprocessing.get_context('spawn')
     queue = context.Queue()
     share = total // clients
@@ -126,7 +129,7 @@ def run_clients(clients: int, total: int) -> tuple[list[float], int, int, float]
     for process in processes:
         process.join(timeout=30)
     latencies = [x for r in results for x in r[0]]
-    return latencies, sum(r[1] for r in results), sum(r[2] for r in results), wall
+    return latencies, sum(r[1] for r in results), [x for r in results for x in r[2]], wall
 
 
 def goal_burst(count: int) -> int:
@@ -190,7 +193,7 @@ def main() -> None:
         floor = _in_process(context, sequential_latency, 'trigger', 300)
         single = _in_process(context, sequential_latency, 'compute_ik', 300)
         before = _resident(process)
-        latencies, failures, lost, wall = [], 0, 0, 0.0
+        latencies, failures, lost, wall = [], 0, [], 0.0
         # Fresh client processes per round: an rclpy client slows down over thousands of
         # calls through one executor (its task bookkeeping grows), which would measure the
         # client instead of the node. The node runs through all rounds.
@@ -221,7 +224,7 @@ from PyPI, localhost discovery). The Trigger service is the floor of an rclpy ro
 this machine; compute_ik adds the IK solve (about 0.3 ms in-process, see ik.md).""")
     ms = 1e3 * np.array(latencies)
     rows = [[options.requests, options.clients, f'{len(latencies) / wall:.0f}',
-             float(np.percentile(ms, 50)), float(np.percentile(ms, 99)), failures, lost,
+             float(np.percentile(ms, 50)), float(np.percentile(ms, 99)), failures, len(lost),
              f'{before / 2**20:.1f}', f'{after / 2**20:.1f}',
              f'{(after - before) / 2**20:+.1f}', f'{options.goals} -> {trajectories}',
              'yes' if alive else 'NO', code]]
@@ -234,8 +237,9 @@ outstanding call per client process, in {options.rounds} rounds of fresh client 
 against the same node; latency is the client's round trip; calls/s counts the rounds'
 wall time including client start-up. "failed" are IK answers without a solution in the
 5 ms budget (the 4 clients load the 2 cores too) and BUSY answers (a full request queue;
-with one outstanding call per client there are none), "unanswered" calls got no response.
-Memory: the resident sets of the node and its three core processes, summed (shared
+with one outstanding call per client there are none), "unanswered" calls got no response
+within {CALL_TIMEOUT:g} s (their positions in their client's sequence, 0 = first call:
+{sorted(lost) or 'none'}). Memory: the resident sets of the node and its three core processes, summed (shared
 library pages count once per process), after a {WARMUP}-call warm-up and after the run. The goal
 burst publishes {options.goals} goals at once: a newer goal pre-empts the one being planned,
 so few trajectories are expected, each the plan of a goal that was newest when it began.
