@@ -20,7 +20,7 @@ two normal-equation forms (Cholesky), so a redundant arm's 7 free joints cost a 
 tip pose from Pinocchio's placement, its quaternion, the step ``[dp; 2 vec(a_goal a*)]``
 (the seed's ``X^-1 J2 (gamma_goal - gamma)``, :func:`dq_planner.differential.tip_twist`),
 the errors, and the bounded step. In Python this took about 40 us per iteration, most of
-it interpreter and call overhead on 7-element arrays; here it takes about 1 us.
+it interpreter and call overhead on 7-element arrays; here it takes 1.5-4 us.
 """
 
 from libc.math cimport asin, sqrt
