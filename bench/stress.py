@@ -239,10 +239,11 @@ wall time including client start-up. "failed" are IK answers without a solution 
 5 ms budget (the 4 clients load the 2 cores too) and BUSY answers (a full request queue;
 with one outstanding call per client there are none), "unanswered" calls got no response
 within {CALL_TIMEOUT:g} s (their positions in their client's sequence, 0 = first call:
-{sorted(lost) or 'none'}). Memory: the resident sets of the node and its three core processes, summed (shared
-library pages count once per process), after a {WARMUP}-call warm-up and after the run. The goal
-burst publishes {options.goals} goals at once: a newer goal pre-empts the one being planned,
-so few trajectories are expected, each the plan of a goal that was newest when it began.
+{sorted(lost) or 'none'}). Memory: the resident sets of the node and its three core
+processes, summed (shared library pages count once per process), after a {WARMUP}-call
+warm-up and after the run. The goal burst publishes {options.goals} goals at once: a newer
+goal pre-empts the one being planned, so few trajectories are expected, each the plan of
+a goal that was newest when it began.
 Node log: {log}""")
 
 
