@@ -140,7 +140,7 @@ cdef bint _free_optimum(const double* jac, Py_ssize_t rows, Py_ssize_t n, const 
 cdef Py_ssize_t _work_size(Py_ssize_t rows, Py_ssize_t n) noexcept nogil:
     """Return the doubles of scratch :func:`_solve_box` needs."""
     cdef Py_ssize_t big = rows if rows > n else n
-    return 2 * n + rows + big + big * big
+    return n + rows + big + big * big
 
 
 cdef int _solve_box(const double* jac, Py_ssize_t rows, Py_ssize_t n, const double* t,
@@ -151,10 +151,10 @@ cdef int _solve_box(const double* jac, Py_ssize_t rows, Py_ssize_t n, const doub
     x is always within the bounds, also when cut short. Scratch: work
     (:func:`_work_size`), state (n), index (n). Needs lower <= upper.
     """
-    cdef double* target = work
-    cdef double* residual = work + n
-    cdef double* rhs = work + 2 * n
-    cdef double* normal = rhs + (rows if rows > n else n)
+    cdef double* target = work  # n
+    cdef double* residual = target + n  # rows
+    cdef double* rhs = residual + rows  # max(rows, n)
+    cdef double* normal = rhs + (rows if rows > n else n)  # max(rows, n)^2
     cdef Py_ssize_t i, j, iteration, blocking, release, tries = 0
     cdef double alpha, step, room, gradient, violation, worst, tolerance = 0.0
     cdef char side
