@@ -23,6 +23,7 @@ import psutil
 
 
 CALL_TIMEOUT = 5.0  # [s] after which a call counts as unanswered
+HUNG_CLIENTS = []  # client processes that did not exit after their calls and were killed
 WARMUP = 200  # calls before the first memory reading
 
 
@@ -63,6 +64,9 @@ def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None
         latencies.append(time.perf_counter() - started)
         failures += 0 if future.result().success else 1
     queue.put((latencies, failures, lost))
+    # Release the node from the executor first: once, after a call without a response, a
+    # client spun at 100 % CPU in destroy_node (destroy_when_not_in_use) for the whole run.
+    executor.shutdown()
     node.destroy_node()
     rclpy.shutdown()
 
@@ -128,6 +132,10 @@ def run_clients(clients: int, total: int) -> tuple[list[float], int, list[int], 
     wall = time.perf_counter() - started
     for process in processes:
         process.join(timeout=30)
+        if process.is_alive():  # hung on its way out: it must not load the next rounds
+            process.kill()
+            process.join()
+            HUNG_CLIENTS.append(process.pid)
     latencies = [x for r in results for x in r[0]]
     return latencies, sum(r[1] for r in results), [x for r in results for x in r[2]], wall
 
@@ -239,7 +247,8 @@ wall time including client start-up. "failed" are IK answers without a solution 
 5 ms budget (the 4 clients load the 2 cores too) and BUSY answers (a full request queue;
 with one outstanding call per client there are none), "unanswered" calls got no response
 within {CALL_TIMEOUT:g} s (their positions in their client's sequence, 0 = first call:
-{sorted(lost) or 'none'}). Memory: the resident sets of the node and its three core
+{sorted(lost) or 'none'}; client processes killed for not exiting after their calls:
+{len(HUNG_CLIENTS)}). Memory: the resident sets of the node and its three core
 processes, summed (shared library pages count once per process), after a {WARMUP}-call
 warm-up and after the run. The goal burst publishes {options.goals} goals at once: a newer
 goal pre-empts the one being planned, so few trajectories are expected, each the plan of
