@@ -258,10 +258,7 @@ class RobotChain:
         tip origin and the angular velocity, both in base-frame axes (Pinocchio's
         LOCAL_WORLD_ALIGNED with the base as world). This is the loops' hot path.
         """
-        # One call does the kinematics of the joints up to the tip and fills oMf[tip].
-        jacobian = pin.computeFrameJacobian(self._model, self._data,
-                                            self.pinocchio_configuration(q), self._tip,
-                                            pin.LOCAL_WORLD_ALIGNED)
+        jacobian = self._world_jacobian(q)
         placement = self._data.oMf[self._tip]
         if not self._base_is_root:
             placement = self._base_inverse * placement
@@ -278,10 +275,15 @@ class RobotChain:
         which takes both to the base frame with ``base_from_world``: the Jacobian maps joint
         velocities to ``[pdot; omega]`` of the tip origin in world axes.
         """
-        jacobian = pin.computeFrameJacobian(self._model, self._data,
-                                            self.pinocchio_configuration(q), self._tip,
-                                            pin.LOCAL_WORLD_ALIGNED)
+        jacobian = self._world_jacobian(q)
         return jacobian, self._data.oMf[self._tip].homogeneous
+
+    def _world_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Return the tip Jacobian in world axes at q; also fills ``oMf[tip]``."""
+        # One call does the kinematics of the joints up to the tip and fills oMf[tip].
+        return pin.computeFrameJacobian(self._model, self._data,
+                                        self.pinocchio_configuration(q), self._tip,
+                                        pin.LOCAL_WORLD_ALIGNED)
 
     def world_tip(self, q: np.ndarray) -> np.ndarray:
         """Return the tip placement (4x4) in Pinocchio's world at q (see ``base_from_world``)."""

@@ -456,10 +456,6 @@ cdef class GoalStep:
             for j in range(n):
                 scratch.low[j] = self.lower[j] - current[j]
                 scratch.high[j] = self.upper[j] - current[j]
-                if scratch.low[j] > 0.0:
-                    scratch.low[j] = 0.0
-                if scratch.high[j] < 0.0:
-                    scratch.high[j] = 0.0
             error = position_error + orientation_error
             scratch.solve(v, self.damping + self.error_damping * error * error)
             for j in range(n):
