@@ -142,16 +142,20 @@ class RobotChain:
         self._full_data = self._full_model.createData()
         locked = [i for i in range(1, self._full_model.njoints)
                   if self._full_model.names[i] not in self.joint_names]
-        self._model = pin.buildReducedModel(self._full_model, locked,
-                                            pin.neutral(self._full_model))
+        try:
+            self._model = pin.buildReducedModel(self._full_model, locked,
+                                                pin.neutral(self._full_model))
+        except Exception as error:  # e.g. a movable joint named as a link (Pinocchio 4.1)
+            raise UrdfError(f'Pinocchio cannot reduce the model to the chain: {error}') from error
         self._data = self._model.createData()
         if tuple(self._model.names[1:]) != self.joint_names:
             raise UrdfError(f'Pinocchio ordered the chain joints as {list(self._model.names[1:])}'
                             f', expected {list(self.joint_names)}')
         self._continuous = [j.kind == 'continuous' for j in self.joints]
         self._idx_q = [self._model.joints[i].idx_q for i in range(1, self._model.njoints)]
-        self._tip = self._model.getFrameId(tip_link)
-        base = self._model.getFrameId(base_link)
+        # A link name means the link's (BODY) frame, also where a joint has the same name.
+        self._tip = self._model.getFrameId(tip_link, pin.BODY)
+        base = self._model.getFrameId(base_link, pin.BODY)
         pin.framesForwardKinematics(self._model, self._data, pin.neutral(self._model))
         self._base_inverse = self._data.oMf[base].inverse()
         self._base_rotation_t = self._base_inverse.rotation.copy()
@@ -308,6 +312,25 @@ class RobotChain:
         jacobian[:3] += np.cross(position, jacobian[3:].T).T
         return jacobian
 
+    def has_link(self, name: str) -> bool:
+        """Return whether ``name`` is a URDF link (not a joint, not Pinocchio's universe)."""
+        return name != 'universe' and self._full_model.existFrame(name, pin.BODY)
+
+    def joints_to_link(self, link: str) -> tuple[str, ...]:
+        """Return the movable joints between the base link and ``link``, base to tip.
+
+        The link's pose in the base frame depends on these joints and on no others.
+        """
+        model = self._full_model
+        if not self.has_link(link):
+            raise InvalidInputError('frame_id', f'{link!r} is not a link of the robot')
+
+        def supports(name: str) -> set[int]:
+            return set(model.supports[model.frames[model.getFrameId(name, pin.BODY)].parentJoint])
+
+        base_side, link_side = supports(self.base_link), supports(link)
+        return tuple(model.names[i] for i in sorted(base_side ^ link_side))
+
     def link_pose(self, link: str, joint_positions: dict[str, float]) -> np.ndarray:
         """Return the 4x4 pose of any URDF link in the base frame.
 
@@ -315,7 +338,7 @@ class RobotChain:
         name, inside or outside the chain, are taken at zero.
         """
         model, data = self._full_model, self._full_data
-        if not model.existFrame(link):
+        if not self.has_link(link):
             raise InvalidInputError('frame_id', f'{link!r} is not a link of the robot')
         q = pin.neutral(model)
         for i in range(1, model.njoints):
@@ -328,8 +351,8 @@ class RobotChain:
             elif joint.nq == 1:
                 q[joint.idx_q] = value
         pin.framesForwardKinematics(model, data, q)
-        base = data.oMf[model.getFrameId(self.base_link)]
-        return (base.inverse() * data.oMf[model.getFrameId(link)]).homogeneous
+        base = data.oMf[model.getFrameId(self.base_link, pin.BODY)]
+        return (base.inverse() * data.oMf[model.getFrameId(link, pin.BODY)]).homogeneous
 
 
 def load_chain(urdf: str | Path, base_link: str, tip_link: str) -> RobotChain:

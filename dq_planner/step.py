@@ -72,7 +72,8 @@ def posture_step(q: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     pulled hardest: ``gain * (middle - q) * |middle - q| / (span / 2)``.
     """
     finite = np.isfinite(lower) & np.isfinite(upper)
-    middle = np.where(finite, 0.5 * (lower + upper), q)
-    half_span = np.where(finite, 0.5 * (upper - lower), 1.0)
+    low, high = np.where(finite, lower, 0.0), np.where(finite, upper, 0.0)  # no inf - inf
+    middle = np.where(finite, 0.5 * (low + high), q)
+    half_span = np.where(finite, 0.5 * (high - low), 1.0)
     offset = middle - q
     return gain * offset * np.abs(offset) / half_span

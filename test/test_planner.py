@@ -2,8 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """The planning loop: paths within limits, along the screw, checked by forward kinematics."""
 
+import warnings
+
 from conftest import ARMS, random_targets
-from dq_planner import DualQuaternion, JointLimitError, plan_to_pose, PlannerConfig, PlanStatus
+from dq_planner import (DualQuaternion, JointLimitError, load_chain, plan_to_pose, PlannerConfig,
+                        PlanStatus)
 from dq_planner.differential import pose_error
 from dq_planner.planner import MAX_JOINT_STEP
 import numpy as np
@@ -85,3 +88,14 @@ def test_cancel_and_iteration_cap(panda):
 def test_start_outside_the_limits_is_refused(panda):
     with pytest.raises(JointLimitError):
         plan_to_pose(panda, np.zeros(7), np.eye(4))
+
+
+def test_continuous_joints_plan_without_numeric_warnings():
+    from test_robot import MIXED
+    chain = load_chain(MIXED, 'base', 'tip')
+    q = np.array([0.3, 0.05, 0.2])
+    goal = chain.forward_kinematics(q + [2.0, 0.02, 0.1])
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')  # inf - inf in the posture step warned here
+        plan = plan_to_pose(chain, q, goal, PlannerConfig(orientation_tolerance=1e-2))
+    assert np.all(np.isfinite(plan.path))

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """RobotChain: kinematics against yourdfpy and DH tables, limits, and typed URDF errors."""
 
-from conftest import ARMS
+from conftest import ARMS, ERD
 from dq_planner import load_chain
 from dq_planner.errors import (InvalidInputError, JointLimitError, NoChainError, UnknownLinkError,
                                UnsupportedJointError, UrdfError)
@@ -216,3 +216,52 @@ def test_whole_turns_keep_the_pose_and_stay_in_the_limits(chains):
                           >= np.abs(turned - reference)[inside] - 1e-12)
     q = panda.random_configuration(rng)  # no Panda joint spans a whole turn
     assert np.array_equal(panda.turned_towards(q, panda.center), q)
+
+
+# A joint and a link share a name, as in the Unitree Z1's gripperStator.
+CLASH = """<robot name="clash">
+  <link name="base"/><link name="arm"/><link name="grip"/>
+  <joint name="lift" type="revolute"><parent link="base"/><child link="arm"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" velocity="1" effort="1"/></joint>
+  <joint name="grip" type="fixed"><parent link="arm"/><child link="grip"/>
+    <origin xyz="0.2 0 0.1" rpy="0 0.5 0"/></joint>
+</robot>"""
+
+
+def test_a_link_name_means_the_link_also_where_a_joint_has_that_name(tmp_path):
+    path = tmp_path / 'clash.urdf'
+    path.write_text(CLASH)
+    chain = load_chain(CLASH, 'base', 'grip')
+    for q in (np.array([0.0]), np.array([1.3])):
+        assert np.allclose(chain.forward_kinematics(q),
+                           yourdfpy_pose(path, ('lift',), q, 'base', 'grip'), atol=1e-12)
+        assert np.allclose(chain.link_pose('grip', {'lift': q[0]}),
+                           yourdfpy_pose(path, ('lift',), q, 'base', 'grip'), atol=1e-12)
+
+
+def test_the_unitree_z1_chain_to_its_gripper_stator():
+    urdf = ERD / 'robots/z1_description/urdf/z1.urdf'
+    chain = load_chain(urdf, 'link00', 'gripperStator')
+    rng = np.random.default_rng(3)
+    for q in chain.random_configuration(rng, 5):
+        assert np.allclose(chain.forward_kinematics(q),
+                           yourdfpy_pose(urdf, chain.joint_names, q, 'link00', 'gripperStator'),
+                           atol=1e-10)
+
+
+def test_frames_a_client_may_name_are_links_only(panda):
+    assert panda.has_link('panda_link3') and panda.has_link('panda_hand_tcp')
+    for name in ('panda_joint3', 'universe', 'panda_hand_tcp_joint', 'nothing'):
+        assert not panda.has_link(name)
+        with pytest.raises(InvalidInputError, match='frame_id'):
+            panda.link_pose(name, {})
+
+
+def test_the_joints_a_link_pose_depends_on(chains):
+    panda = chains['erd_panda']  # with fingers, outside the chain
+    assert panda.joints_to_link('panda_link0') == ()
+    assert panda.joints_to_link('panda_link3') == ('panda_joint1', 'panda_joint2',
+                                                   'panda_joint3')
+    assert panda.joints_to_link('panda_leftfinger') == tuple(
+        f'panda_joint{i}' for i in range(1, 8)) + ('panda_finger_joint1',)

@@ -1,0 +1,208 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Timing and the trajectory contract, replayed as joint_trajectory_controller runs it."""
+
+from builtin_interfaces.msg import Duration
+from conftest import random_targets
+from controller_replay import replay, replay_arrays, violations
+from dq_planner import InvalidInputError, plan_to_pose, TimingConfig
+from dq_planner.timing import acceleration_limits, time_parametrize
+from dq_planner.trajectory_contract import (check_trajectory, cubic_segments, Limits,
+                                            segment_extremes, UnsafeTrajectoryError)
+import numpy as np
+import pytest
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+
+ACCELERATION = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+FULL = TimingConfig(velocity_scaling=1.0, acceleration_scaling=1.0)
+
+
+@pytest.fixture(scope='module')
+def plans(chains):
+    """Successful plans from the middle of the limits, on the Panda and on a UR5."""
+    out = []
+    for name in ('panda', 'erd_ur5'):
+        chain = chains[name]
+        _, targets = random_targets(chain, 8, seed=61)
+        results = [plan_to_pose(chain, chain.center, t) for t in targets]
+        out += [(chain, r) for r in results if r.success]
+    return out
+
+
+def accelerations_of(chain):
+    return ACCELERATION if chain.dof == 7 else np.full(chain.dof, 3.14)
+
+
+@pytest.mark.parametrize('timing', [FULL, TimingConfig()], ids=['full', 'default'])
+def test_the_controllers_replay_of_timed_plans_stays_within_every_limit(plans, timing):
+    assert len(plans) >= 10
+    for chain, plan in plans:
+        accelerations = accelerations_of(chain)
+        timed = time_parametrize(plan.path, chain.velocity_limits, accelerations, timing)
+        # the published points are planned configurations, first and last kept exactly
+        assert np.array_equal(timed.positions[0], plan.path[0])
+        assert np.array_equal(timed.positions[-1], plan.path[-1])
+        for q in timed.positions:
+            assert np.min(np.abs(plan.path - q).max(axis=1)) == 0.0
+        assert np.all(np.diff(timed.times) > 0) and timed.times[0] == 0.0
+        assert not np.any(timed.velocities[0]) and not np.any(timed.velocities[-1])
+        velocity = chain.velocity_limits * timing.velocity_scaling
+        acceleration = accelerations * timing.acceleration_scaling
+        run = replay_arrays(timed.times, timed.positions, timed.velocities)
+        assert violations(run, chain.lower, chain.upper, velocity, acceleration) == {}
+        check_trajectory(chain.joint_names, timed.times, timed.positions, timed.velocities,
+                         np.zeros((len(timed.times), 0)),
+                         Limits(chain.lower, chain.upper, velocity, acceleration, 0.2))
+
+
+def test_default_scaling_is_a_tenth_and_slows_the_motion(plans):
+    chain, plan = plans[0]
+    assert TimingConfig().velocity_scaling == 0.1 == TimingConfig().acceleration_scaling
+    fast = time_parametrize(plan.path, chain.velocity_limits, ACCELERATION, FULL)
+    slow = time_parametrize(plan.path, chain.velocity_limits, ACCELERATION)
+    assert slow.duration > 3.0 * fast.duration
+    assert np.all(np.abs(slow.velocities) <= 0.1 * chain.velocity_limits + 1e-12)
+
+
+def test_single_configuration_and_short_paths(panda):
+    still = time_parametrize(np.array([panda.center, panda.center]), panda.velocity_limits,
+                             ACCELERATION)
+    assert len(still.times) == 1 and still.duration == 0.0
+    nudge = panda.center + 1e-3
+    short = time_parametrize(np.array([panda.center, nudge]), panda.velocity_limits,
+                             ACCELERATION)
+    assert short.duration > 0 and np.allclose(short.positions[-1], nudge)
+
+
+def test_acceleration_limits_are_validated():
+    assert np.allclose(acceleration_limits(3, [], 4.0), [4.0, 4.0, 4.0])
+    with pytest.raises(InvalidInputError, match='expected 3 positive'):
+        acceleration_limits(3, [1.0, -2.0, 3.0], 4.0)
+    with pytest.raises(InvalidInputError, match='expected 3 positive'):
+        acceleration_limits(3, [1.0, 2.0], 4.0)
+
+
+def test_exact_segment_extremes_agree_with_a_dense_replay():
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        k, dof = rng.integers(2, 6), 3
+        times = np.concatenate(([0.0], np.cumsum(rng.uniform(0.05, 1.0, k - 1))))
+        positions = rng.uniform(-1, 1, (k, dof))
+        velocities = rng.uniform(-3, 3, (k, dof))
+        lowest, highest, speed, accel = segment_extremes(
+            cubic_segments(times, positions, velocities))
+        run = replay_arrays(times, positions, velocities, samples_per_segment=4000)
+        # exact: never less extreme than a sample, and as extreme as the densest samples
+        # (which miss the one-sided limits of the acceleration at the points)
+        for exact, sampled in ((-lowest.min(axis=0), -run.q.min(axis=0)),
+                               (highest.max(axis=0), run.q.max(axis=0)),
+                               (speed.max(axis=0), np.abs(run.qd).max(axis=0)),
+                               (accel.max(axis=0), np.abs(run.qdd).max(axis=0))):
+            assert np.all(exact >= sampled - 1e-9)
+            assert np.all(exact <= sampled + 2e-3 * np.abs(sampled) + 1e-6)
+
+
+def safe_trajectory():
+    names = ('a', 'b')
+    times = np.array([0.0, 0.5, 1.0])
+    positions = np.array([[0.0, 0.0], [0.1, -0.1], [0.2, -0.2]])
+    velocities = np.array([[0.0, 0.0], [0.2, -0.2], [0.0, 0.0]])
+    return names, times, positions, velocities
+
+
+def overshoot(times, positions, velocities):
+    """Points inside the limits whose cubic interpolation swings past the upper limit."""
+    positions[1:, 0] = [0.95, 1.0]
+    velocities[1, 0] = 0.9
+
+
+def vertex_too_fast(times, positions, velocities):
+    """Speeds within the limit at both ends, beyond it between them (the cubic's vertex)."""
+    positions[1, 0] = 0.14
+    velocities[1, 0] = 0.0
+
+
+def unchanged(times, positions, velocities):
+    """The safe trajectory itself (the limits make it unsafe)."""
+
+
+LIMITS = {'lower': np.array([-1.0, -1.0]), 'upper': np.array([1.0, 1.0]),
+          'velocity': np.array([0.3, 1.0]), 'acceleration': np.array([3.0, 3.0]),
+          'max_joint_jump': 0.15}
+NO_ACCELERATIONS = np.zeros((3, 0))
+# Between points only: each rule of the cubic, and the limits under which it is the first broken.
+BETWEEN_POINTS = [
+    (overshoot, {'velocity': np.array([10.0, 10.0]), 'acceleration': np.array([100.0, 100.0]),
+                 'max_joint_jump': 1.0}, 'a position reaches 1.03'),
+    (vertex_too_fast, {}, 'a speed reaches 0.42'),
+    (unchanged, {'acceleration': np.array([1.0, 3.0])}, 'a acceleration reaches 1.6'),
+]
+
+
+@pytest.mark.parametrize('change, limits, reason', [
+    (lambda t, p, v: p.__setitem__((1, 0), np.nan), {}, 'position is not a finite'),
+    (lambda t, p, v: v.__setitem__((1, 1), np.inf), {}, 'velocity is not a finite'),
+    (lambda t, p, v: p.__setitem__((2, 1), -1.01), {}, 'b = -1.01 is outside'),
+    (lambda t, p, v: v.__setitem__((1, 0), 0.35), {}, 'velocity 0.35 exceeds'),
+    (lambda t, p, v: p.__setitem__((2, 0), 0.3), {}, 'a jumps 0.2'),
+    (lambda t, p, v: t.__setitem__(2, 0.5), {}, 'strictly increasing'),
+    (lambda t, p, v: v.__setitem__((2, 0), 1e-3), {}, 'not at rest'),
+] + BETWEEN_POINTS)
+def test_every_unsafe_trajectory_is_refused_with_its_reason(change, limits, reason):
+    names, times, positions, velocities = safe_trajectory()
+    check_trajectory(names, times, positions, velocities, NO_ACCELERATIONS, Limits(**LIMITS))
+    change(times, positions, velocities)
+    with pytest.raises(UnsafeTrajectoryError, match=reason):
+        check_trajectory(names, times, positions, velocities, NO_ACCELERATIONS,
+                         Limits(**{**LIMITS, **limits}))
+
+
+@pytest.mark.parametrize('change, limits, reason', BETWEEN_POINTS)
+def test_what_the_check_refuses_between_points_the_controllers_replay_breaks(change, limits,
+                                                                             reason):
+    names, times, positions, velocities = safe_trajectory()
+    bounds = {**LIMITS, **limits}
+    safe = replay_arrays(times, positions, velocities)
+    assert violations(safe, bounds['lower'], bounds['upper'], LIMITS['velocity'],
+                      LIMITS['acceleration']) == {}
+    change(times, positions, velocities)
+    run = replay_arrays(times, positions, velocities)
+    broken = violations(run, bounds['lower'], bounds['upper'], bounds['velocity'],
+                        bounds['acceleration'])
+    named = reason.split()[1]  # the quantity the check names, as the replay calls it
+    assert {'speed': 'velocity'}.get(named, named) in broken
+
+
+def test_accelerations_in_the_message_are_refused():
+    names, times, positions, velocities = safe_trajectory()
+    with pytest.raises(UnsafeTrajectoryError, match='carry accelerations'):
+        check_trajectory(names, times, positions, velocities, np.zeros((3, 2)), Limits(**LIMITS))
+
+
+def test_malformed_shapes_are_refused():
+    names, times, positions, velocities = safe_trajectory()
+    with pytest.raises(UnsafeTrajectoryError, match='no points'):
+        check_trajectory(names, times[:0], positions[:0], velocities[:0], NO_ACCELERATIONS[:0],
+                         Limits(**LIMITS))
+    with pytest.raises(UnsafeTrajectoryError, match='expected 3 points of 2'):
+        check_trajectory(names, times, positions[:, :1], velocities, NO_ACCELERATIONS,
+                         Limits(**LIMITS))
+
+
+def test_the_replay_selects_the_controllers_interpolant_by_the_fields():
+    msg = JointTrajectory(joint_names=['a'])
+    for t, q, v, a in ((0, 0.0, 0.0, 0.0), (1, 1.0, 0.0, 0.0)):
+        msg.points.append(JointTrajectoryPoint(positions=[q], velocities=[v], accelerations=[a],
+                                               time_from_start=Duration(sec=t)))
+    quintic = replay(msg)
+    assert quintic.interpolant == 'quintic'
+    # the rest-to-rest quintic q = 10 s^3 - 15 s^4 + 6 s^5 peaks at 1.875 in speed
+    assert np.abs(quintic.qd).max() == pytest.approx(1.875, rel=1e-4)
+    for point in msg.points:
+        point.accelerations = []
+    cubic = replay(msg)
+    assert cubic.interpolant == 'cubic' and np.abs(cubic.qd).max() == pytest.approx(1.5, 1e-4)
+    for point in msg.points:
+        point.velocities = []
+    assert replay(msg).interpolant == 'linear'
