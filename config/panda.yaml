@@ -1,9 +1,12 @@
 # dq_planner on a Franka Emika Panda (7 joints), base panda_link0, tip at the hand's TCP.
 # Only robot-specific values live here; every other parameter keeps the default declared
 # by the node (dq_planner/config.py), listed with units by dq_planner_node --describe.
-dq_planner:
+# "/**:" matches the node under any namespace and name (-r __ns:=/left_arm, launch files).
+/**:
   ros__parameters:
-    urdf_path: urdf/panda.urdf        # relative to the package share directory
+    # A relative path is tried against the working directory, then the dq_planner share
+    # directory (where colcon installs urdf/).
+    urdf_path: urdf/panda.urdf
     base_link: panda_link0
     tip_link: panda_hand_tcp
     # Franka's published joint acceleration limits, base to tip [rad/s^2].

@@ -1,9 +1,12 @@
 # dq_planner on a Universal Robots UR5e (6 joints), base base_link, tip tool0 (the flange).
 # Only robot-specific values live here; every other parameter keeps the default declared
 # by the node (dq_planner/config.py), listed with units by dq_planner_node --describe.
-dq_planner:
+# "/**:" matches the node under any namespace and name (-r __ns:=/right_arm, launch files).
+/**:
   ros__parameters:
-    urdf_path: urdf/ur5e.urdf         # relative to the package share directory
+    # A relative path is tried against the working directory, then the dq_planner share
+    # directory (where colcon installs urdf/).
+    urdf_path: urdf/ur5e.urdf
     base_link: base_link
     tip_link: tool0
     # UR does not publish joint acceleration limits; a conservative value used by the

@@ -16,11 +16,16 @@ from dq_planner.errors import ConfigError
 
 
 def setting(default: Any, description: str, unit: str = '', low: float | None = None,
-            high: float | None = None, low_open: bool = True, choices: tuple = ()) -> Any:
-    """Return a dataclass field with its description, unit and allowed range as metadata."""
+            high: float | None = None, low_open: bool = True, choices: tuple = (),
+            read_only: bool = False) -> Any:
+    """Return a dataclass field with its description, unit and allowed range as metadata.
+
+    ``read_only``: a bound that protects the robot; the node takes it from its params file
+    at start-up and refuses changes afterwards.
+    """
     return field(default=default, metadata={
         'description': description, 'unit': unit, 'low': low, 'high': high,
-        'low_open': low_open, 'choices': choices})
+        'low_open': low_open, 'choices': choices, 'read_only': read_only})
 
 
 def describe(item: dataclasses.Field) -> str:
@@ -125,12 +130,13 @@ class IkConfig(_Validated):
 class TimingConfig(_Validated):
     """Time parametrization of a joint path within velocity and acceleration limits."""
 
-    velocity_scaling: float = setting(1.0, 'fraction of the URDF velocity limits used', '', 0.0,
-                                      1.0)
-    acceleration_scaling: float = setting(1.0, 'fraction of the acceleration limits used', '',
-                                          0.0, 1.0)
-    default_acceleration_limit: float = setting(5.0, 'acceleration limit of joints not given in '
-                                                'acceleration_limits', 'rad/s^2 or m/s^2', 0.0)
+    velocity_scaling: float = setting(0.1, "fraction of the URDF velocity limits used (MoveIt's "
+                                      'convention: 0.1 by default)', '', 0.0, 1.0)
+    acceleration_scaling: float = setting(0.1, 'fraction of the acceleration limits used (0.1 '
+                                          'by default)', '', 0.0, 1.0)
+    default_acceleration_limit: float = setting(5.0, 'acceleration limit of every joint when '
+                                                'acceleration_limits is not set (URDFs carry '
+                                                'none)', 'rad/s^2 or m/s^2', 0.0, read_only=True)
 
 
 @dataclass(frozen=True)
@@ -138,15 +144,24 @@ class NodeConfig(_Validated):
     """What the ROS node accepts and publishes: safety bounds and request caps."""
 
     max_joint_jump: float = setting(0.2, 'largest joint change between consecutive published '
-                                    'points', 'rad or m', 0.0)
+                                    'points', 'rad or m', 0.0, read_only=True)
     max_joint_state_age: float = setting(1.0, 'a joint state older than this is not used as a '
-                                         'start (0: any age)', 's', 0.0, low_open=False)
+                                         'start (0: any age)', 's', 0.0, low_open=False,
+                                         read_only=True)
     start_state_tolerance: float = setting(1e-3, 'a start this far outside the limits is clamped;'
-                                           ' farther is refused', 'rad or m', 0.0, low_open=False)
+                                           ' farther is refused', 'rad or m', 0.0, low_open=False,
+                                           read_only=True)
     planning_timeout: float = setting(1.0, 'time budget of one plan', 's', 0.0)
-    max_request_timeout: float = setting(2.0, 'cap on the timeout a client may request', 's', 0.0)
-    max_waypoints: int = setting(200, 'most waypoints a Cartesian request may have', '', 0)
+    max_request_timeout: float = setting(2.0, 'cap on the timeout a client may request', 's', 0.0,
+                                         read_only=True)
+    max_position_tolerance: float = setting(1e-3, 'cap on the goal position tolerance of IK and '
+                                            'plans, requested or set', 'm', 0.0, read_only=True)
+    max_orientation_tolerance: float = setting(1e-2, 'cap on the goal orientation tolerance of IK '
+                                               'and plans, requested or set', 'rad', 0.0,
+                                               read_only=True)
+    max_waypoints: int = setting(200, 'most waypoints a Cartesian request may have', '', 0,
+                                 read_only=True)
     max_path_length: float = setting(10.0, 'longest Cartesian path a request may ask for', 'm',
-                                     0.0)
+                                     0.0, read_only=True)
     max_trajectory_points: int = setting(20000, 'most points a published trajectory may have',
-                                         '', 1, low_open=False)
+                                         '', 1, low_open=False, read_only=True)

@@ -32,6 +32,7 @@ import subprocess
 import sys
 import threading
 import time
+import traceback
 from typing import Any
 
 from dq_planner.cartesian import CartesianResult, plan_cartesian_path
@@ -58,6 +59,14 @@ _PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
 
 class CoreProcessError(DqPlannerError):
     """The child process failed (did not start, died, or did not answer in time)."""
+
+
+class InternalError(DqPlannerError):
+    """An unexpected exception in the child (a bug); ``details`` is its traceback."""
+
+    def __init__(self, error: BaseException) -> None:
+        self.details = ''.join(traceback.format_exception(error))
+        super().__init__(f'internal error: {error!r}')
 
 
 @dataclass
@@ -176,7 +185,7 @@ class CoreProcess:
                 raise CoreProcessError(f'{self.name} process is gone: {error}') from None
             ok, payload = self._receive(number, time.monotonic() + budget + GRACE, should_stop)
         if not ok:
-            raise DqPlannerError(payload)
+            raise payload  # the child's error, with its type and fields
         return payload
 
     def _receive(self, number: int, deadline: float,
@@ -271,9 +280,9 @@ def serve(connection: Connection) -> None:
         try:
             answer = (True, _FUNCTIONS[function](chain, inbox.should_stop, *args))
         except DqPlannerError as error:
-            answer = (False, str(error))
-        except Exception as error:  # a bug: report it, keep serving
-            answer = (False, f'internal error: {error!r}')
+            answer = (False, error)
+        except Exception as error:  # a bug: report it with its traceback, keep serving
+            answer = (False, InternalError(error))
         try:
             connection.send((inbox.current, *answer))
         except OSError:
@@ -297,7 +306,8 @@ def _plan(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
     result = plan_to_pose(chain, q_start, goal, config, should_stop=_or_after(stopped, budget))
     trajectory = None
     if result.success:
-        trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing)
+        trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing,
+                                      (chain.lower, chain.upper))
     return TimedPlan(result, trajectory)
 
 
@@ -309,7 +319,7 @@ def _cartesian(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarr
     trajectory = None
     if len(result.plan.path) > 1:
         trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,
-                                      timing)
+                                      timing, (chain.lower, chain.upper))
     return TimedCartesianPath(result, trajectory)
 
 

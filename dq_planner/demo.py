@@ -4,8 +4,9 @@
 
 It reads the node's params file to know the robot, publishes the robot's state on
 joint_states (at rest at a home pose), sends one goal on goal_pose and checks the
-trajectory that comes back, then calls compute_ik and plan_to_pose, and prints a summary
-of each answer. It exits 1 if any answer is missing or wrong.
+trajectory that comes back, then calls compute_ik and plan_to_pose (once at higher speed,
+as a user raises the default 10 % scaling), and prints a summary of each answer. It exits
+1 if any answer is missing or wrong.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def _goal_near(chain: RobotChain, q: np.ndarray) -> np.ndarray:
 
 
 def _summarise_trajectory(chain: RobotChain, msg: JointTrajectory, goal: np.ndarray) -> bool:
-    times, positions, velocities = conv.trajectory_arrays(msg)
+    times, positions, velocities, _ = conv.trajectory_arrays(msg)
     end = DualQuaternion.from_matrix(chain.forward_kinematics(positions[-1]))
     position_error, orientation_error = pose_error(end, DualQuaternion.from_matrix(goal))
     within = bool(np.all((positions >= chain.lower) & (positions <= chain.upper)))
@@ -147,7 +148,19 @@ def run(params_file: Path) -> bool:
           f'kinematics: {error[0] * 1e3:.2e} mm, {error[1] * 1e3:.2e} mrad')
     ok &= response.success and error[0] < 1e-4
 
-    print('3. plan_to_pose (not executed) to an unreachable pose 2 m away: a failed response')
+    print('3. plan_to_pose (not executed) to the same goal as in 1, at 50 % of the velocity and '
+          'acceleration limits\n   (the default is 10 %: timing.velocity_scaling and '
+          'timing.acceleration_scaling, or these request fields)')
+    fast = PlanToPose.Request(goal=client.stamped(goal), velocity_scaling=0.5,
+                              acceleration_scaling=0.5)
+    response = client.call(client.plan, fast)
+    if response is None or not response.success:
+        print(f'  no plan: {None if response is None else response.message}')
+        ok = False
+    else:
+        ok &= _summarise_trajectory(chain, response.trajectory, goal)
+
+    print('4. plan_to_pose (not executed) to an unreachable pose 2 m away: a failed response')
     far = np.eye(4)
     far[:3, 3] = [2.0, 0.0, 0.5]
     response = client.call(client.plan, PlanToPose.Request(goal=client.stamped(far)))

@@ -4,7 +4,22 @@
 
 
 class DqPlannerError(Exception):
-    """Base class of every error dq_planner raises on purpose."""
+    """Base class of every error dq_planner raises on purpose.
+
+    Picklable with its type and attributes (a core process sends errors to the node), even
+    for subclasses whose constructor takes other arguments than the message.
+    """
+
+    def __reduce__(self) -> tuple:
+        """Rebuild as the same class with the same message and attributes."""
+        return _rebuild, (type(self), str(self), self.__dict__)
+
+
+def _rebuild(cls: type, message: str, state: dict) -> DqPlannerError:
+    error = cls.__new__(cls)
+    Exception.__init__(error, message)
+    error.__dict__.update(state)
+    return error
 
 
 class UrdfError(DqPlannerError):

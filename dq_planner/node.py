@@ -19,7 +19,8 @@ The node converts messages and parameters and delegates to the core, which runs 
 processes (:mod:`dq_planner.core_process`): one for goal_pose, one for compute_ik, one for
 plan_to_pose and plan_cartesian_path, so that planning neither competes with the
 executor for the interpreter nor delays the other services. Every trajectory the node
-hands out, published or in a response, passes :func:`dq_planner.safety.check_trajectory`.
+hands out, published or in a response, passes
+:func:`dq_planner.trajectory_contract.check_trajectory`.
 """
 
 from __future__ import annotations
@@ -28,24 +29,28 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 import dataclasses
 from dataclasses import dataclass, replace
+import faulthandler
 import functools
+import math
 from pathlib import Path
 import signal
 import sys
 import threading
 import time
+import traceback
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 from dq_planner import ros_conversions as conv
 from dq_planner.config import describe, IkConfig, TimingConfig
-from dq_planner.core_process import CoreProcess, CoreProcessError
+from dq_planner.core_process import CoreProcess, CoreProcessError, InternalError
 from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
-from dq_planner.node_parameters import declare_groups, expected_type, GROUPS, read_groups
+from dq_planner.node_parameters import (declare_groups, descriptor, expected_type, GROUPS,
+                                        read_groups, unknown_parameters)
 from dq_planner.planner import PlanResult, PlanStatus
 from dq_planner.request_queue import QueueFullError, RequestQueue
 from dq_planner.robot import RobotChain
-from dq_planner.safety import check_trajectory, UnsafeTrajectoryError
-from dq_planner.timing import acceleration_limits, TimedTrajectory
+from dq_planner.timing import acceleration_limits, TimedTrajectory, TimingError
+from dq_planner.trajectory_contract import check_trajectory, Limits, UnsafeTrajectoryError
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
@@ -55,7 +60,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParameters
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -84,6 +89,8 @@ EXECUTOR_THREADS = 2 * REQUEST_QUEUE + 4
 JOINT_STATE_HISTORY = 50
 # Seconds between repeats of the same warning about the joint_states stream.
 WARN_EVERY = 5.0
+# Longest wait of the executor before it looks whether the node is shutting down [s].
+SPIN_PERIOD = 0.25
 
 
 class StartupError(Exception):
@@ -106,11 +113,12 @@ class _JointSample:
 
 @dataclass
 class _Plan:
-    """A planned and timed trajectory, already through the safety check."""
+    """A planned and timed trajectory, already through the contract check."""
 
     result: PlanResult
     trajectory: JointTrajectory
     path: PathMsg
+    limits: Limits  # what it was checked against, and is checked against again to publish
 
 
 def _descriptor(description: str, kind: int, read_only: bool = False) -> ParameterDescriptor:
@@ -127,14 +135,8 @@ def _served(name: str) -> Callable:
                 return handler(self, request, response)
             except RequestError as error:
                 code, message = error.code, error.message
-            except CoreProcessError as error:
-                self.get_logger().error(f'{name}: {error}')
-                code, message = PlannerErrorCode.PLANNING_FAILED, str(error)
-            except DqPlannerError as error:
-                code, message = PlannerErrorCode.INVALID_REQUEST, str(error)
             except Exception as error:  # a bug must not take the node down
-                self.get_logger().error(f'{name}: internal error: {error!r}')
-                code, message = PlannerErrorCode.PLANNING_FAILED, f'internal error: {error!r}'
+                code, message = self._failure(name, error)
             self.get_logger().warning(f'{name} failed: {message}')
             response.success = False
             response.error_code.val = code
@@ -155,7 +157,8 @@ class PlannerNode(Node):
         self._lock = threading.Lock()
         self._joints: dict[str, _JointSample] = {}
         self._chain: RobotChain | None = None
-        self._chains: dict[str, RobotChain] = {}
+        self._accelerations = np.zeros(0)  # per-joint limits [rad/s^2 or m/s^2], once loaded
+        self._local = threading.local()  # each thread's own clone of the chain
         self._cores: dict[str, CoreProcess] = {}
         self._pending_goal: PoseStamped | None = None
         self._goal_serial = 0
@@ -194,8 +197,8 @@ class PlannerNode(Node):
     def _declare_parameters(self) -> None:
         text, double_array = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE_ARRAY
         robot = (('robot_description', 'the URDF XML (as robot_state_publisher takes it)'),
-                 ('urdf_path', 'a URDF file; relative paths are tried against the working '
-                  'directory, then the package share directory'),
+                 ('urdf_path', 'a URDF file; a relative path is tried against the working '
+                  'directory, then the dq_planner share directory'),
                  ('base_link', 'the chain base; poses and the trajectory are in its frame'),
                  ('tip_link', 'the chain tip (the end effector or TCP)'))
         try:
@@ -205,40 +208,68 @@ class PlannerNode(Node):
             self.declare_parameter('acceleration_limits', Parameter.Type.DOUBLE_ARRAY,
                                    _descriptor('per-joint acceleration limits, base to tip '
                                                '[rad/s^2 or m/s^2]; unset: '
-                                               'timing.default_acceleration_limit', double_array))
+                                               'timing.default_acceleration_limit for every '
+                                               'joint (read-only)', double_array, read_only=True))
             declare_groups(self)
+            self._grouped = {f'{prefix}.{item.name}': descriptor(item).type
+                             for prefix, cls in GROUPS.items()
+                             for item in dataclasses.fields(cls)}
         except InvalidParameterTypeException as error:
             name = str(error).split("'")[1]  # "Trying to set parameter 'NAME' to ..."
             hint = expected_type(name)
             raise StartupError(f'{error}' + (f' (expected {hint})' if hint else '')) from None
+        except ConfigError as error:
+            raise StartupError(f'bad parameter: {error}') from None
         try:
             self._settings = read_groups(self)
         except (ConfigError, TypeError) as error:
             raise StartupError(f'bad parameter: {error}') from None
+        # rclpy ignores a params file's entries that name no declared parameter: say so.
+        given = list(self._parameter_overrides)  # every override that matched this node
+        for line in unknown_parameters(given, list(self._parameters)):
+            self.get_logger().warning(f'unknown parameter ignored: {line}')
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         try:
             settings = read_groups(self, parameters)
+        except (ConfigError, TypeError) as error:
+            # rclpy has already taken the refused value's type into the descriptor (dynamic
+            # typing, so that this reason and not rclpy's reaches the client): put it back.
             for parameter in parameters:
-                if parameter.name == 'acceleration_limits' and self._chain is not None:
-                    acceleration_limits(self._chain.dof, parameter.value or [], 1.0)
-        except (ConfigError, TypeError, InvalidInputError) as error:
+                if parameter.name in self._grouped:
+                    self.describe_parameter(parameter.name).type = self._grouped[parameter.name]
             self.get_logger().warning(f'parameter change refused: {error}')
             return SetParametersResult(successful=False, reason=str(error))
         with self._lock:
             self._settings = settings
         return SetParametersResult(successful=True)
 
-    def _acceleration_limits(self, chain: RobotChain, timing: TimingConfig) -> np.ndarray:
-        given = self.get_parameter('acceleration_limits').value or []
-        return acceleration_limits(chain.dof, given, timing.default_acceleration_limit)
+    def _read_acceleration_limits(self, dof: int, timing: TimingConfig) -> np.ndarray:
+        """Return the per-joint acceleration limits, or the documented default (logged)."""
+        try:
+            given = self.get_parameter('acceleration_limits').value
+        except ParameterUninitializedException:
+            given = None
+        if not given:
+            self.get_logger().info(
+                f'acceleration_limits not set (URDFs carry none): every joint is timed with '
+                f'timing.default_acceleration_limit = {timing.default_acceleration_limit} '
+                f'rad/s^2 (or m/s^2)')
+            return np.full(dof, timing.default_acceleration_limit)
+        try:
+            return acceleration_limits(dof, given, timing.default_acceleration_limit)
+        except InvalidInputError as error:
+            raise StartupError(f'bad parameter: {error}') from None
 
     # -- robot ------------------------------------------------------------------------
     def _load_robot(self) -> None:
         base = self.get_parameter('base_link').value
         tip = self.get_parameter('tip_link').value
         if not base or not tip:
-            raise StartupError('parameters base_link and tip_link must both be set')
+            raise StartupError(f'parameters base_link and tip_link must both be set for node '
+                               f'{self.get_fully_qualified_name()} (no params file entry for it '
+                               f'set them: use "/**:" or "/**/{self.get_name()}:" to match it in '
+                               f'any namespace)')
         description = self.get_parameter('robot_description').value
         path = self.get_parameter('urdf_path').value
         if description.strip():
@@ -267,6 +298,12 @@ class PlannerNode(Node):
             if not urdf.strip():
                 raise DqPlannerError('the robot description is empty')
             chain = RobotChain(urdf, base, tip)
+            accelerations = self._read_acceleration_limits(chain.dof, self._settings['timing'])
+        except StartupError as error:
+            if fatal:
+                raise
+            self.get_logger().error(f'{error}; still waiting for a valid description')
+            return
         except DqPlannerError as error:
             if fatal:
                 raise StartupError(f'cannot load the robot from {source}: {error}') from None
@@ -286,18 +323,24 @@ class PlannerNode(Node):
             self.get_logger().error(f'{error}; still waiting for a valid description')
             return
         with self._lock:
-            self._chains = {role: chain.clone() for role in CORE_OF_ROLE}
+            self._accelerations = accelerations
             self._cores = cores
             self._chain = chain
         self.get_logger().info(f'robot loaded from {source}: {chain.dof} joints '
                                f'({", ".join(chain.joint_names)}), {base} -> {tip}')
 
     def _robot(self, role: str) -> tuple[RobotChain, CoreProcess, dict]:
+        """Return this thread's chain, ``role``'s core process and the current settings."""
         with self._lock:
             if self._chain is None:
                 raise RequestError(PlannerErrorCode.ROBOT_NOT_READY,
                                    'no robot model yet: waiting for robot_description')
-            return self._chains[role], self._cores[CORE_OF_ROLE[role]], self._settings
+            chain, core, settings = self._chain, self._cores[CORE_OF_ROLE[role]], self._settings
+        # Pinocchio's Data is scratch written by every kinematics call: one per thread.
+        local = getattr(self._local, 'chain', None)
+        if local is None:
+            local = self._local.chain = chain.clone()
+        return local, core, settings
 
     # -- inputs -----------------------------------------------------------------------
     def _read_joint_states(self) -> None:
@@ -356,8 +399,14 @@ class PlannerNode(Node):
         with self._lock:
             return time.time() - min(self._joints[n].received for n in chain.joint_names)
 
-    def _pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str) -> np.ndarray:
-        """Return a PoseStamped as a 4x4 pose in the base frame."""
+    def _pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str,
+                      state: JointState | None = None) -> np.ndarray:
+        """Return a PoseStamped as a 4x4 pose in the base frame.
+
+        A link frame other than the base is converted with ``state`` (the request's own
+        start state) when it names joints, else with the latest joint state; without
+        either the request is refused rather than converted at an assumed configuration.
+        """
         try:
             pose = conv.pose_to_matrix(stamped.pose, f'{field}.pose')
         except InvalidInputError as error:
@@ -365,13 +414,24 @@ class PlannerNode(Node):
         frame = stamped.header.frame_id.lstrip('/')
         if frame in ('', chain.base_link):
             return pose
-        positions, _ = self._latest_positions()
-        try:
-            return chain.link_pose(frame, positions) @ pose
-        except InvalidInputError:
+        if not chain.has_link(frame):
             raise RequestError(PlannerErrorCode.FRAME_TRANSFORM_FAILURE,
                                f'{field}.header.frame_id: {frame!r} is not a link of the robot '
-                               f'(use {chain.base_link!r}, empty, or a URDF link)') from None
+                               f'(use {chain.base_link!r}, empty, or a URDF link)')
+        if state is not None and state.name:
+            try:
+                positions = conv.joint_positions(state, 'start_state')
+            except InvalidInputError as error:
+                raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
+        else:
+            positions, _ = self._latest_positions()
+        missing = [name for name in chain.joints_to_link(frame) if name not in positions]
+        if missing:
+            raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                               f'{field}.header.frame_id: {frame!r} moves with joints of which '
+                               f'no state is known ({", ".join(missing)}): send joint_states '
+                               f'or a start state, or give the pose in {chain.base_link!r}')
+        return chain.link_pose(frame, positions) @ pose
 
     # -- planning ---------------------------------------------------------------------
     @contextmanager
@@ -410,40 +470,45 @@ class PlannerNode(Node):
             raise RequestError(PlannerErrorCode.INVALID_REQUEST,
                                f'{error.field} = {error.value}: {error.reason}') from None
 
-    def _timed(self, chain: RobotChain, settings: dict, result: PlanResult,
-               trajectory: TimedTrajectory) -> _Plan:
-        """Return the plan's messages once its size and its contents pass the checks."""
+    def _limits(self, chain: RobotChain, settings: dict, timing: TimingConfig) -> Limits:
+        """Return what a trajectory timed with ``timing`` must stay within."""
+        return Limits(chain.lower, chain.upper, chain.velocity_limits * timing.velocity_scaling,
+                      self._accelerations * timing.acceleration_scaling,
+                      settings['node'].max_joint_jump)
+
+    def _checked_plan(self, chain: RobotChain, settings: dict, timing: TimingConfig,
+                      result: PlanResult, trajectory: TimedTrajectory) -> _Plan:
+        """Return the plan's messages once its size and its message pass the contract check."""
         cap = settings['node'].max_trajectory_points
         if len(trajectory.times) > cap:
             raise RequestError(PlannerErrorCode.PLANNING_FAILED,
                                f'the plan has {len(trajectory.times)} points, more than '
                                f'node.max_trajectory_points = {cap}')
-        msg = self._checked(chain, settings, trajectory)
-        return _Plan(result, msg, conv.path_message(result.poses, chain.base_link,
-                                                    self.get_clock().now().to_msg()))
+        plan = _Plan(result, conv.trajectory_message(chain.joint_names, trajectory),
+                     conv.path_message(result.poses, chain.base_link,
+                                       self.get_clock().now().to_msg()),
+                     self._limits(chain, settings, timing))
+        self._check(chain, plan)
+        return plan
 
-    def _checked(self, chain: RobotChain, settings: dict,
-                 trajectory: TimedTrajectory) -> JointTrajectory:
-        """Return the message of a trajectory after the safety check of its own contents."""
-        msg = conv.trajectory_message(chain.joint_names, trajectory)
-        self._check(chain, settings, msg)
-        return msg
-
-    def _check(self, chain: RobotChain, settings: dict, msg: JointTrajectory) -> None:
-        times, positions, velocities = conv.trajectory_arrays(msg)
+    def _check(self, chain: RobotChain, plan: _Plan) -> None:
+        """Raise UNSAFE_TRAJECTORY unless the message itself meets the trajectory contract."""
+        msg = plan.trajectory
         try:
-            check_trajectory(tuple(msg.joint_names), times, positions, velocities, chain.lower,
-                             chain.upper, chain.velocity_limits, settings['node'].max_joint_jump)
+            if tuple(msg.joint_names) != chain.joint_names:
+                raise UnsafeTrajectoryError(f'joint_names {list(msg.joint_names)} are not the '
+                                            f'chain joints {list(chain.joint_names)}')
+            check_trajectory(chain.joint_names, *conv.trajectory_arrays(msg), plan.limits)
         except UnsafeTrajectoryError as error:
             self.get_logger().error(str(error))
             raise RequestError(PlannerErrorCode.UNSAFE_TRAJECTORY, str(error)) from None
 
-    def _publish(self, chain: RobotChain, settings: dict, plan: _Plan) -> bool:
-        """Publish a plan for execution; the safety check runs again right before."""
+    def _publish(self, chain: RobotChain, plan: _Plan) -> bool:
+        """Publish a plan for execution; the contract check runs again right before."""
         if len(plan.trajectory.points) < 2:
             self.get_logger().info('already at the goal: nothing to execute')
             return False
-        self._check(chain, settings, plan.trajectory)
+        self._check(chain, plan)
         self._trajectory_pub.publish(plan.trajectory)
         self._path_pub.publish(plan.path)
         return True
@@ -454,11 +519,11 @@ class PlannerNode(Node):
         chain, core, settings = self._robot(role)
         timing = self._timing(settings, velocity, acceleration)
         q0 = self._start_state(chain, settings, start, 'start_state')
-        target = self._pose_in_base(chain, goal, 'goal')
+        target = self._pose_in_base(chain, goal, 'goal', start)
         budget, note = self._budget(settings, timeout, settings['node'].planning_timeout)
         with self._turn(role):
             planned = core.plan_to_pose(q0, target, settings['planner'], budget, timing,
-                                        self._acceleration_limits(chain, timing), superseded)
+                                        self._accelerations, superseded)
         result = planned.result
         if result.status is PlanStatus.CANCELLED:
             if superseded():
@@ -468,7 +533,8 @@ class PlannerNode(Node):
                                f'{result.message}')
         if not result.success:
             raise RequestError(PlannerErrorCode.PLANNING_FAILED, result.message)
-        return self._timed(chain, settings, result, planned.trajectory), chain, settings, note
+        return (self._checked_plan(chain, settings, timing, result, planned.trajectory), chain,
+                settings, note)
 
     def _on_goal(self, msg: PoseStamped) -> None:
         with self._lock:
@@ -490,7 +556,7 @@ class PlannerNode(Node):
                 plan, chain, settings, _ = self._plan_to(
                     'goal', goal, None, 0.0, 0.0, 0.0,
                     lambda: self._goal_serial != serial or self._stopping.is_set())
-                if self._publish(chain, settings, plan):
+                if self._publish(chain, plan):
                     duration = conv.duration_to_seconds(plan.trajectory.points[-1].time_from_start)
                     self.get_logger().info(f'goal_pose: published {len(plan.trajectory.points)}'
                                            f' points over {duration:.2f} s; '
@@ -499,17 +565,16 @@ class PlannerNode(Node):
                 log = self.get_logger().info if error.code == PlannerErrorCode.PREEMPTED else \
                     self.get_logger().error
                 log(f'goal_pose not executed: {error.message}')
-            except DqPlannerError as error:
-                self.get_logger().error(f'goal_pose not executed: {error}')
             except Exception as error:  # never let the worker die
-                self.get_logger().error(f'goal_pose failed: internal error: {error!r}')
+                _, message = self._failure('goal_pose', error)
+                self.get_logger().error(f'goal_pose not executed: {message}')
 
     # -- services ---------------------------------------------------------------------
     @_served('compute_ik')
     def _on_compute_ik(self, request: ComputeIK.Request,
                        response: ComputeIK.Response) -> ComputeIK.Response:
         chain, core, settings = self._robot('ik')
-        target = self._pose_in_base(chain, request.target, 'target')
+        target = self._pose_in_base(chain, request.target, 'target', request.seed)
         if request.seed.name:
             seed = self._start_state(chain, settings, request.seed, 'seed')
         else:
@@ -522,9 +587,11 @@ class PlannerNode(Node):
         mode = 'distance' if request.closest_to_seed else 'speed'
         overrides = {'timeout': timeout, 'mode': mode}
         for name in ('position_tolerance', 'orientation_tolerance'):
-            value = getattr(request, name)
-            if np.isfinite(value) and value > 0.0:
-                overrides[name] = value
+            value, cap = getattr(request, name), getattr(settings['node'], f'max_{name}')
+            if math.isfinite(value) and value > 0.0:
+                overrides[name] = min(value, cap)
+                if value > cap:
+                    note += f' (requested {name} {value:.3g} capped to node.max_{name} {cap:.3g})'
         with self._turn('ik'):
             result = core.solve_ik(target, seed, replace(ik, **overrides))
         response.solution = conv.joint_state(chain.joint_names, result.q)
@@ -545,7 +612,7 @@ class PlannerNode(Node):
             'plan', request.goal, request.start_state, request.timeout,
             request.velocity_scaling, request.acceleration_scaling, lambda: False)
         if request.execute:
-            self._publish(chain, settings, plan)
+            self._publish(chain, plan)
         response.trajectory, response.planned_path = plan.trajectory, plan.path
         response.position_error = plan.result.position_error
         response.orientation_error = plan.result.orientation_error
@@ -568,7 +635,7 @@ class PlannerNode(Node):
                                f'node.max_waypoints = {node.max_waypoints}')
         timing = self._timing(settings, request.velocity_scaling, request.acceleration_scaling)
         q0 = self._start_state(chain, settings, request.start_state, 'start_state')
-        poses = [self._pose_in_base(chain, w, f'waypoints[{i}]')
+        poses = [self._pose_in_base(chain, w, f'waypoints[{i}]', request.start_state)
                  for i, w in enumerate(request.waypoints)]
         length = _path_length(chain.forward_kinematics(q0), poses)
         if length > node.max_path_length:
@@ -585,21 +652,28 @@ class PlannerNode(Node):
         budget, note = self._budget(settings, request.timeout, node.planning_timeout)
         with self._turn('cartesian'):
             planned = core.plan_cartesian_path(q0, poses, planner, budget, timing,
-                                               self._acceleration_limits(chain, timing))
+                                               self._accelerations)
         result = planned.result
         response.fraction = result.fraction
         response.max_position_deviation = result.max_position_deviation
         response.max_orientation_deviation = result.max_orientation_deviation
         if planned.trajectory is not None:
-            plan = self._timed(chain, settings, result.plan, planned.trajectory)
+            plan = self._checked_plan(chain, settings, timing, result.plan, planned.trajectory)
             response.trajectory, response.planned_path = plan.trajectory, plan.path
             if request.execute and result.fraction > 0.0:
-                self._publish(chain, settings, plan)
+                self._publish(chain, plan)
         response.success = result.fraction >= 1.0
         response.error_code.val = (PlannerErrorCode.SUCCESS if response.success
                                    else PlannerErrorCode.PARTIAL_PATH)
         response.message = result.message + note
         return response
+
+    def _failure(self, name: str, error: Exception) -> tuple[int, str]:
+        """Return (error code, message) of a failure; log it when it is not the client's."""
+        code, message, details = failure_of(error)
+        if details is not None:
+            self.get_logger().error(f'{name}: {message}' + (f'\n{details}' if details else ''))
+        return code, message
 
     # -- shutdown ---------------------------------------------------------------------
     def stop(self) -> None:
@@ -620,6 +694,27 @@ class PlannerNode(Node):
         """Destroy the joint-state helper node too."""
         self._state_node.destroy_node()
         super().destroy_node()
+
+
+def failure_of(error: Exception) -> tuple[int, str, str | None]:
+    """Return (PlannerErrorCode, message for the client, details for the log or None).
+
+    A bad request is the client's to fix (nothing to log beyond the failed response); a
+    failure of the node's own (a core process, timing, a bug) is logged as an error, a bug
+    with its traceback (from the core process when it happened there).
+    """
+    if isinstance(error, (InvalidInputError, ConfigError)):
+        return PlannerErrorCode.INVALID_REQUEST, str(error), None
+    if isinstance(error, UnsafeTrajectoryError):
+        return PlannerErrorCode.UNSAFE_TRAJECTORY, str(error), ''
+    if isinstance(error, TimingError):
+        return PlannerErrorCode.PLANNING_FAILED, f'timing failed: {error}', ''
+    if isinstance(error, InternalError):
+        return PlannerErrorCode.PLANNING_FAILED, str(error), f'in a core process:\n{error.details}'
+    if isinstance(error, DqPlannerError):  # a core process that died, a robot error, ...
+        return PlannerErrorCode.PLANNING_FAILED, str(error), ''
+    return (PlannerErrorCode.PLANNING_FAILED, f'internal error: {error!r}',
+            ''.join(traceback.format_exception(error)))
 
 
 def _request_qos() -> QoSProfile:
@@ -667,6 +762,8 @@ def main(args: list[str] | None = None) -> int:
     # rclpy's SIGTERM handler shuts the context down, then calls the handler it replaced;
     # a no-op there (instead of the default, terminate) lets the node exit cleanly with 0.
     signal.signal(signal.SIGTERM, lambda signum, frame: None)
+    # SIGUSR1 prints every thread's stack to stderr (for a node that seems stuck).
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args)
     node = None
     code = 0
@@ -675,7 +772,11 @@ def main(args: list[str] | None = None) -> int:
         executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         try:
-            executor.spin()
+            # Not executor.spin(): under load a SIGTERM was seen to leave it waiting for
+            # ever (the wake-up lost before the context was shut down), so the loop looks
+            # at the context again every SPIN_PERIOD.
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=SPIN_PERIOD)
         except RCLError:
             # A signal can shut the context down between the executor's own checks; it then
             # fails to build its next wait set instead of raising ExternalShutdownException.

@@ -4,17 +4,23 @@
 
 A dataclass ``PlannerConfig`` under the prefix ``planner`` becomes the parameters
 ``planner.beta``, ``planner.max_linear_step``, ... with the field's description, unit and
-range in the descriptor. Values are checked by the dataclass itself.
+range in the descriptor (``floating_point_range`` / ``integer_range``, so that ``ros2 param
+describe`` shows them and rclpy enforces them), read-only where the field says so. Types
+are checked here rather than by rclpy (``dynamic_typing``), so that a wrong type gets the
+same reason on ``set_parameters`` as in a params file; values by the dataclass itself.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 from typing import Any
 
-from dq_planner.config import describe, IkConfig, NodeConfig, PlannerConfig, TimingConfig
+from dq_planner.config import (check_setting, describe, IkConfig, NodeConfig, PlannerConfig,
+                               TimingConfig)
 from dq_planner.errors import ConfigError
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -34,12 +40,49 @@ _TYPE_WORDS = {float: 'a floating-point number (write 1.0, not 1)', int: 'an int
 
 
 def declare_groups(node: Node) -> None:
-    """Declare every parameter of GROUPS on the node (overrides come from the params file)."""
+    """Declare every parameter of GROUPS on the node (overrides come from the params file).
+
+    Raises ConfigError, with the reason :func:`read_groups` gives, for an override out of
+    the descriptor's range (rclpy refuses it while declaring).
+    """
     for prefix, cls in GROUPS.items():
         for item in dataclasses.fields(cls):
-            node.declare_parameter(
-                f'{prefix}.{item.name}', item.default,
-                ParameterDescriptor(description=describe(item), type=_TYPES[type(item.default)]))
+            name = f'{prefix}.{item.name}'
+            try:
+                node.declare_parameter(name, item.default, descriptor(item))
+            except InvalidParameterValueException as error:
+                value = node._parameter_overrides[name].value  # rclpy keeps no public copy
+                try:
+                    check_setting(item, value)
+                except ConfigError as refused:
+                    raise ConfigError(name, value, refused.reason) from None
+                raise ConfigError(name, value, str(error)) from None
+
+
+def descriptor(item: dataclasses.Field) -> ParameterDescriptor:
+    """Return the ParameterDescriptor of a setting: description, type, range, read-only."""
+    m = item.metadata
+    kind = type(item.default)
+    out = ParameterDescriptor(description=describe(item), type=_TYPES[kind],
+                              read_only=m['read_only'], dynamic_typing=True)
+    if m['low'] is not None:
+        high = m['high']
+        if kind is float:
+            out.floating_point_range = [FloatingPointRange(
+                from_value=float(m['low']), to_value=float('inf') if high is None else high)]
+        elif kind is int:
+            out.integer_range = [IntegerRange(
+                from_value=int(m['low']), to_value=2**63 - 1 if high is None else int(high))]
+    return out
+
+
+def unknown_parameters(given: list[str], known: list[str]) -> list[str]:
+    """Return one line per name in ``given`` that is not ``known``, with the nearest known one."""
+    lines = []
+    for name in sorted(set(given) - set(known)):
+        near = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+        lines.append(f'{name}' + (f' (did you mean {near[0]}?)' if near else ''))
+    return lines
 
 
 def expected_type(name: str) -> str | None:
@@ -68,11 +111,22 @@ def read_groups(node: Node, changes: list[Parameter] = ()) -> dict[str, Any]:
             name = f'{prefix}.{item.name}'
             value = pending[name] if name in pending else node.get_parameter(name).value
             kind = type(item.default)
-            if kind is float and isinstance(value, int) and not isinstance(value, bool):
-                raise TypeError(f'{name}: expected {_TYPE_WORDS[float]}, got {value!r}')
+            if type(value) is not kind:
+                raise TypeError(f'{name}: expected {_TYPE_WORDS[kind]}, got {value!r}')
             values[item.name] = value
         try:
             out[prefix] = cls(**values)
         except ConfigError as error:
             raise ConfigError(f'{prefix}.{error.field}', error.value, error.reason) from None
+    _check_tolerance_caps(out)
     return out
+
+
+def _check_tolerance_caps(groups: dict[str, Any]) -> None:
+    """Raise ConfigError for a goal tolerance above its node.max_* cap (no success beyond it)."""
+    node = groups['node']
+    for prefix in ('ik', 'planner'):
+        for name in ('position_tolerance', 'orientation_tolerance'):
+            value, cap = getattr(groups[prefix], name), getattr(node, f'max_{name}')
+            if value > cap:
+                raise ConfigError(f'{prefix}.{name}', value, f'must be <= node.max_{name} = {cap}')

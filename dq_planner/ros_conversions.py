@@ -106,24 +106,28 @@ def trajectory_message(joint_names: tuple[str, ...],
                        trajectory: TimedTrajectory) -> JointTrajectory:
     """Return a JointTrajectory for joint_trajectory_controller.
 
-    header.stamp stays zero ("start now"); every point has positions, velocities and
-    accelerations for every chain joint.
+    The fields of the trajectory contract (:mod:`dq_planner.trajectory_contract`):
+    header.stamp zero ("start now"), positions and velocities for every chain joint on
+    every point, no accelerations (so the controller runs the cubic that was checked).
     """
     msg = JointTrajectory()
     msg.joint_names = list(joint_names)
-    for t, q, v, a in zip(trajectory.times, trajectory.positions, trajectory.velocities,
-                          trajectory.accelerations):
+    for t, q, v in zip(trajectory.times, trajectory.positions, trajectory.velocities):
         point = JointTrajectoryPoint()
         point.positions = [float(x) for x in q]
         point.velocities = [float(x) for x in v]
-        point.accelerations = [float(x) for x in a]
         point.time_from_start = seconds_to_duration(float(t))
         msg.points.append(point)
     return msg
 
 
-def trajectory_arrays(msg: JointTrajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return (times, positions, velocities) read back from a JointTrajectory message."""
+def trajectory_arrays(msg: JointTrajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                     np.ndarray]:
+    """Return (times, positions, velocities, accelerations) read back from a message.
+
+    Positions and velocities are (k, dof), NaN-filled with a wrong width when a point has
+    the wrong count; accelerations are (k, 0) when no point carries any.
+    """
     times = np.array([duration_to_seconds(p.time_from_start) for p in msg.points])
     dof = len(msg.joint_names)
 
@@ -133,7 +137,11 @@ def trajectory_arrays(msg: JointTrajectory) -> tuple[np.ndarray, np.ndarray, np.
             return np.full((len(values), dof + 1), np.nan)  # the shape check reports it
         return np.array(values, dtype=float).reshape(len(values), dof)
 
-    return times, rows('positions'), rows('velocities')
+    if not any(len(p.accelerations) for p in msg.points):
+        accelerations = np.zeros((len(msg.points), 0))
+    else:
+        accelerations = rows('accelerations')
+    return times, rows('positions'), rows('velocities'), accelerations
 
 
 def path_message(poses: list[DualQuaternion], frame_id: str, stamp) -> Path:

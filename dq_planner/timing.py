@@ -5,7 +5,9 @@
 The path's configurations are kept as planned (each was checked against the limits and by
 forward kinematics; only ones within 0.1 mrad of their neighbour are dropped); toppra gives
 the fastest path velocity at each of them, from which the times and joint velocities
-follow. The trajectory starts and ends at rest.
+follow. The trajectory starts and ends at rest, and then meets the trajectory contract
+(:mod:`dq_planner.trajectory_contract`): the cubic joint_trajectory_controller runs between
+the points stays within the position, velocity and acceleration limits.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import logging
 
 from dq_planner.config import TimingConfig
 from dq_planner.errors import DqPlannerError, InvalidInputError
+from dq_planner.trajectory_contract import fit_to_limits, Limits
 import numpy as np
 
 
@@ -35,19 +38,17 @@ class TimingError(DqPlannerError):
 
 @dataclass
 class TimedTrajectory:
-    """Joint trajectory sampled at the path's configurations.
+    """Joint trajectory sampled at the path's configurations (the contract's fields).
 
     Attributes:
         times: (k,) time from start [s], 0 first, strictly increasing.
         positions: (k, dof) joint coordinates [rad or m].
         velocities: (k, dof) [rad/s or m/s]; zero at both ends.
-        accelerations: (k, dof) [rad/s^2 or m/s^2].
     """
 
     times: np.ndarray
     positions: np.ndarray
     velocities: np.ndarray
-    accelerations: np.ndarray
 
     @property
     def duration(self) -> float:
@@ -67,15 +68,23 @@ def acceleration_limits(dof: int, given: list[float] | np.ndarray, default: floa
 
 
 def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
-                     acceleration_limits: np.ndarray,
-                     config: TimingConfig | None = None) -> TimedTrajectory:
-    """Return the fastest trajectory through ``path`` (k, dof) within the scaled limits."""
+                     acceleration_limits: np.ndarray, config: TimingConfig | None = None,
+                     position_limits: tuple[np.ndarray, np.ndarray] | None = None
+                     ) -> TimedTrajectory:
+    """Return a trajectory through ``path`` (k, dof) within the scaled limits.
+
+    TOPP-RA's time-optimal velocities, then slowed as far as the controller's cubic between
+    the points needs to stay within every limit
+    (:func:`~dq_planner.trajectory_contract.fit_to_limits`). ``position_limits`` (lower,
+    upper) are the joint limits the cubic must stay within; by default the path's own
+    range per joint, which lies within any limits the path does.
+    """
     config = config or TimingConfig()
     path = _spaced(np.asarray(path, dtype=float))
     dof = path.shape[1]
+    lower, upper = position_limits or (path.min(axis=0), path.max(axis=0))
     if len(path) == 1:
-        zeros = np.zeros((1, dof))
-        return TimedTrajectory(np.zeros(1), path, zeros, zeros.copy())
+        return TimedTrajectory(np.zeros(1), path, np.zeros((1, dof)))
     # Imported on first use: toppra imports matplotlib.pyplot and scipy (about 1 s), which
     # the node process and the IK process never need.
     import toppra
@@ -97,42 +106,20 @@ def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
          toppra.constraint.JointAccelerationConstraint(
              np.column_stack((-acceleration, acceleration)))],
         geometric, gridpoints=grid)
-    sdd, sd, _ = instance.compute_parameterization(0.0, 0.0)
-    if sd is None or not np.all(np.isfinite(sd)) or not np.all(np.isfinite(sdd)):
+    _, sd, _ = instance.compute_parameterization(0.0, 0.0)
+    if sd is None or not np.all(np.isfinite(sd)):
         raise TimingError('toppra found no time parametrization of the path')
     sd = np.maximum(sd, 0.0)
     # Constant path acceleration on each stage: dt = 2 ds / (sd_i + sd_i+1).
     durations = 2.0 * np.diff(grid) / np.maximum(sd[:-1] + sd[1:], np.finfo(float).tiny)
     times = np.concatenate(([0.0], np.cumsum(durations)))[at_waypoints]
-    sd = sd[at_waypoints]
-    sdd = np.concatenate((sdd, [sdd[-1]]))[at_waypoints]
-    tangent = geometric(arc, 1)
-    velocities = tangent * sd[:, None]
-    accelerations = geometric(arc, 2) * (sd * sd)[:, None] + tangent * sdd[:, None]
+    velocities = geometric(arc, 1) * sd[at_waypoints, None]
     # toppra meets the limits up to its solver tolerance; never hand out more than the limit.
     velocities = np.clip(velocities, -velocity, velocity)
     velocities[0] = velocities[-1] = 0.0
-    return TimedTrajectory(times, path, monotone_velocities(times, path, velocities),
-                           accelerations)
-
-
-def monotone_velocities(times: np.ndarray, positions: np.ndarray,
-                        velocities: np.ndarray) -> np.ndarray:
-    """Return velocities for which the cubic Hermite between points stays between them.
-
-    joint_trajectory_controller interpolates position and velocity with cubic Hermite
-    segments; with spline velocities those can swing past a point and out of the joint
-    limits. Fritsch-Carlson's conditions prevent it: zero velocity where a joint reverses,
-    the segment's sign, and at most three times the segment's slope. Speeds only shrink.
-    """
-    out = velocities.copy()
-    slopes = np.diff(positions, axis=0) / np.diff(times)[:, None]  # (k-1, dof)
-    before, after = slopes[:-1], slopes[1:]
-    interior = out[1:-1]
-    same_way = (before * after > 0) & (interior * before > 0)
-    bound = 3.0 * np.minimum(np.abs(before), np.abs(after))
-    out[1:-1] = np.where(same_way, np.clip(interior, -bound, bound), 0.0)
-    return out
+    times, velocities = fit_to_limits(times, path, velocities,
+                                      Limits(lower, upper, velocity, acceleration))
+    return TimedTrajectory(times, path, velocities)
 
 
 def _spaced(path: np.ndarray) -> np.ndarray:

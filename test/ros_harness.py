@@ -36,24 +36,29 @@ _count = itertools.count()
 
 
 class NodeProcess:
-    """``dq_planner_node --ros-args --params-file FILE [-r __ns:=NS]`` as its own process."""
+    """``dq_planner_node --ros-args --params-file FILE [-r __ns:=NS]`` as its own process.
+
+    The params file is passed as it is, exactly as a user passes it; ``overrides`` go into
+    a second params file after it (ROS applies files in order, the later one winning).
+    """
 
     def __init__(self, workdir: Path, params_file: Path | None = None,
-                 overrides: dict | None = None, namespace: str = '') -> None:
-        """Start the node; ``overrides`` are parameters merged over the params file."""
+                 overrides: dict | None = None, namespace: str = '',
+                 arguments: tuple[str, ...] = ()) -> None:
+        """Start the node; ``arguments`` are more ROS arguments (e.g. ``-r __node:=x``)."""
         assert NODE_EXE.exists(), f'{NODE_EXE} is missing: run make setup first'
-        params = {}
-        if params_file is not None:
-            document = yaml.safe_load(params_file.read_text())
-            params = next(iter(document.values()))['ros__parameters']
-        params.update(overrides or {})
         number = next(_count)
-        self.params_file = workdir / f'params-{number}.yaml'
-        self.params_file.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
-        self.log_path = workdir / f'node-{number}.log'
-        command = [str(NODE_EXE), '--ros-args', '--params-file', str(self.params_file)]
+        command = [str(NODE_EXE), '--ros-args']
+        if params_file is not None:
+            command += ['--params-file', str(params_file)]
+        if overrides:
+            extra = workdir / f'overrides-{number}.yaml'
+            extra.write_text(yaml.safe_dump({'/**': {'ros__parameters': overrides}}))
+            command += ['--params-file', str(extra)]
         if namespace:
             command += ['-r', f'__ns:={namespace}']
+        command += list(arguments)
+        self.log_path = workdir / f'node-{number}.log'
         self._log = self.log_path.open('w')
         # Run from the work directory: a relative urdf_path must resolve through the share dir.
         self.process = subprocess.Popen(command, cwd=workdir, stdout=self._log,
@@ -89,6 +94,8 @@ class NodeProcess:
         try:
             return self.process.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
+            self.process.send_signal(signal.SIGUSR1)  # the node prints its threads' stacks
+            time.sleep(1.0)
             self.process.kill()
             self.process.wait()
             raise AssertionError(f'node did not stop on signal {sig}:\n{self.output()}')

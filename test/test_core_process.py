@@ -7,9 +7,14 @@ import os
 import signal
 import threading
 import time
+import types
 
-from dq_planner import DqPlannerError, IkConfig, PlannerConfig, PlanStatus, solve_ik, TimingConfig
-from dq_planner.core_process import CoreProcess, CoreProcessError
+from dq_planner import (IkConfig, InvalidInputError, PlannerConfig, PlanStatus, solve_ik,
+                        TimingConfig)
+from dq_planner.core_process import CoreProcess, CoreProcessError, InternalError
+from dq_planner.node import failure_of
+from dq_planner.timing import TimingError
+from dq_planner_interfaces.msg import PlannerErrorCode
 import numpy as np
 import psutil
 import pytest
@@ -62,10 +67,26 @@ def test_a_plan_is_timed_and_a_stop_request_cancels_a_long_one(core, panda):
 
 
 def test_bad_input_raises_the_cores_error_and_the_child_keeps_serving(core, panda):
-    with pytest.raises(DqPlannerError, match='target: expected a finite 4x4'):
+    with pytest.raises(InvalidInputError, match='target: expected a finite 4x4') as caught:
         core.solve_ik(np.full((4, 4), np.nan), panda.center, IkConfig())
+    assert caught.value.field == 'target'  # the type and the fields cross the socket
+    assert failure_of(caught.value) == (PlannerErrorCode.INVALID_REQUEST, str(caught.value),
+                                        None)
     target = panda.forward_kinematics(panda.center)
     assert core.solve_ik(target, panda.center, IkConfig()).success
+
+
+def test_a_bug_in_the_child_arrives_as_an_internal_error_with_its_traceback(core, panda):
+    not_a_config = types.SimpleNamespace(timeout=0.05)  # no 'mode': an AttributeError there
+    with pytest.raises(InternalError, match='internal error: AttributeError') as caught:
+        core.solve_ik(panda.forward_kinematics(panda.center), panda.center, not_a_config)
+    assert 'Traceback' in caught.value.details and 'solve_ik' in caught.value.details
+    # what the node makes of it: a planning failure for the client, the traceback in its log
+    code, message, logged = failure_of(caught.value)
+    assert code == PlannerErrorCode.PLANNING_FAILED and 'internal error' in message
+    assert 'Traceback' in logged and 'solve_ik' in logged
+    assert core.solve_ik(panda.forward_kinematics(panda.center), panda.center,
+                         IkConfig()).success
 
 
 def test_a_killed_child_is_replaced_on_the_next_call(core, panda):
@@ -87,3 +108,12 @@ def test_close_ends_the_child_and_a_child_that_cannot_start_says_why(panda):
     broken.center = np.zeros(2)  # the warm-up IK fails on a seed of the wrong size
     with pytest.raises(CoreProcessError, match='(?s)did not start: .*wrong argument size'):
         CoreProcess(broken, 'broken').wait_ready()
+
+
+def test_the_node_tells_its_own_failures_from_bad_requests():
+    code, message, logged = failure_of(TimingError('no parametrization'))
+    assert code == PlannerErrorCode.PLANNING_FAILED and message.startswith('timing failed')
+    assert logged == ''  # logged as an error, without a traceback
+    code, message, logged = failure_of(KeyError('x'))
+    assert code == PlannerErrorCode.PLANNING_FAILED and message == "internal error: KeyError('x')"
+    assert 'KeyError' in logged

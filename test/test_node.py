@@ -5,6 +5,7 @@
 import time
 
 from conftest import URDF_DIR
+from controller_replay import replay, violations
 from dq_planner import ros_conversions as conv
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 from ros_harness import NodeProcess, ROOT, stamped
 from test_robot import yourdfpy_pose
+import yaml
 import yourdfpy
 
 
@@ -29,21 +31,39 @@ def urdf_limits(path):
             np.array([j.limit.velocity for j in joints]))
 
 
-def assert_controller_contract(msg, joint_names, urdf_path):
-    """What joint_trajectory_controller requires of a trajectory, checked from scratch."""
+def assert_controller_contract(msg, joint_names, urdf_path, accelerations=None,
+                               velocity_scaling=0.1, acceleration_scaling=0.1):
+    """What joint_trajectory_controller requires of a trajectory, and what it will execute.
+
+    Checked from scratch: the fields, then the controller's interpolation between the
+    points (controller_replay, selected by the fields as the controller selects it) against
+    the URDF's limits read by yourdfpy and the params file's acceleration limits, each
+    times the scaling the trajectory was asked for.
+    """
     lower, upper, velocity = urdf_limits(urdf_path)
+    if accelerations is None:
+        accelerations = yaml_parameters(urdf_path)['acceleration_limits']
     assert tuple(msg.joint_names) == joint_names
     assert msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0  # start now
     assert len(msg.points) >= 2
     times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]
-    assert all(b > a for a, b in zip(times, times[1:]))
+    assert times[0] == 0.0 and all(b > a for a, b in zip(times, times[1:]))
     for point in msg.points:
         assert len(point.positions) == len(joint_names) == len(point.velocities)
+        assert not point.accelerations  # so the controller runs the cubic, checked below
         q, v = np.array(point.positions), np.array(point.velocities)
         assert np.all(np.isfinite(q)) and np.all(np.isfinite(v))
-        assert np.all(q >= lower) and np.all(q <= upper)
-        assert np.all(np.abs(v) <= velocity * (1 + 1e-9))
     assert not np.any(msg.points[-1].velocities)
+    run = replay(msg)
+    assert run.interpolant == 'cubic'
+    assert violations(run, lower, upper, velocity * velocity_scaling,
+                      np.array(accelerations) * acceleration_scaling) == {}
+
+
+def yaml_parameters(urdf_path):
+    """The ros__parameters of the shipped params file of a shipped URDF."""
+    document = yaml.safe_load((ROOT / 'config' / f'{urdf_path.stem}.yaml').read_text())
+    return next(iter(document.values()))['ros__parameters']
 
 
 @pytest.fixture(scope='module')
@@ -142,9 +162,15 @@ def test_plan_to_pose_service_returns_a_plan_and_publishes_only_when_asked(panda
     slow = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, 'panda_link0'),
                                                          velocity_scaling=0.2, execute=True))
     assert slow.success
+    assert_controller_contract(slow.trajectory, PANDA_JOINTS, URDF_DIR / 'panda.urdf',
+                               velocity_scaling=0.2)
     published = panda.wait_trajectory(before + 1)
     assert duration(published) == pytest.approx(duration(slow.trajectory))
-    assert duration(slow.trajectory) > 2.0 * duration(response.trajectory)
+    fast = panda.call('plan_to_pose', PlanToPose.Request(
+        goal=stamped(goal, 'panda_link0'), velocity_scaling=1.0, acceleration_scaling=1.0))
+    assert_controller_contract(fast.trajectory, PANDA_JOINTS, URDF_DIR / 'panda.urdf',
+                               velocity_scaling=1.0, acceleration_scaling=1.0)
+    assert duration(response.trajectory) > 2.0 * duration(fast.trajectory)
 
 
 def test_cartesian_path_follows_the_waypoints(panda):

@@ -27,7 +27,7 @@ REACHABLE = tcp_pose(PANDA_HOME + 0.1)
 @pytest.fixture(scope='module')
 def node(tmp_path_factory):
     process = NodeProcess(tmp_path_factory.mktemp('robust'), PANDA_PARAMS,
-                          {'node.max_request_timeout': 0.5})
+                          {'node.max_request_timeout': 0.5, 'node.max_joint_state_age': 0.5})
     yield process
     assert process.stop(signal.SIGTERM) == 0, process.output()
 
@@ -61,6 +61,8 @@ GOOD_XYZW = (GOOD.orientation.x, GOOD.orientation.y, GOOD.orientation.z, GOOD.or
     (pose_msg(GOOD_XYZ, (0.0, 0.0, 0.0, 0.0)), 'INVALID_REQUEST', 'zero quaternion'),
     (pose_msg(GOOD_XYZ, tuple(2 * v for v in GOOD_XYZW)), 'INVALID_REQUEST', 'not unit'),
     (pose_msg(GOOD_XYZ, GOOD_XYZW, 'no_such_link'), 'FRAME_TRANSFORM_FAILURE', 'no_such_link'),
+    (pose_msg(GOOD_XYZ, GOOD_XYZW, 'panda_joint4'), 'FRAME_TRANSFORM_FAILURE', 'not a link'),
+    (pose_msg(GOOD_XYZ, GOOD_XYZW, 'universe'), 'FRAME_TRANSFORM_FAILURE', 'not a link'),
     (pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0)), 'NO_IK_SOLUTION', 'best found'),
     (PoseStamped(), 'NO_IK_SOLUTION', 'no solution'),  # empty: the base origin, out of reach
 ])
@@ -146,39 +148,38 @@ def test_joint_state_faults(client):
     response = client.call('plan_to_pose', request)
     assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
     assert 'panda_joint6' in response.message
-    # extra joints are ignored; a message with mismatched lengths is dropped (old state kept)
+    # extra joints are ignored
     client.play_state(PANDA_JOINTS + ('panda_finger_joint1',), np.append(PANDA_HOME, 0.02))
     assert client.call('plan_to_pose', request).success
-    # The stream stops so that only the malformed message arrives; the age limit is raised
-    # so that this checks "dropped, old state kept", not staleness (tested on its own).
-    assert client.set_parameters(node__max_joint_state_age=10.0)[0].successful
-    try:
-        client.play_state((), None)
-        client.state_pub.publish(JointState(name=list(PANDA_JOINTS), position=[0.0] * 3))
-        time.sleep(0.2)
-        response = client.call('plan_to_pose', request)
-        assert response.success, response.message
-    finally:
-        client.set_parameters(node__max_joint_state_age=1.0)
+
+
+def test_a_malformed_joint_state_is_dropped_and_the_old_state_kept(node, client):
+    # The stream stops so that only the malformed message arrives after the good state;
+    # the node's log shows that it arrived and was dropped, and the plan starts from the
+    # old state, not from the malformed one (all zeros, outside joint 4's limits).
+    client.play_state((), None)
+    client.state_pub.publish(JointState(name=list(PANDA_JOINTS), position=[0.0] * 3))
+    time.sleep(0.1)
+    response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(REACHABLE, '')))
+    assert response.success, response.message
+    assert np.allclose(response.trajectory.points[0].positions, PANDA_HOME)
+    assert node.wait_for_log('joint_states message ignored: joint_state: 7 names but 3 '
+                             'positions'), node.output()[-3000:]
 
 
 def test_stale_joint_state_is_refused(client):
-    assert client.set_parameters(node__max_joint_state_age=0.3)[0].successful
-    try:
-        client.play_state(PANDA_JOINTS, None)  # the robot goes silent
-        time.sleep(0.5)
-        response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(REACHABLE, '')))
-        assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
-        assert 'old' in response.message and 'max_joint_state_age' in response.message
-    finally:
-        client.set_parameters(node__max_joint_state_age=1.0)
+    client.play_state(PANDA_JOINTS, None)  # the robot goes silent
+    time.sleep(0.7)  # beyond node.max_joint_state_age = 0.5 s
+    response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(REACHABLE, '')))
+    assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
+    assert 'old' in response.message and 'max_joint_state_age = 0.5' in response.message
 
 
 def test_bad_parameter_values_are_refused_and_the_old_value_stays(client):
-    for name, value, reason in (('planner__position_tolerance', -1.0, '> 0'),
+    for name, value, reason in (('planner__position_tolerance', -1.0, 'out of range'),
                                 ('planner__max_linear_step', 0.0, '> 0'),
                                 ('ik__timeout', 0.0, '> 0'),
-                                ('timing__velocity_scaling', 1.5, '<= 1'),
+                                ('timing__velocity_scaling', 1.5, 'out of range'),
                                 ('timing__acceleration_scaling', 0.0, '> 0'),
                                 ('ik__mode', 'fastest', 'one of')):
         old = client.get_parameter(name.replace('__', '.'))
@@ -188,9 +189,8 @@ def test_bad_parameter_values_are_refused_and_the_old_value_stays(client):
     wrong_type = ParameterMsg(name='planner.beta', value=ParameterValue(
         type=ParameterType.PARAMETER_STRING, string_value='fast'))
     result = client.set_raw_parameter(wrong_type)[0]
-    assert not result.successful and client.get_parameter('planner.beta') == 1.0
-    result = client.set_parameters(acceleration_limits=[1.0, 2.0])[0]
-    assert not result.successful and 'expected 7 positive numbers' in result.reason
+    assert not result.successful and 'expected a floating-point number' in result.reason
+    assert client.get_parameter('planner.beta') == 1.0
 
 
 @pytest.mark.parametrize('name, value', [('urdf_path', '/etc/passwd'), ('tip_link', 'panda_link3'),
@@ -203,9 +203,11 @@ def test_robot_parameters_are_read_only(client, name, value):
     assert tuple(response.solution.name) == PANDA_JOINTS
 
 
-def test_a_plan_with_too_many_points_is_refused(client):
-    assert client.set_parameters(node__max_trajectory_points=3)[0].successful
+def test_a_plan_with_too_many_points_is_refused(tmp_path, ros, client_factory):
+    process = NodeProcess(tmp_path, PANDA_PARAMS, {'node.max_trajectory_points': 3},
+                          namespace='/few_points')
     try:
+        client = panda_client(client_factory, '/few_points')
         goal = tcp_pose(PANDA_HOME)
         goal[:3, 3] += [0.1, 0.0, -0.1]
         response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, '')))
@@ -213,7 +215,7 @@ def test_a_plan_with_too_many_points_is_refused(client):
         assert 'more than node.max_trajectory_points = 3' in response.message
         assert not response.trajectory.points
     finally:
-        client.set_parameters(node__max_trajectory_points=20000)
+        assert process.stop() == 0
 
 
 def test_cartesian_requests_are_bounded(client):
@@ -292,6 +294,20 @@ def test_goal_before_any_joint_state_and_bad_goals_are_logged(tmp_path, ros, cli
         response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(REACHABLE, '')))
         assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
         assert 'no joint state received' in response.message
+        # A goal in a moving link's frame cannot be converted without a state ...
+        offset = np.eye(4)
+        offset[:3, 3] = [0.0, 0.0, 0.03]
+        response = client.call('compute_ik', ik_request(offset, 'panda_hand_tcp'))
+        assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
+        assert 'panda_joint1' in response.message
+        # ... and is converted with the request's own start state when it has one.
+        start = PANDA_HOME + 0.05
+        response = client.call('plan_to_pose', PlanToPose.Request(
+            goal=stamped(offset, 'panda_hand_tcp'),
+            start_state=conv.joint_state(PANDA_JOINTS, start)))
+        assert response.success, response.message
+        end = tcp_pose(np.array(response.trajectory.points[-1].positions))
+        assert np.linalg.norm(end[:3, 3] - (tcp_pose(start) @ offset)[:3, 3]) < 1e-4
         client.goal_pub.publish(stamped(REACHABLE, ''))
         assert process.wait_for_log('goal_pose not executed: no joint state received')
         client.play_state(PANDA_JOINTS, PANDA_HOME)
@@ -376,3 +392,22 @@ def test_two_robots_side_by_side_without_crosstalk(tmp_path, ros, client_factory
         assert len(panda.trajectories) == 1
     finally:
         assert left.stop() == 0 and right.stop() == 0
+
+
+def test_concurrent_conversions_in_link_frames_are_each_right(client):
+    """Requests of one kind convert their frames at once, each with its own seed."""
+    rng = np.random.default_rng(17)
+    offset = np.eye(4)
+    offset[:3, 3] = [0.0, 0.02, 0.04]
+    seeds = [PANDA_HOME + rng.uniform(-0.2, 0.2, 7) for _ in range(8)]
+    futures = [client.call_async('compute_ik', ik_request(
+        offset, 'panda_hand_tcp', seed=conv.joint_state(PANDA_JOINTS, seed))) for seed in seeds]
+    end = time.monotonic() + 30.0
+    while not all(f.done() for f in futures):
+        assert time.monotonic() < end
+        time.sleep(0.01)
+    for seed, future in zip(seeds, futures):
+        response = future.result()
+        assert response.success, response.message
+        reached = tcp_pose(np.array(response.solution.position))
+        assert np.linalg.norm(reached[:3, 3] - (tcp_pose(seed) @ offset)[:3, 3]) < 1e-5
