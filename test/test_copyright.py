@@ -8,7 +8,8 @@ import pytest
 
 HEADER = ('Copyright 2026 The dq_planner Authors', 'SPDX-License-Identifier: Apache-2.0')
 SOURCES = ('dq_planner/*.py', 'test/*.py', 'bench/*.py', 'scripts/*.sh', 'setup.py', 'env.sh',
-           'Makefile', '.ci/run', 'dq_planner_interfaces/CMakeLists.txt', 'urdf/*.urdf')
+           'Makefile', '.ci/run', 'dq_planner_interfaces/CMakeLists.txt', 'urdf/*.urdf',
+           'launch/*.launch.py')
 
 
 @pytest.mark.linter

@@ -10,5 +10,5 @@ import pytest
 @pytest.mark.linter
 def test_flake8(monkeypatch):
     monkeypatch.chdir(ROOT)
-    rc, errors = main_with_errors(argv=['dq_planner', 'test', 'bench', 'setup.py'])
+    rc, errors = main_with_errors(argv=['dq_planner', 'test', 'bench', 'launch', 'setup.py'])
     assert rc == 0, f'Found {len(errors)} code style errors / warnings:\n' + '\n'.join(errors)

@@ -11,5 +11,6 @@ import pytest
 def test_pep257(monkeypatch):
     monkeypatch.chdir(ROOT)
     # Google-style docstrings (see STYLE.md); D107: the class docstring covers __init__.
-    argv = ['dq_planner', 'bench', 'setup.py', '--convention', 'google', '--add-ignore', 'D107']
+    argv = ['dq_planner', 'bench', 'launch', 'setup.py', '--convention', 'google',
+            '--add-ignore', 'D107']
     assert main(argv=argv) == 0, 'found docstring style errors'
