@@ -73,16 +73,32 @@ def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
                      ) -> TimedTrajectory:
     """Return a trajectory through ``path`` (k, dof) within the scaled limits.
 
-    TOPP-RA's time-optimal velocities, then slowed as far as the controller's cubic between
-    the points needs to stay within every limit
-    (:func:`~dq_planner.trajectory_contract.fit_to_limits`). ``position_limits`` (lower,
-    upper) are the joint limits the cubic must stay within; by default the path's own
-    range per joint, which lies within any limits the path does.
+    :func:`toppra_timing`, then slowed as far as the controller's cubic between the points
+    needs to stay within every limit (:func:`~dq_planner.trajectory_contract.fit_to_limits`).
+    ``position_limits`` (lower, upper) are the joint limits the cubic must stay within; by
+    default the path's own range per joint, which lies within any limits the path does.
     """
     config = config or TimingConfig()
+    timed = toppra_timing(path, velocity_limits, acceleration_limits, config)
+    if len(timed.times) == 1:
+        return timed
+    lower, upper = position_limits or (timed.positions.min(axis=0),
+                                       timed.positions.max(axis=0))
+    limits = Limits(lower, upper, velocity_limits * config.velocity_scaling,
+                    acceleration_limits * config.acceleration_scaling)
+    times, velocities = fit_to_limits(timed.times, timed.positions, timed.velocities, limits)
+    return TimedTrajectory(times, timed.positions, velocities)
+
+
+def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
+                  acceleration_limits: np.ndarray, config: TimingConfig) -> TimedTrajectory:
+    """Return TOPP-RA's times and joint velocities at the path's (spaced) configurations.
+
+    Time-optimal for toppra's cubic spline through the points in path length, within the
+    scaled limits; not yet fitted to the controller's cubic between points in time.
+    """
     path = _spaced(np.asarray(path, dtype=float))
     dof = path.shape[1]
-    lower, upper = position_limits or (path.min(axis=0), path.max(axis=0))
     if len(path) == 1:
         return TimedTrajectory(np.zeros(1), path, np.zeros((1, dof)))
     # Imported on first use: toppra imports matplotlib.pyplot and scipy (about 1 s), which
@@ -117,8 +133,6 @@ def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
     # toppra meets the limits up to its solver tolerance; never hand out more than the limit.
     velocities = np.clip(velocities, -velocity, velocity)
     velocities[0] = velocities[-1] = 0.0
-    times, velocities = fit_to_limits(times, path, velocities,
-                                      Limits(lower, upper, velocity, acceleration))
     return TimedTrajectory(times, path, velocities)
 
 

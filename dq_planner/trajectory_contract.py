@@ -35,9 +35,6 @@ LIMIT_SLACK = 1e-6
 POSITION_SLACK = 1e-9
 # Largest final velocity that counts as at rest [rad/s or m/s].
 REST_VELOCITY = 1e-12
-# Passes that make velocities monotone where a segment leaves the position limits, before
-# they are made monotone everywhere (which always keeps every segment inside) [-].
-FIT_PASSES = 10
 
 
 class UnsafeTrajectoryError(DqPlannerError):
@@ -166,10 +163,15 @@ def fit_to_limits(times: np.ndarray, positions: np.ndarray, velocities: np.ndarr
 
 def _inside_position_limits(h: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
                             limits: Limits) -> np.ndarray:
-    """Return velocities with which no segment's cubic leaves the position limits."""
+    """Return velocities with which no segment's cubic leaves the position limits.
+
+    Each pass makes the velocities monotone at both ends of every segment (and joint) that
+    still leaves them; a segment monotone at both ends stays between its end points. The
+    set of such points only grows, so at most one pass per point ends it.
+    """
     times = _times(h)
     v = velocities
-    for _ in range(FIT_PASSES):
+    for _ in range(len(times) + 1):
         lowest, highest, _, _ = segment_extremes(cubic_segments(times, positions, v))
         outside = (lowest < limits.lower) | (highest > limits.upper)
         if not outside.any():
@@ -178,7 +180,7 @@ def _inside_position_limits(h: np.ndarray, positions: np.ndarray, velocities: np
         at_ends[:-1] |= outside
         at_ends[1:] |= outside
         v = np.where(at_ends, monotone_velocities(h, positions, v), v)
-    return monotone_velocities(h, positions, v)  # every segment between its ends: inside
+    return monotone_velocities(h, positions, v)
 
 
 def monotone_velocities(h: np.ndarray, positions: np.ndarray,

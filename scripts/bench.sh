@@ -10,5 +10,6 @@ export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( 1 + $$ % 100 ))}
 set +u; source env.sh; set -u
 python bench/ik_benchmark.py "$@"
 python bench/plan_benchmark.py
+python bench/timing_benchmark.py
 python bench/stress.py
 python bench/joint_state_load.py
