@@ -46,6 +46,28 @@ ROBOTS = (
 )
 
 
+class FkJudge:
+    """Tip pose errors by yourdfpy's forward kinematics: a judge apart from the project's model."""
+
+    def __init__(self, robot: Robot, joint_names: tuple[str, ...]) -> None:
+        """Load the URDF with yourdfpy (no meshes)."""
+        import yourdfpy
+        self._urdf = yourdfpy.URDF.load(str(robot.urdf), load_meshes=False,
+                                        build_collision_scene_graph=False)
+        self._robot, self._names = robot, joint_names
+
+    def errors(self, q: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+        """Return (position error [m], rotation angle [rad]) of the tip at q from a 4x4 target."""
+        self._urdf.update_cfg(dict(zip(self._names, q)))
+        pose = self._urdf.get_transform(self._robot.tip, self._robot.base)
+        rotation = pose[:3, :3].T @ target[:3, :3]
+        sine = 0.5 * np.linalg.norm([rotation[2, 1] - rotation[1, 2],
+                                     rotation[0, 2] - rotation[2, 0],
+                                     rotation[1, 0] - rotation[0, 1]])
+        angle = float(np.arctan2(sine, 0.5 * (np.trace(rotation) - 1.0)))
+        return float(np.linalg.norm(pose[:3, 3] - target[:3, 3])), angle
+
+
 def start_node(params_file: Path = ROOT / 'config/panda.yaml',
                timeout: float = 60.0) -> tuple[subprocess.Popen, Path]:
     """Start dq_planner_node (localhost discovery); return it and its log once it is ready.

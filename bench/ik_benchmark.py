@@ -4,8 +4,9 @@
 
 TRAC-IK's benchmark convention: targets are the tip poses of random configurations within
 the limits, every solve starts from the middle of the limits, a 5 ms budget, tolerance
-1e-5. A solution counts only if forward kinematics confirms it and it is within the
-limits. Usage: python bench/ik_benchmark.py [--targets N] [--seed S]
+1e-5. A solution counts only if it is within the joint limits and yourdfpy's forward
+kinematics (not the project's model) confirms it; a solution outside the limits is counted
+as a violation and not as solved. Usage: python bench/ik_benchmark.py [--targets N] [--seed S]
 """
 
 from __future__ import annotations
@@ -15,9 +16,8 @@ from pathlib import Path
 import tempfile
 import time
 
-from common import RESULTS, Robot, ROBOTS, stats_ms, timed, write_table
-from dq_planner import DualQuaternion, RobotChain, solve_ik
-from dq_planner.differential import pose_error
+from common import FkJudge, RESULTS, Robot, ROBOTS, stats_ms, timed, write_table
+from dq_planner import RobotChain, solve_ik
 import numpy as np
 import pinocchio as pin
 from trac_ik.trac_ik import TracIK
@@ -76,6 +76,7 @@ def run_robot(robot: Robot, count: int, seed: int) -> list[list]:
     }
     tolerance = {'dq_planner': TOLERANCE, 'TRAC-IK (speed)': PEER_TOLERANCE,
                  'Pinocchio DLS + restarts': TOLERANCE}
+    judge = FkJudge(robot, chain.joint_names)
     measured = {}
     for name, solve in solvers.items():
         times, solved, violations = [], 0, 0
@@ -85,9 +86,10 @@ def run_robot(robot: Robot, count: int, seed: int) -> list[list]:
             if q is None:
                 continue
             q = np.asarray(q, dtype=float)
-            violations += int(np.any(q < chain.lower - 1e-12) or np.any(q > chain.upper + 1e-12))
-            errors = pose_error(chain.tip_pose(q), DualQuaternion.from_matrix(target))
-            solved += int(max(errors) <= tolerance[name])
+            if np.any(q < chain.lower - 1e-12) or np.any(q > chain.upper + 1e-12):
+                violations += 1
+                continue
+            solved += int(max(judge.errors(q, target)) <= tolerance[name])
         measured[name] = (solved / count, *stats_ms(times), violations)
     reference = measured['TRAC-IK (speed)']
     return [[robot.name, f'{chain.dof}', name, f'{100 * m[0]:.1f} %', m[1], m[2], m[3], m[4],

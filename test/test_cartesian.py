@@ -2,12 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """Cartesian path following: along the screws, partial paths, deviation and jumps."""
 
+from conftest import ARMS
 from dq_planner import DualQuaternion, PlannerConfig
-from dq_planner.cartesian import plan_cartesian_path
+from dq_planner.cartesian import JUMP_MIN_STEPS, plan_cartesian_path
 from dq_planner.sclerp import screw_deviation
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_robot import yourdfpy_pose
 
 
 def square(panda, side=0.1):
@@ -27,15 +29,21 @@ def test_a_square_is_followed_closely(panda):
     assert result.max_position_deviation < 1e-3
     path = result.plan.path
     assert np.all(path >= panda.lower) and np.all(path <= panda.upper)
-    # every tip position lies on the square's edges (pinocchio FK, measured from scratch)
-    model_points = [panda.tip_placement(q).translation for q in path]
+    # every tip position lies on the square's edges (yourdfpy's FK, not the chain's own)
+    urdf, base, tip = ARMS['panda']
+    points = [yourdfpy_pose(urdf, panda.joint_names, q, base, tip)[:3, 3] for q in path]
     starts = [panda.forward_kinematics(panda.center)] + corners[:-1]
     edges = [(a[:3, 3], b[:3, 3]) for a, b in zip(starts, corners)]
-    for point in model_points:
-        distance = min(np.linalg.norm(np.cross(b - a, point - a)) / np.linalg.norm(b - a)
-                       for a, b in edges)
+    for point in points:
+        distance = min(_distance_to_segment(point, a, b) for a, b in edges)
         assert distance < 1e-3
-    assert np.allclose(path[-1], result.plan.path[-1])
+    # and the path ends at the last corner
+    assert np.linalg.norm(points[-1] - corners[-1][:3, 3]) < PlannerConfig().position_tolerance
+
+
+def _distance_to_segment(point, a, b):
+    t = np.clip(np.dot(point - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    return float(np.linalg.norm(point - (a + t * (b - a))))
 
 
 def test_an_unreachable_waypoint_returns_the_part_that_can_be_followed(panda):
@@ -76,10 +84,15 @@ def test_screw_deviation_against_pinocchio():
 
 
 def test_a_joint_space_jump_ends_the_path(panda):
-    # A threshold just above 1: any step larger than the mean so far counts as a flip.
+    # A low threshold: a step 1.5 times the mean so far counts as a flip (after 10 steps here).
+    threshold = 1.5
     result = plan_cartesian_path(panda, panda.center, square(panda, 0.2),
-                                 PlannerConfig(jump_threshold=1.01))
+                                 PlannerConfig(jump_threshold=threshold))
     assert not result.plan.success and result.fraction < 1.0
     assert 'joint-space jump' in result.message
+    # Nothing past the jump is kept: every kept step (largest joint change) after the first
+    # JUMP_MIN_STEPS is at most the threshold times the mean of the steps before it.
     steps = np.abs(np.diff(result.plan.path, axis=0)).max(axis=1)
-    assert np.all(steps <= 1.01 * steps.mean() * len(steps))  # nothing past the jump kept
+    assert len(steps) > JUMP_MIN_STEPS
+    for i in range(JUMP_MIN_STEPS, len(steps)):
+        assert steps[i] <= threshold * steps[:i].mean(), i

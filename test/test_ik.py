@@ -56,12 +56,23 @@ def test_unreachable_target_fails_with_the_best_errors(panda):
 
 
 def test_same_random_seed_gives_the_same_answer(panda):
-    _, targets = random_targets(panda, 3, seed=34)
+    """Restarts come from ik.random_seed: the same seed repeats them, another seed does not."""
+    _, targets = random_targets(panda, 20, seed=34)
+    # Short attempts from a start far from the targets, so that most solves restart; in
+    # 'speed' mode with a generous budget the clock never decides the answer.
+    far = panda.lower + 0.05 * (panda.upper - panda.lower)
+    options = {'seed': far, 'timeout': 2.0, 'max_iterations': 8}
+    restarted = differs = 0
     for target in targets:
-        first = solve_ik(panda, target, timeout=TIMEOUT, mode='distance', random_seed=5)
-        # with 'distance' the budget decides how many restarts run; compare the first attempt
-        a = solve_ik(panda, target, seed=first.q, timeout=TIMEOUT)
-        assert a.success and a.attempts == 1 and np.allclose(a.q, first.q)
+        first = solve_ik(panda, target, random_seed=5, **options)
+        again = solve_ik(panda, target, random_seed=5, **options)
+        assert first.success and again.success
+        assert again.attempts == first.attempts and np.array_equal(again.q, first.q)
+        if first.attempts > 1:
+            restarted += 1
+            other = solve_ik(panda, target, random_seed=6, **options)
+            differs += other.attempts != first.attempts or not np.array_equal(other.q, first.q)
+    assert restarted >= 5 and differs >= restarted // 2, (restarted, differs)
 
 
 @pytest.mark.parametrize('target, field', [

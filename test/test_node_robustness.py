@@ -411,3 +411,24 @@ def test_concurrent_conversions_in_link_frames_are_each_right(client):
         assert response.success, response.message
         reached = tcp_pose(np.array(response.solution.position))
         assert np.linalg.norm(reached[:3, 3] - (tcp_pose(seed) @ offset)[:3, 3]) < 1e-5
+
+
+def test_a_plan_that_breaks_the_contract_is_never_published(tmp_path, ros, client_factory):
+    """The gate end to end: a bound the planner's steps exceed makes every plan unsafe."""
+    process = NodeProcess(tmp_path, PANDA_PARAMS, {'node.max_joint_jump': 0.001},
+                          namespace='/tight')
+    try:
+        client = panda_client(client_factory, '/tight')
+        goal = tcp_pose(PANDA_HOME)
+        goal[:3, 3] += [0.05, 0.0, -0.05]
+        response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, ''),
+                                                                  execute=True))
+        assert response.error_code.val == PlannerErrorCode.UNSAFE_TRAJECTORY
+        assert 'jumps' in response.message and 'bound 0.001' in response.message
+        assert not response.trajectory.points
+        client.goal_pub.publish(stamped(goal, ''))
+        assert process.wait_for_log('goal_pose not executed: unsafe trajectory, not published')
+        time.sleep(0.5)
+        assert client.trajectories == []
+    finally:
+        assert process.stop() == 0
