@@ -32,8 +32,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            f'dq_planner_node = {PACKAGE}.node:main',
-            f'dq_planner_demo = {PACKAGE}.demo:main',
+            f'dq_planner_node = {PACKAGE}.ros.node:main',
+            f'dq_planner_demo = {PACKAGE}.ros.demo:main',
             f'dq_planner_plot = {PACKAGE}.plot:main',
         ],
     },

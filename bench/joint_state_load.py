@@ -39,7 +39,7 @@ def goals(count: int) -> tuple[np.ndarray, list[np.ndarray]]:
 
 def publisher(rate: float, stop: multiprocessing.Event) -> None:
     """Publish the middle configuration on joint_states at ``rate`` Hz until stopped."""
-    from dq_planner import ros_conversions as conv
+    from dq_planner.ros import conversions as conv
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -59,7 +59,7 @@ def publisher(rate: float, stop: multiprocessing.Event) -> None:
 
 def client(count: int) -> tuple[list[float], int]:
     """Return (round trips [s], failures) of plan_to_pose on the goals, one at a time."""
-    from dq_planner import ros_conversions as conv
+    from dq_planner.ros import conversions as conv
     from dq_planner_interfaces.srv import PlanToPose
     from geometry_msgs.msg import PoseStamped
     import rclpy

@@ -33,7 +33,7 @@ def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None
     lost lists the positions (0 = first) of the calls that got no response.
     """
     from dq_planner import load_chain
-    from dq_planner import ros_conversions as conv
+    from dq_planner.ros import conversions as conv
     from dq_planner_interfaces.srv import ComputeIK
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -89,7 +89,7 @@ def trigger_server() -> None:
 def sequential_latency(service: str, count: int) -> np.ndarray:
     """Return the round trips [ms] of ``count`` calls, one at a time, to a service."""
     from dq_planner import load_chain
-    from dq_planner import ros_conversions as conv
+    from dq_planner.ros import conversions as conv
     from dq_planner_interfaces.srv import ComputeIK
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -143,7 +143,7 @@ def run_clients(clients: int, total: int) -> tuple[list[float], int, list[int], 
 def goal_burst(count: int) -> int:
     """Publish ``count`` goals at once (with a joint state); return trajectories received."""
     from dq_planner import load_chain
-    from dq_planner import ros_conversions as conv
+    from dq_planner.ros import conversions as conv
     from geometry_msgs.msg import PoseStamped
     import rclpy
     from trajectory_msgs.msg import JointTrajectory

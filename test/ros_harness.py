@@ -13,7 +13,7 @@ import threading
 import time
 import uuid
 
-from dq_planner import ros_conversions as conv
+from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg

@@ -7,9 +7,9 @@ import pytest
 
 
 HEADER = ('Copyright 2026 The dq_planner Authors', 'SPDX-License-Identifier: Apache-2.0')
-SOURCES = ('dq_planner/*.py', 'test/*.py', 'bench/*.py', 'scripts/*.sh', 'setup.py', 'env.sh',
-           'Makefile', '.ci/run', 'dq_planner_interfaces/CMakeLists.txt', 'urdf/*.urdf',
-           'launch/*.launch.py')
+SOURCES = ('dq_planner/*.py', 'dq_planner/ros/*.py', 'test/*.py', 'bench/*.py', 'scripts/*.sh',
+           'setup.py', 'env.sh', 'Makefile', '.ci/run', 'dq_planner_interfaces/CMakeLists.txt',
+           'urdf/*.urdf', 'launch/*.launch.py')
 
 
 @pytest.mark.linter

@@ -6,7 +6,7 @@ import time
 
 from conftest import URDF_DIR
 from controller_replay import replay, violations
-from dq_planner import ros_conversions as conv
+from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 import numpy as np

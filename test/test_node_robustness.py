@@ -7,7 +7,7 @@ import signal
 import time
 
 from conftest import URDF_DIR
-from dq_planner import ros_conversions as conv
+from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped

@@ -5,7 +5,7 @@
 import threading
 import time
 
-from dq_planner.request_queue import QueueFullError, RequestQueue
+from dq_planner.ros.request_queue import QueueFullError, RequestQueue
 import pytest
 
 

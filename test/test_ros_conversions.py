@@ -5,7 +5,7 @@
 import math
 
 from dq_planner import InvalidInputError
-from dq_planner import ros_conversions as conv
+from dq_planner.ros import conversions as conv
 from geometry_msgs.msg import Pose
 import numpy as np
 import pinocchio as pin

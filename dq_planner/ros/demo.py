@@ -17,11 +17,11 @@ import sys
 import time
 
 from dq_planner import quaternion as quat
-from dq_planner import ros_conversions as conv
 from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.params_file import chain_from_params_file
 from dq_planner.robot import RobotChain
+from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanToPose
 from geometry_msgs.msg import PoseStamped

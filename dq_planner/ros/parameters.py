@@ -13,8 +13,8 @@ same reason on ``set_parameters`` as in a params file; values by the dataclass i
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 import difflib
-from typing import Any
 
 from dq_planner.config import (check_setting, describe, IkConfig, NodeConfig, PlannerConfig,
                                TimingConfig)
@@ -97,8 +97,18 @@ def expected_type(name: str) -> str | None:
     return None
 
 
-def read_groups(node: Node, changes: list[Parameter] = ()) -> dict[str, Any]:
-    """Return {prefix: settings instance} from the node's values with ``changes`` applied.
+@dataclass(frozen=True)
+class Settings:
+    """Every tunable setting of the node at one moment; built once per parameter change."""
+
+    planner: PlannerConfig
+    ik: IkConfig
+    timing: TimingConfig
+    node: NodeConfig
+
+
+def read_groups(node: Node, changes: list[Parameter] = ()) -> Settings:
+    """Return the settings from the node's values with ``changes`` applied.
 
     Raises ConfigError (from the dataclass) for a value out of range, and TypeError for a
     value of the wrong type, each naming the parameter.
@@ -118,15 +128,16 @@ def read_groups(node: Node, changes: list[Parameter] = ()) -> dict[str, Any]:
             out[prefix] = cls(**values)
         except ConfigError as error:
             raise ConfigError(f'{prefix}.{error.field}', error.value, error.reason) from None
-    _check_tolerance_caps(out)
-    return out
+    settings = Settings(**out)
+    _check_tolerance_caps(settings)
+    return settings
 
 
-def _check_tolerance_caps(groups: dict[str, Any]) -> None:
+def _check_tolerance_caps(settings: Settings) -> None:
     """Raise ConfigError for a goal tolerance above its node.max_* cap (no success beyond it)."""
-    node = groups['node']
     for prefix in ('ik', 'planner'):
         for name in ('position_tolerance', 'orientation_tolerance'):
-            value, cap = getattr(groups[prefix], name), getattr(node, f'max_{name}')
+            value = getattr(getattr(settings, prefix), name)
+            cap = getattr(settings.node, f'max_{name}')
             if value > cap:
                 raise ConfigError(f'{prefix}.{name}', value, f'must be <= node.max_{name} = {cap}')

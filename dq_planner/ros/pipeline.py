@@ -1,0 +1,315 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The one request pipeline that every service and the goal topic go through.
+
+Budget and caps, start state, goal frame, queue turn, plan (in a core process), timing,
+the trajectory contract's check. Each step refuses with a :class:`RequestError` carrying
+the PlannerErrorCode and a reason that names the field; :func:`failure_of` turns any other
+failure into a code and a message for the client.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
+import math
+import traceback
+
+from dq_planner.cartesian import CartesianResult
+from dq_planner.config import TimingConfig
+from dq_planner.core_process import InternalError
+from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
+from dq_planner.ik import IkResult
+from dq_planner.planner import PlanResult, PlanStatus
+from dq_planner.robot import RobotChain
+from dq_planner.ros import conversions as conv
+from dq_planner.ros.joint_states import JointStateCache
+from dq_planner.ros.parameters import Settings
+from dq_planner.ros.request_queue import QueueFullError, RequestQueue
+from dq_planner.ros.robot_runtime import CORE_OF_ROLE, RobotRuntime
+from dq_planner.timing import TimedTrajectory, TimingError
+from dq_planner.trajectory_contract import check_trajectory, Limits, UnsafeTrajectoryError
+from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
+import numpy as np
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+
+# Requests a core process may have waiting or in progress (compute_ik; plan_to_pose and
+# plan_cartesian_path together); more are answered BUSY at once, and logged.
+REQUEST_QUEUE = 8
+
+
+class RequestError(Exception):
+    """A request cannot be served; carries the error code and the reason."""
+
+    def __init__(self, code: int, message: str) -> None:
+        self.code, self.message = code, message
+        super().__init__(message)
+
+
+@dataclass
+class CheckedPlan:
+    """A planned and timed trajectory whose message passed the contract check."""
+
+    result: PlanResult
+    trajectory: JointTrajectory
+    path: PathMsg
+    limits: Limits  # what it was checked against, and is checked against again to publish
+
+
+class RequestPipeline:
+    """Serves requests against a robot runtime with the settings of the moment."""
+
+    def __init__(self, joint_states: JointStateCache, logger, stamp: Callable) -> None:
+        """Use ``joint_states`` for start states and frames; ``stamp()`` gives header stamps."""
+        self._joint_states, self._log, self._stamp = joint_states, logger, stamp
+        self._queues = {'ik': RequestQueue(REQUEST_QUEUE), 'plan': RequestQueue(REQUEST_QUEUE)}
+
+    @property
+    def dropped(self) -> dict[str, int]:
+        """Requests answered BUSY so far, by core process (only those that dropped any)."""
+        return {name: queue.dropped for name, queue in self._queues.items() if queue.dropped}
+
+    # -- the services -----------------------------------------------------------------
+    def plan_to_pose(self, runtime: RobotRuntime, settings: Settings, role: str,
+                     goal: PoseStamped, start: JointState | None, timeout: float,
+                     velocity: float, acceleration: float,
+                     superseded: Callable[[], bool]) -> tuple[CheckedPlan, str]:
+        """Return a checked plan to ``goal`` and a note for the response (caps applied)."""
+        chain, core = runtime.chain, runtime.core(role)
+        timing = self._timing(settings, velocity, acceleration)
+        q0 = self._start_state(chain, settings, start, 'start_state')
+        target = self._pose_in_base(chain, goal, 'goal', start)
+        budget, note = self._budget(settings, timeout, settings.node.planning_timeout)
+        with self._turn(role):
+            planned = core.plan_to_pose(q0, target, settings.planner, budget, timing,
+                                        runtime.accelerations, superseded)
+        result = planned.result
+        if result.status is PlanStatus.CANCELLED:
+            if superseded():
+                raise RequestError(PlannerErrorCode.PREEMPTED, 'superseded by a newer goal')
+            raise RequestError(PlannerErrorCode.PLANNING_FAILED,
+                               f'planning timed out after {budget:.3g} s{note}; '
+                               f'{result.message}')
+        if not result.success:
+            raise RequestError(PlannerErrorCode.PLANNING_FAILED, result.message)
+        return self._checked_plan(runtime, settings, timing, result, planned.trajectory), note
+
+    def plan_cartesian_path(self, runtime: RobotRuntime, settings: Settings,
+                            request: PlanCartesianPath.Request
+                            ) -> tuple[CartesianResult, CheckedPlan | None, str]:
+        """Return the followed part of the path, its checked plan (if any) and a note."""
+        chain, node = runtime.chain, settings.node
+        if not request.waypoints:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST, 'waypoints: the list is empty')
+        if len(request.waypoints) > node.max_waypoints:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST,
+                               f'waypoints: {len(request.waypoints)} waypoints, more than '
+                               f'node.max_waypoints = {node.max_waypoints}')
+        timing = self._timing(settings, request.velocity_scaling, request.acceleration_scaling)
+        q0 = self._start_state(chain, settings, request.start_state, 'start_state')
+        poses = [self._pose_in_base(chain, w, f'waypoints[{i}]', request.start_state)
+                 for i, w in enumerate(request.waypoints)]
+        length = _path_length(chain.forward_kinematics(q0), poses)
+        if length > node.max_path_length:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST,
+                               f'waypoints: the path is {length:.3g} m long, more than '
+                               f'node.max_path_length = {node.max_path_length} m')
+        try:
+            planner = replace(settings.planner, **{name: getattr(request, name) for name in
+                                                   ('max_linear_step', 'max_angular_step')
+                                                   if getattr(request, name) > 0.0})
+        except ConfigError as error:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
+        budget, note = self._budget(settings, request.timeout, node.planning_timeout)
+        with self._turn('cartesian'):
+            planned = runtime.core('cartesian').plan_cartesian_path(
+                q0, poses, planner, budget, timing, runtime.accelerations)
+        plan = None
+        if planned.trajectory is not None:
+            plan = self._checked_plan(runtime, settings, timing, planned.result.plan,
+                                      planned.trajectory)
+        return planned.result, plan, note
+
+    def solve_ik(self, runtime: RobotRuntime, settings: Settings,
+                 request: ComputeIK.Request) -> tuple[IkResult, str]:
+        """Return the IK answer and a note for the response (caps applied)."""
+        chain = runtime.chain
+        target = self._pose_in_base(chain, request.target, 'target', request.seed)
+        if request.seed.name:
+            seed = self._start_state(chain, settings, request.seed, 'seed')
+        else:
+            try:
+                seed = self._start_state(chain, settings, None, 'seed')
+            except RequestError:
+                seed = chain.center
+        timeout, note = self._budget(settings, request.timeout, settings.ik.timeout)
+        overrides = {'timeout': timeout,
+                     'mode': 'distance' if request.closest_to_seed else 'speed'}
+        for name in ('position_tolerance', 'orientation_tolerance'):
+            value, cap = getattr(request, name), getattr(settings.node, f'max_{name}')
+            if math.isfinite(value) and value > 0.0:
+                overrides[name] = min(value, cap)
+                if value > cap:
+                    note += f' (requested {name} {value:.3g} capped to node.max_{name} {cap:.3g})'
+        with self._turn('ik'):
+            result = runtime.core('ik').solve_ik(target, seed, replace(settings.ik, **overrides))
+        return result, note
+
+    def check(self, chain: RobotChain, plan: CheckedPlan) -> None:
+        """Raise UNSAFE_TRAJECTORY unless the message itself meets the trajectory contract."""
+        msg = plan.trajectory
+        try:
+            if tuple(msg.joint_names) != chain.joint_names:
+                raise UnsafeTrajectoryError(f'joint_names {list(msg.joint_names)} are not the '
+                                            f'chain joints {list(chain.joint_names)}')
+            check_trajectory(chain.joint_names, *conv.trajectory_arrays(msg), plan.limits)
+        except UnsafeTrajectoryError as error:
+            self._log.error(str(error))
+            raise RequestError(PlannerErrorCode.UNSAFE_TRAJECTORY, str(error)) from None
+
+    # -- the steps --------------------------------------------------------------------
+    def _budget(self, settings: Settings, requested: float,
+                default: float) -> tuple[float, str]:
+        """Return (timeout [s], note for the response) after the default and the cap."""
+        cap = settings.node.max_request_timeout
+        if not requested > 0.0 or not math.isfinite(requested):
+            return min(default, cap), ''
+        if requested > cap:
+            return cap, f' (requested timeout {requested:.3g} s capped to {cap:.3g} s)'
+        return requested, ''
+
+    def _timing(self, settings: Settings, velocity: float, acceleration: float) -> TimingConfig:
+        timing = settings.timing
+        try:
+            return replace(timing, velocity_scaling=velocity or timing.velocity_scaling,
+                           acceleration_scaling=acceleration or timing.acceleration_scaling)
+        except ConfigError as error:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST,
+                               f'{error.field} = {error.value}: {error.reason}') from None
+
+    def _start_state(self, chain: RobotChain, settings: Settings, given: JointState | None,
+                     field: str) -> np.ndarray:
+        """Return the start configuration: from the request, else the latest joint state."""
+        node = settings.node
+        try:
+            if given is not None and given.name:
+                q = conv.chain_positions(conv.joint_positions(given, field), chain.joint_names,
+                                         field)
+            else:
+                positions, _ = self._joint_states.positions()
+                if not positions:
+                    raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                                       'no joint state received on joint_states yet')
+                q = conv.chain_positions(positions, chain.joint_names, 'joint_states')
+                age = self._joint_states.age(chain.joint_names)
+                if node.max_joint_state_age > 0.0 and age > node.max_joint_state_age:
+                    raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                                       f'the latest joint state is {age:.2f} s old (more than '
+                                       f'node.max_joint_state_age = {node.max_joint_state_age} s)')
+            return chain.check_configuration(q, node.start_state_tolerance, field)
+        except (InvalidInputError, JointLimitError) as error:
+            raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
+
+    def _pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str,
+                      state: JointState | None = None) -> np.ndarray:
+        """Return a PoseStamped as a 4x4 pose in the base frame.
+
+        A link frame other than the base is converted with ``state`` (the request's own
+        start state) when it names joints, else with the latest joint state; without
+        either the request is refused rather than converted at an assumed configuration.
+        """
+        try:
+            pose = conv.pose_to_matrix(stamped.pose, f'{field}.pose')
+        except InvalidInputError as error:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
+        frame = stamped.header.frame_id.lstrip('/')
+        if frame in ('', chain.base_link):
+            return pose
+        if not chain.has_link(frame):
+            raise RequestError(PlannerErrorCode.FRAME_TRANSFORM_FAILURE,
+                               f'{field}.header.frame_id: {frame!r} is not a link of the robot '
+                               f'(use {chain.base_link!r}, empty, or a URDF link)')
+        if state is not None and state.name:
+            try:
+                positions = conv.joint_positions(state, 'start_state')
+            except InvalidInputError as error:
+                raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
+        else:
+            positions, _ = self._joint_states.positions()
+        missing = [name for name in chain.joints_to_link(frame) if name not in positions]
+        if missing:
+            raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                               f'{field}.header.frame_id: {frame!r} moves with joints of which '
+                               f'no state is known ({", ".join(missing)}): send joint_states '
+                               f'or a start state, or give the pose in {chain.base_link!r}')
+        return chain.link_pose(frame, positions) @ pose
+
+    @contextmanager
+    def _turn(self, role: str) -> Iterator[None]:
+        """Hold the turn of ``role``'s core process; a full queue drops the request.
+
+        The goal worker is the only caller for goals (a newer goal pre-empts instead).
+        """
+        queue = self._queues.get(CORE_OF_ROLE[role])
+        if queue is None:
+            yield
+            return
+        try:
+            with queue.turn():
+                yield
+        except QueueFullError as error:  # logged with the failed response, as any failure
+            raise RequestError(PlannerErrorCode.BUSY,
+                               f'busy: {error} (the most is {queue.capacity}); request dropped '
+                               f'({queue.dropped} since start), try again later') from None
+
+    def _checked_plan(self, runtime: RobotRuntime, settings: Settings, timing: TimingConfig,
+                      result: PlanResult, trajectory: TimedTrajectory) -> CheckedPlan:
+        """Return the plan's messages once its size and its message pass the contract check."""
+        chain = runtime.chain
+        cap = settings.node.max_trajectory_points
+        if len(trajectory.times) > cap:
+            raise RequestError(PlannerErrorCode.PLANNING_FAILED,
+                               f'the plan has {len(trajectory.times)} points, more than '
+                               f'node.max_trajectory_points = {cap}')
+        limits = Limits(chain.lower, chain.upper, chain.velocity_limits * timing.velocity_scaling,
+                        runtime.accelerations * timing.acceleration_scaling,
+                        settings.node.max_joint_jump)
+        plan = CheckedPlan(result, conv.trajectory_message(chain.joint_names, trajectory),
+                           conv.path_message(result.poses, chain.base_link, self._stamp()),
+                           limits)
+        self.check(chain, plan)
+        return plan
+
+
+def failure_of(error: Exception) -> tuple[int, str, str | None]:
+    """Return (PlannerErrorCode, message for the client, details for the log or None).
+
+    A bad request is the client's to fix (nothing to log beyond the failed response); a
+    failure of the node's own (a core process, timing, a bug) is logged as an error, a bug
+    with its traceback (from the core process when it happened there).
+    """
+    if isinstance(error, RequestError):
+        return error.code, error.message, None
+    if isinstance(error, (InvalidInputError, ConfigError)):
+        return PlannerErrorCode.INVALID_REQUEST, str(error), None
+    if isinstance(error, UnsafeTrajectoryError):
+        return PlannerErrorCode.UNSAFE_TRAJECTORY, str(error), ''
+    if isinstance(error, TimingError):
+        return PlannerErrorCode.PLANNING_FAILED, f'timing failed: {error}', ''
+    if isinstance(error, InternalError):
+        return PlannerErrorCode.PLANNING_FAILED, str(error), f'in a core process:\n{error.details}'
+    if isinstance(error, DqPlannerError):  # a core process that died, a robot error, ...
+        return PlannerErrorCode.PLANNING_FAILED, str(error), ''
+    return (PlannerErrorCode.PLANNING_FAILED, f'internal error: {error!r}',
+            ''.join(traceback.format_exception(error)))
+
+
+def _path_length(start: np.ndarray, poses: list[np.ndarray]) -> float:
+    points = np.array([start[:3, 3]] + [p[:3, 3] for p in poses])
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())

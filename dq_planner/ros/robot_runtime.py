@@ -1,0 +1,62 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The loaded robot: its chain, acceleration limits and core processes.
+
+The core runs in child processes (:mod:`dq_planner.core_process`): one plans goal_pose,
+one serves compute_ik, one serves plan_to_pose and plan_cartesian_path, so that planning
+neither competes with the executor for the interpreter nor delays the other services.
+Frame conversions run in the node, each executor thread with its own clone of the chain
+(Pinocchio's Data is scratch that every kinematics call writes).
+"""
+
+from __future__ import annotations
+
+import threading
+
+from dq_planner.core_process import CoreProcess, CoreProcessError
+from dq_planner.robot import RobotChain
+import numpy as np
+
+
+# Which core process serves each kind of work.
+CORE_OF_ROLE = {'goal': 'goal', 'ik': 'ik', 'plan': 'plan', 'cartesian': 'plan'}
+
+
+class RobotRuntime:
+    """A robot with its core processes running; fixed once built."""
+
+    def __init__(self, chain: RobotChain, accelerations: np.ndarray) -> None:
+        """Start the core processes and wait until they are ready.
+
+        Raises CoreProcessError (every child stopped again) when one cannot start.
+        ``accelerations`` are the per-joint acceleration limits [rad/s^2 or m/s^2].
+        """
+        self._chain, self.accelerations = chain, accelerations
+        self._local = threading.local()
+        cores = {name: CoreProcess(chain, name, plans=name != 'ik')
+                 for name in set(CORE_OF_ROLE.values())}
+        try:
+            for core in cores.values():
+                core.wait_ready()
+        except CoreProcessError:
+            for core in cores.values():
+                core.close()
+            raise
+        self._cores = cores
+
+    @property
+    def chain(self) -> RobotChain:
+        """This thread's own clone of the chain."""
+        local = getattr(self._local, 'chain', None)
+        if local is None:
+            local = self._local.chain = self._chain.clone()
+        return local
+
+    def core(self, role: str) -> CoreProcess:
+        """Return the core process serving ``role`` (goal, ik, plan or cartesian)."""
+        return self._cores[CORE_OF_ROLE[role]]
+
+    def close(self) -> None:
+        """Stop the core processes."""
+        for core in self._cores.values():
+            core.close()
