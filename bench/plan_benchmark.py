@@ -24,6 +24,13 @@ import numpy as np
 ACCELERATION = 5.0  # [rad/s^2] for the trajectory durations
 
 
+def spatial_jacobian(chain: RobotChain, q: np.ndarray) -> np.ndarray:
+    """The notes' spatial Jacobian J_s (6 x dof): ``[v_s; omega_s]``, v_s = pdot + p x omega."""
+    position, _, jacobian = chain.pose_and_jacobian(q)
+    jacobian[:3] += np.cross(position, jacobian[3:].T).T
+    return jacobian
+
+
 def notes_loop(chain: RobotChain, q: np.ndarray, goal: DualQuaternion,
                config: PlannerConfig) -> tuple[bool, list[DualQuaternion]]:
     """The seed's steps 2-5 as written (with the reading notes' corrections)."""
@@ -39,7 +46,7 @@ def notes_loop(chain: RobotChain, q: np.ndarray, goal: DualQuaternion,
                   config.max_angular_step / max(orientation_error, 1e-12))
         target = sclerp(pose, goal, tau)
         p, a = pose.position(), pose.real
-        j_s = chain.spatial_jacobian(q)
+        j_s = spatial_jacobian(chain, q)
         b = j_s.T @ np.linalg.solve(j_s @ j_s.T + config.damping * np.eye(6), j2(p, a))
         q = chain.clip(q + config.beta * b @ gamma_step(p, a, target))
     return False, poses

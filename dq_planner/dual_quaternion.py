@@ -19,7 +19,6 @@ Conventions (shared by every docstring of this module):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 from dq_planner import quaternion as quat
 import numpy as np
@@ -30,24 +29,6 @@ import pinocchio as pin
 UNIT_TOLERANCE = 1e-9
 # Below this rotation angle [rad] the series forms of exp/log are used.
 SERIES_ANGLE = 1e-4
-
-
-@dataclass(frozen=True)
-class ScrewParameters:
-    """Screw of a unit dual quaternion: ``cos(th^/2) + s^ sin(th^/2)``.
-
-    Attributes:
-        angle: rotation angle theta about the axis [rad].
-        distance: translation d along the axis [m].
-        axis: unit direction l of the screw axis.
-        moment: moment m = c x l of the axis line (c any point on it) [m]; zero for a pure
-            translation, whose axis is only a direction.
-    """
-
-    angle: float
-    distance: float
-    axis: np.ndarray
-    moment: np.ndarray
 
 
 def _half_sinc(theta: float) -> float:
@@ -145,10 +126,6 @@ class DualQuaternion:
         """Return ``r* + eps d*``, the inverse of a unit dual quaternion."""
         return DualQuaternion(quat.conjugate(self.real), quat.conjugate(self.dual))
 
-    def dual_number_conjugate(self) -> DualQuaternion:
-        """Return ``r - eps d``, the conjugate of the dual unit only."""
-        return DualQuaternion(self.real.copy(), -self.dual)
-
     def combined_conjugate(self) -> DualQuaternion:
         """Return ``r* - eps d*``, the conjugate used to transform points (not the inverse)."""
         return DualQuaternion(quat.conjugate(self.real), -quat.conjugate(self.dual))
@@ -157,12 +134,6 @@ class DualQuaternion:
         """Return the dual number ``A A* = a + eps b`` as (a, b) = (|r|^2, 2 r . d)."""
         return float(self.real @ self.real), 2.0 * float(self.real @ self.dual)
 
-    def norm(self) -> tuple[float, float]:
-        """Return the dual-number norm ``sqrt(a) + eps b / (2 sqrt(a))`` as a pair."""
-        a, b = self.norm_squared()
-        root = np.sqrt(a)
-        return float(root), (b / (2.0 * root) if root > 0.0 else float('nan'))
-
     def inverse(self) -> DualQuaternion:
         """Return ``A^-1 = A* / (A A*)``; raises ZeroDivisionError for a zero real part."""
         a, b = self.norm_squared()
@@ -170,18 +141,6 @@ class DualQuaternion:
             raise ZeroDivisionError('a dual quaternion with a zero real part has no inverse')
         conj = self.conjugate()
         return DualQuaternion(conj.real / a, conj.dual / a - conj.real * (b / (a * a)))
-
-    def normalized(self) -> DualQuaternion:
-        """Return the nearest unit dual quaternion ``A / |A|``.
-
-        Raises ZeroDivisionError for a zero real part, instead of inventing a rotation.
-        """
-        n = float(np.linalg.norm(self.real))
-        if n == 0.0 or not np.isfinite(n):
-            raise ZeroDivisionError('a dual quaternion with a zero real part has no unit form')
-        r = self.real / n
-        d = self.dual / n
-        return DualQuaternion(r, d - (r @ d) * r)
 
     def is_unit(self, tolerance: float = UNIT_TOLERANCE) -> bool:
         """Return whether |r| = 1 and r . d = 0 within ``tolerance``."""
@@ -204,16 +163,3 @@ class DualQuaternion:
     def power(self, t: float) -> DualQuaternion:
         """Return ``A^t = exp(t log A)``: the screw of A scaled to ``t`` of its angle and pitch."""
         return DualQuaternion.exp(t * self.log())
-
-    def screw_parameters(self) -> ScrewParameters:
-        """Return the screw (angle, distance, axis, moment) of a unit dual quaternion."""
-        twist = self.log()
-        omega, rho = twist[:3], twist[3:]
-        theta = float(np.linalg.norm(omega))
-        if theta < quat.SMALL_ANGLE:
-            distance = float(np.linalg.norm(rho))
-            axis = rho / distance if distance > 0.0 else np.array([0.0, 0.0, 1.0])
-            return ScrewParameters(0.0, distance, axis, np.zeros(3))
-        axis = omega / theta
-        distance = float(axis @ rho)
-        return ScrewParameters(theta, distance, axis, (rho - distance * axis) / theta)

@@ -25,7 +25,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 import enum
+import math
 
+from dq_planner import quaternion as quat
 from dq_planner.config import PlannerConfig
 from dq_planner.differential import gamma_step, tip_twist
 from dq_planner.dual_quaternion import DualQuaternion
@@ -128,8 +130,12 @@ def screw_fraction(travel: float, angle: float, config: PlannerConfig) -> float:
 
 
 def _rotation_angle(twist: np.ndarray) -> float:
-    """Return the angle [rad] of the rotation step in a tip twist ``[dp; 2 vec(a_n a*)]``."""
-    return 2.0 * float(np.arcsin(min(1.0, 0.5 * np.linalg.norm(twist[3:]))))
+    """Return the angle [rad] of the rotation step in a tip twist ``[dp; 2 vec(a_n a*)]``.
+
+    ``a_n a*`` is a unit quaternion with w >= 0 (a_n is taken in a's hemisphere).
+    """
+    s = min(1.0, 0.5 * float(np.linalg.norm(twist[3:])))
+    return quat.rotation_angle(math.sqrt(1.0 - s * s), s)
 
 
 def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQuaternion,

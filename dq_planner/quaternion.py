@@ -11,6 +11,15 @@ import math
 
 import numpy as np
 
+try:
+    # The compiled kernel holds the one quaternion-from-matrix and rotation-angle formulas.
+    from dq_planner.step_kernel import quaternion_from_rotation, rotation_angle
+except ModuleNotFoundError as missing:  # e.g. imported from the source tree, not install/
+    raise ImportError(
+        'dq_planner.step_kernel, the compiled part of dq_planner, is not built here: build '
+        "the package ('make setup' or colcon build) and import it from the install space "
+        "('source env.sh')") from missing
+
 
 # Below this norm of the vector part a rotation is treated as the identity [-].
 SMALL_ANGLE = 1e-9
@@ -37,7 +46,7 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 def angle_between(p: np.ndarray, q: np.ndarray) -> float:
     """Return the rotation angle [rad] in [0, pi] taking unit quaternion p to q."""
     w, x, y, z = multiply(q, conjugate(p)).tolist()
-    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
+    return rotation_angle(w, math.sqrt(x * x + y * y + z * z))
 
 
 def from_rotation_vector(omega: np.ndarray) -> np.ndarray:
@@ -60,22 +69,9 @@ def to_rotation_vector(q: np.ndarray) -> np.ndarray:
 
 def from_matrix(rotation: np.ndarray) -> np.ndarray:
     """Return the unit quaternion (w >= 0) of a 3x3 rotation matrix (Shepperd's method)."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(rotation, dtype=float).tolist()
-    trace = m00 + m11 + m22
-    if trace > 0.0:
-        s = 2.0 * math.sqrt(1.0 + trace)
-        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
-    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return np.array(q) * (-1.0 / norm if q[0] < 0.0 else 1.0 / norm)
+    q = quaternion_from_rotation(np.asarray(rotation, dtype=float))
+    norm = math.sqrt(float(q @ q))
+    return q * (-1.0 / norm if q[0] < 0.0 else 1.0 / norm)
 
 
 def to_matrix(q: np.ndarray) -> np.ndarray:

@@ -302,16 +302,6 @@ class RobotChain:
         gamma, jacobian = self.gamma_and_jacobian(q)
         return gamma[:3], gamma[3:], jacobian
 
-    def spatial_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Return the spatial Jacobian ``J_s`` (6 x dof) in the base frame.
-
-        It maps joint velocities to the spatial twist ``[v_s; omega_s]`` of the seed notes,
-        where ``v_s = pdot + p x omega`` is the velocity of the body point at the base origin.
-        """
-        position, _, jacobian = self.pose_and_jacobian(q)
-        jacobian[:3] += np.cross(position, jacobian[3:].T).T
-        return jacobian
-
     def has_link(self, name: str) -> bool:
         """Return whether ``name`` is a URDF link (not a joint, not Pinocchio's universe)."""
         return name != 'universe' and self._full_model.existFrame(name, pin.BODY)

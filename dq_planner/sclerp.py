@@ -7,6 +7,7 @@ pose b, with a constant twist in tau. ``a^-1 b`` is put on the shortest path (no
 real scalar) before the power, since ``D`` and ``-D`` are the same relative pose.
 """
 
+from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
 import numpy as np
 
@@ -49,6 +50,5 @@ def screw_deviation(poses: list[DualQuaternion], a: DualQuaternion, b: DualQuate
         gaps = np.linalg.norm(ideal - pose.position(), axis=1)
         nearest = int(np.argmin(gaps))
         distances[i] = gaps[nearest]
-        dot = min(1.0, abs(float(rotations[nearest] @ pose.real)))
-        angles[i] = 2.0 * np.arccos(dot)
+        angles[i] = quat.angle_between(rotations[nearest], pose.real)
     return distances, angles

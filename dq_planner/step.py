@@ -14,15 +14,9 @@ of J so that it leaves the tip still, is then added as far as the bounds allow; 
 redundant arm it moves joints towards mid-range.
 """
 
+# dq_planner.quaternion, imported with the package, says how to build it when it is missing.
+from dq_planner.step_kernel import bounded_least_squares
 import numpy as np
-
-try:
-    from dq_planner.step_kernel import bounded_least_squares
-except ModuleNotFoundError as missing:  # e.g. imported from the source tree, not install/
-    raise ImportError(
-        'dq_planner.step_kernel, the compiled part of dq_planner, is not built here: build '
-        "the package ('make setup' or colcon build) and import it from the install space "
-        "('source env.sh')") from missing
 
 
 def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,

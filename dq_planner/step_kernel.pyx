@@ -23,7 +23,7 @@ the errors, and the bounded step. In Python this took about 40 us per iteration,
 it interpreter and call overhead on 7-element arrays; here it takes 1.5-4 us.
 """
 
-from libc.math cimport asin, sqrt
+from libc.math cimport atan2, fabs, sqrt
 from libc.stdlib cimport free, malloc
 from libc.string cimport memcpy
 
@@ -304,6 +304,56 @@ def bounded_least_squares(const double[:, :] jacobian, const double[:] twist,
     return out
 
 
+cdef inline double _rotation_angle(double w, double vector_norm) noexcept nogil:
+    """The angle [rad] in [0, pi] of a unit quaternion (w, v) from w and |v|.
+
+    The one rotation-angle formula of dq_planner (:func:`rotation_angle`): 2 atan2(|v|, |w|),
+    accurate at every angle and the same for q and -q.
+    """
+    return 2.0 * atan2(vector_norm, fabs(w))
+
+
+def rotation_angle(double w, double vector_norm) -> float:
+    """Return the angle [rad] in [0, pi] of a unit quaternion (w, v) given w and |v|."""
+    return _rotation_angle(w, vector_norm)
+
+
+cdef void _shepperd(const double* r, double* q) noexcept nogil:
+    """Set q (w, x, y, z) to the quaternion of the row-major rotation matrix r (3x3).
+
+    Shepperd's method: divide by the largest of four candidates. The one implementation of
+    quaternion-from-matrix in dq_planner (:func:`dq_planner.quaternion.from_matrix` calls it
+    through :func:`quaternion_from_rotation`).
+    """
+    cdef double s, trace = r[0] + r[4] + r[8]
+    if trace > 0.0:
+        s = 2.0 * sqrt(trace + 1.0)
+        q[0], q[1], q[2], q[3] = 0.25 * s, (r[7] - r[5]) / s, (r[2] - r[6]) / s, (r[3] - r[1]) / s
+    elif r[0] > r[4] and r[0] > r[8]:
+        s = 2.0 * sqrt(1.0 + r[0] - r[4] - r[8])
+        q[0], q[1], q[2], q[3] = (r[7] - r[5]) / s, 0.25 * s, (r[1] + r[3]) / s, (r[2] + r[6]) / s
+    elif r[4] > r[8]:
+        s = 2.0 * sqrt(1.0 + r[4] - r[0] - r[8])
+        q[0], q[1], q[2], q[3] = (r[2] - r[6]) / s, (r[1] + r[3]) / s, 0.25 * s, (r[5] + r[7]) / s
+    else:
+        s = 2.0 * sqrt(1.0 + r[8] - r[0] - r[4])
+        q[0], q[1], q[2], q[3] = (r[3] - r[1]) / s, (r[2] + r[6]) / s, (r[5] + r[7]) / s, 0.25 * s
+
+
+def quaternion_from_rotation(const double[:, :] rotation):
+    """Return the quaternion (w, x, y, z) (4,) of a 3x3 rotation matrix, not normalised."""
+    if rotation.shape[0] != 3 or rotation.shape[1] != 3:
+        raise ValueError('quaternion_from_rotation: expected a 3x3 matrix')
+    cdef double r[9]
+    cdef double q[4]
+    cdef Py_ssize_t i, j
+    for i in range(3):
+        for j in range(3):
+            r[3 * i + j] = rotation[i, j]
+    _shepperd(r, q)
+    return np.array([q[0], q[1], q[2], q[3]])
+
+
 cdef class GoalStep:
     """One IK iteration to a fixed goal: errors, then the bounded damped step.
 
@@ -364,7 +414,8 @@ cdef class GoalStep:
         """Set self.twist to ``[p_goal - p; 2 vec(a_goal a*)]`` for the tip at world_tip."""
         cdef double r[9]
         cdef double p[3]
-        cdef double w, x, y, z, s, trace, gw, gx, gy, gz
+        cdef double a[4]
+        cdef double w, x, y, z, s, gw, gx, gy, gz
         cdef Py_ssize_t i, j, k
         for i in range(3):
             p[i] = self.base_t[i]
@@ -374,20 +425,8 @@ cdef class GoalStep:
                 for k in range(3):
                     s += self.base_r[3 * i + k] * world_tip[k, j]
                 r[3 * i + j] = s
-        # quaternion of r (Shepperd's method: divide by the largest of four candidates)
-        trace = r[0] + r[4] + r[8]
-        if trace > 0.0:
-            s = 2.0 * sqrt(trace + 1.0)
-            w, x, y, z = 0.25 * s, (r[7] - r[5]) / s, (r[2] - r[6]) / s, (r[3] - r[1]) / s
-        elif r[0] > r[4] and r[0] > r[8]:
-            s = 2.0 * sqrt(1.0 + r[0] - r[4] - r[8])
-            w, x, y, z = (r[7] - r[5]) / s, 0.25 * s, (r[1] + r[3]) / s, (r[2] + r[6]) / s
-        elif r[4] > r[8]:
-            s = 2.0 * sqrt(1.0 + r[4] - r[0] - r[8])
-            w, x, y, z = (r[2] - r[6]) / s, (r[1] + r[3]) / s, 0.25 * s, (r[5] + r[7]) / s
-        else:
-            s = 2.0 * sqrt(1.0 + r[8] - r[0] - r[4])
-            w, x, y, z = (r[3] - r[1]) / s, (r[2] + r[6]) / s, (r[5] + r[7]) / s, 0.25 * s
+        _shepperd(r, a)
+        w, x, y, z = a[0], a[1], a[2], a[3]
         gw, gx, gy, gz = self.goal_a[0], self.goal_a[1], self.goal_a[2], self.goal_a[3]
         if gw * w + gx * x + gy * y + gz * z < 0.0:  # the goal in a's hemisphere
             gw, gx, gy, gz = -gw, -gx, -gy, -gz
@@ -436,7 +475,8 @@ cdef class GoalStep:
             self._tip_twist(world_tip)
             position_error = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
             s = 0.5 * sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5])
-            orientation_error = 2.0 * asin(s if s < 1.0 else 1.0)
+            s = s if s < 1.0 else 1.0
+            orientation_error = _rotation_angle(sqrt(1.0 - s * s), s)
         if (position_error <= self.position_tolerance
                 and orientation_error <= self.orientation_tolerance):
             return True, position_error, orientation_error, q

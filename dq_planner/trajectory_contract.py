@@ -81,18 +81,6 @@ def cubic_segments(times: np.ndarray, positions: np.ndarray,
     return Segments(h, p0, v0, (3.0 * slope - 2.0 * v0 - v1) / h, (v0 + v1 - 2.0 * slope) / h**2)
 
 
-def replay(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
-           t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return (positions, velocities, accelerations) (n, dof) the controller commands at t."""
-    segments = cubic_segments(times, positions, velocities)
-    t = np.clip(np.asarray(t, dtype=float), times[0], times[-1])
-    i = np.clip(np.searchsorted(times, t, side='right') - 1, 0, len(times) - 2)
-    tau = (t - times[i])[:, None]
-    p0, v0, c2, c3 = segments.p0[i], segments.v0[i], segments.c2[i], segments.c3[i]
-    return (p0 + tau * (v0 + tau * (c2 + tau * c3)), v0 + tau * (2.0 * c2 + 3.0 * tau * c3),
-            2.0 * c2 + 6.0 * tau * c3)
-
-
 def segment_extremes(segments: Segments) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                   np.ndarray]:
     """Return (lowest position, highest position, largest |v|, largest |a|), (k-1, dof).

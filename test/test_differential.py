@@ -71,19 +71,13 @@ def test_tip_jacobian_matches_finite_differences(chains, arm):
             assert np.allclose(jacobian[:, i], np.concatenate((pdot, omega)), atol=FD_ATOL)
 
 
-def test_spatial_jacobian_is_pinocchio_world_jacobian(chains):
-    chain = chains['erd_panda']
-    model = pin.buildModelFromUrdf(str(__import__('conftest').ARMS['erd_panda'][0]))
+def pinocchio_spatial_jacobian(urdf, tip, q):
+    """The notes' J_s from Pinocchio: the WORLD frame Jacobian, [v_s; omega_s] at the origin."""
+    model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
-    frame = model.getFrameId('panda_link8')
-    rng = np.random.default_rng(15)
-    for _ in range(5):
-        q = chain.random_configuration(rng)
-        q_full = np.concatenate((q, [0.0, 0.0]))  # the two finger joints, locked at 0
-        pin.computeJointJacobians(model, data, q_full)
-        pin.updateFramePlacements(model, data)
-        world = pin.getFrameJacobian(model, data, frame, pin.WORLD)[:, :7]
-        assert np.allclose(chain.spatial_jacobian(q), world, atol=1e-12)
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    return pin.getFrameJacobian(model, data, model.getFrameId(tip), pin.WORLD)
 
 
 def test_unbounded_step_is_the_notes_pseudo_inverse(panda):
@@ -91,7 +85,8 @@ def test_unbounded_step_is_the_notes_pseudo_inverse(panda):
     q = panda.random_configuration(rng)
     p, a, jacobian = panda.pose_and_jacobian(q)
     dgamma = rng.uniform(-1e-3, 1e-3, 7)
-    j_s = panda.spatial_jacobian(q)
+    urdf, _, tip = __import__('conftest').ARMS['panda']
+    j_s = pinocchio_spatial_jacobian(urdf, tip, q)  # the shipped Panda: base at the root
     notes_b = j_s.T @ np.linalg.inv(j_s @ j_s.T) @ j2(p, a)  # B = J^T (J J^T)^-1 J2
     unbounded = np.full(panda.dof, np.inf)
     # damping must be > 0 (J^T J is singular on a 7-joint arm); 1e-10 is all but undamped.

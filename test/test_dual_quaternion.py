@@ -48,7 +48,7 @@ def test_combined_conjugate_of_the_notes_is_not_the_inverse():
 
 
 @given(placements, st.floats(1.5, 5.0), st.floats(-3.0, 3.0))
-def test_inverse_and_normalized_of_a_non_unit_dual_quaternion(m, scale, skew):
+def test_inverse_of_a_non_unit_dual_quaternion(m, scale, skew):
     a = DualQuaternion.from_se3(m)
     # Scale the real part and add a component along it: A is no longer unit.
     b = DualQuaternion(scale * a.real, scale * a.dual + skew * a.real)
@@ -56,15 +56,10 @@ def test_inverse_and_normalized_of_a_non_unit_dual_quaternion(m, scale, skew):
     one = b * b.inverse()
     assert np.allclose(one.real, [1, 0, 0, 0], atol=1e-8)
     assert np.allclose(one.dual, 0, atol=1e-8)
-    unit = b.normalized()
-    assert unit.is_unit(1e-12)
-    assert same_pose(unit, m)
 
 
 def test_zero_real_part_is_refused_not_turned_into_identity():
     zero = DualQuaternion(np.zeros(4), np.array([0, 1, 0, 0.]))
-    with pytest.raises(ZeroDivisionError):
-        zero.normalized()
     with pytest.raises(ZeroDivisionError):
         zero.inverse()
 
@@ -110,16 +105,29 @@ def test_power_near_zero_and_pi(angle, t):
                           if t <= 1 else 2 * np.pi - t * np.pi, atol=1e-9)
 
 
+def screw_parameters(a: DualQuaternion) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """The screw (angle, distance, axis, moment) of a unit dual quaternion, from Pinocchio."""
+    twist = pin.log6(a.to_se3())  # linear part v, angular part omega
+    omega, v = twist.angular, twist.linear
+    theta = float(np.linalg.norm(omega))
+    if theta < 1e-9:
+        distance = float(np.linalg.norm(v))
+        return 0.0, distance, v / distance if distance else np.array([0, 0, 1.0]), np.zeros(3)
+    axis = omega / theta
+    distance = float(axis @ v)
+    return theta, distance, axis, (v - distance * axis) / theta
+
+
 def power_from_screw(a: DualQuaternion, t: float) -> DualQuaternion:
     """The notes' A^t = cos(t th^/2) + s^ sin(t th^/2), expanded with eps^2 = 0."""
-    s = a.screw_parameters()
-    half, half_d = 0.5 * t * s.angle, 0.5 * t * s.distance
-    if s.angle == 0.0:  # pure translation: 1 + eps t b
+    angle, distance, axis, moment = screw_parameters(a)
+    half, half_d = 0.5 * t * angle, 0.5 * t * distance
+    if angle == 0.0:  # pure translation: 1 + eps t b
         return DualQuaternion(np.array([1, 0, 0, 0.]),
                               np.concatenate(([0.0], t * a.dual[1:])))
-    real = np.concatenate(([np.cos(half)], np.sin(half) * s.axis))
+    real = np.concatenate(([np.cos(half)], np.sin(half) * axis))
     dual = np.concatenate(([-half_d * np.sin(half)],
-                           np.sin(half) * s.moment + half_d * np.cos(half) * s.axis))
+                           np.sin(half) * moment + half_d * np.cos(half) * axis))
     return DualQuaternion(real, dual)
 
 
@@ -133,10 +141,8 @@ def test_power_equals_the_screw_formula(m, t):
 
 def test_pure_translation_has_a_direction_for_axis():
     a = DualQuaternion.from_pose(np.array([0.0, 0.3, 0.4]), np.array([1, 0, 0, 0.]))
-    screw = a.screw_parameters()
-    assert screw.angle == 0.0
-    assert np.isclose(screw.distance, 0.5)
-    assert np.allclose(screw.axis, [0, 0.6, 0.8])
+    angle, distance, axis, _ = screw_parameters(a)
+    assert angle == 0.0 and np.isclose(distance, 0.5) and np.allclose(axis, [0, 0.6, 0.8])
     assert np.allclose(a.power(0.5).position(), [0, 0.15, 0.2], atol=ATOL)
 
 
@@ -162,17 +168,15 @@ def test_quaternion_converters_and_rotation_vector_round_trip():
         quat.to_rotation_vector(np.array([-1.0, 0, 0, 0]))
 
 
-@given(placements, st.floats(0.2, 5.0), st.floats(-3.0, 3.0))
-def test_dual_number_norm(m, scale, skew):
-    a = DualQuaternion.from_se3(m)
-    b = DualQuaternion(scale * a.real, scale * a.dual + scale * skew * a.real)
-    assert np.allclose(b.norm(), (scale, scale * skew), atol=1e-9)
-
-
-@given(placements, placements)
-def test_dual_number_conjugate_respects_products(m1, m2):
-    a, b = DualQuaternion.from_se3(m1), DualQuaternion.from_se3(m2)
-    left = (a * b).dual_number_conjugate()
-    right = a.dual_number_conjugate() * b.dual_number_conjugate()
-    assert np.allclose(left.real, right.real, atol=ATOL) and np.allclose(left.dual, right.dual,
-                                                                         atol=ATOL)
+def test_the_one_rotation_angle_formula_against_pinocchio():
+    rng = np.random.default_rng(8)
+    edges = [0.0, 1e-9, 1e-5, np.pi - 1e-7, np.pi]
+    for angle in np.concatenate((edges, rng.uniform(0, np.pi, 50))):
+        axis = rng.normal(size=3)
+        rotation = pin.exp3(angle * axis / np.linalg.norm(axis))
+        q = quat.from_matrix(rotation)
+        expected = np.linalg.norm(pin.log3(rotation))
+        got = quat.rotation_angle(q[0], np.linalg.norm(q[1:]))
+        assert got == pytest.approx(expected, abs=1e-9)
+        got = quat.angle_between(np.array([1.0, 0, 0, 0]), -q)  # either sign of q
+        assert got == pytest.approx(expected, abs=1e-9)
