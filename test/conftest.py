@@ -52,6 +52,15 @@ def random_targets(chain, count, seed):
 
 
 @pytest.fixture(scope='session')
+def panda_node(tmp_path_factory):
+    """One node from the shipped config/panda.yaml, unmodified, for the node test modules."""
+    from ros_harness import NodeProcess
+    node = NodeProcess(tmp_path_factory.mktemp('panda'), ROOT / 'config/panda.yaml')
+    yield node
+    assert node.stop() == 0, node.output()
+
+
+@pytest.fixture(scope='session')
 def ros():
     """Initialise rclpy once for the node tests (real DDS, localhost only)."""
     import rclpy
@@ -60,9 +69,8 @@ def ros():
     rclpy.try_shutdown()
 
 
-@pytest.fixture
-def client_factory(ros):
-    """Return a function making test clients; all are closed after the test."""
+def _clients():
+    """Yield a function making test clients; close them all afterwards."""
     from ros_harness import Client
     made = []
 
@@ -73,3 +81,15 @@ def client_factory(ros):
     yield make
     for client in made:
         client.close()
+
+
+@pytest.fixture
+def client_factory(ros):
+    """Return a function making test clients; all are closed after the test."""
+    yield from _clients()
+
+
+@pytest.fixture(scope='module')
+def module_client_factory(ros):
+    """Return a function making test clients that last the module (discovery takes seconds)."""
+    yield from _clients()

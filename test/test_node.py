@@ -11,7 +11,7 @@ from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 import numpy as np
 import pytest
-from ros_harness import NodeProcess, ROOT, stamped
+from ros_harness import ROOT, stamped
 from test_robot import yourdfpy_pose
 import yaml
 import yourdfpy
@@ -66,13 +66,6 @@ def yaml_parameters(urdf_path):
     return next(iter(document.values()))['ros__parameters']
 
 
-@pytest.fixture(scope='module')
-def panda_node(tmp_path_factory):
-    node = NodeProcess(tmp_path_factory.mktemp('panda'), PANDA_PARAMS)
-    yield node
-    assert node.stop() == 0, node.output()
-
-
 def panda_client(client_factory, namespace=''):
     """A client of a Panda node that is up, playing the robot at rest at PANDA_HOME."""
     client = client_factory(namespace)
@@ -81,10 +74,17 @@ def panda_client(client_factory, namespace=''):
     return client
 
 
+@pytest.fixture(scope='module')
+def panda_module_client(panda_node, module_client_factory):
+    """One client of the shared Panda node for the module (a new one costs discovery)."""
+    return panda_client(module_client_factory)
+
+
 @pytest.fixture
-def panda(panda_node, client_factory):
-    """A client of the shared Panda node."""
-    yield panda_client(client_factory)
+def panda(panda_node, panda_module_client):
+    """The module's client of the shared Panda node, playing the robot at PANDA_HOME."""
+    panda_module_client.play_state(PANDA_JOINTS, PANDA_HOME)
+    yield panda_module_client
     assert panda_node.alive(), panda_node.output()
 
 

@@ -75,22 +75,29 @@ def test_a_params_file_for_another_node_name_fails_naming_the_node(tmp_path):
     assert len(fatal) == 1 and '/right_arm/dq_planner' in fatal[0], output
 
 
+@pytest.fixture(scope='module')
+def users_node(tmp_path_factory):
+    """A node from a params file as a user writes it: no acceleration limits, two typos."""
+    workdir = tmp_path_factory.mktemp('users')
+    params = users_robot_params(workdir, **{'planner.max_linaer_step': 0.02,
+                                            'completely_unknown': 1})
+    node = NodeProcess(workdir, params, namespace='/mine')
+    yield node
+    assert node.stop() == 0, node.output()
+
+
 def test_a_robot_without_acceleration_limits_plans_with_the_documented_default(
-        tmp_path, ros, client_factory):
-    process = NodeProcess(tmp_path, users_robot_params(tmp_path), namespace='/mine')
-    try:
-        client = panda_client(client_factory, '/mine')
-        goal = tcp_pose(PANDA_HOME)
-        goal[:3, 3] += [0.05, 0.0, -0.05]
-        response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, '')))
-        assert response.success, response.message
-        assert_controller_contract(response.trajectory, PANDA_JOINTS, ROOT / 'urdf/panda.urdf',
-                                   accelerations=np.full(7, 5.0))
-        lines = [line for line in process.output().splitlines()
-                 if 'acceleration_limits not set' in line]
-        assert len(lines) == 1 and 'timing.default_acceleration_limit = 5.0' in lines[0]
-    finally:
-        assert process.stop() == 0, process.output()
+        users_node, client_factory):
+    client = panda_client(client_factory, '/mine')
+    goal = tcp_pose(PANDA_HOME)
+    goal[:3, 3] += [0.05, 0.0, -0.05]
+    response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, '')))
+    assert response.success, response.message
+    assert_controller_contract(response.trajectory, PANDA_JOINTS, ROOT / 'urdf/panda.urdf',
+                               accelerations=np.full(7, 5.0))
+    lines = [line for line in users_node.output().splitlines()
+             if 'acceleration_limits not set' in line]
+    assert len(lines) == 1 and 'timing.default_acceleration_limit = 5.0' in lines[0]
 
 
 @pytest.mark.parametrize('limits', [[1.0, 2.0], [15.0, 7.5, 10.0, 0.0, 15.0, 20.0, 20.0]])
@@ -102,30 +109,23 @@ def test_bad_acceleration_limits_stop_the_node_with_one_line(tmp_path, limits):
     assert 'expected 7 positive numbers' in fatal[0]
 
 
-def test_a_misspelt_parameter_is_reported_with_the_nearest_name(tmp_path, ros, client_factory):
-    params = users_robot_params(tmp_path, **{'planner.max_linaer_step': 0.02,
-                                             'completely_unknown': 1})
-    process = NodeProcess(tmp_path, params, namespace='/typo')
-    try:
-        client_factory('/typo').wait_ready()
-        output = process.output()
-        assert ('unknown parameter ignored: planner.max_linaer_step (did you mean '
-                'planner.max_linear_step?)') in output
-        assert 'unknown parameter ignored: completely_unknown' in output
-    finally:
-        assert process.stop() == 0
+def test_a_misspelt_parameter_is_reported_with_the_nearest_name(users_node, client_factory):
+    client_factory('/mine').wait_ready()
+    output = users_node.output()
+    assert ('unknown parameter ignored: planner.max_linaer_step (did you mean '
+            'planner.max_linear_step?)') in output
+    assert 'unknown parameter ignored: completely_unknown' in output
 
 
 @pytest.fixture(scope='module')
-def panda_node(tmp_path_factory):
-    node = NodeProcess(tmp_path_factory.mktemp('panda'), PANDA_PARAMS)
-    yield node
-    assert node.stop() == 0, node.output()
+def module_client(panda_node, module_client_factory):
+    return panda_client(module_client_factory)
 
 
 @pytest.fixture
-def client(panda_node, client_factory):
-    yield panda_client(client_factory)
+def client(panda_node, module_client):
+    module_client.play_state(PANDA_JOINTS, PANDA_HOME)
+    yield module_client
     assert panda_node.alive(), panda_node.output()
 
 

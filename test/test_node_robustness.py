@@ -22,19 +22,28 @@ from test_node import (ik_request, panda_client, PANDA_HOME, PANDA_JOINTS, PANDA
 
 
 REACHABLE = tcp_pose(PANDA_HOME + 0.1)
+ROBUST = '/robust'  # the namespace of this module's node
 
 
 @pytest.fixture(scope='module')
 def node(tmp_path_factory):
+    # In a namespace of its own: the shipped Panda node of the other modules runs at the root.
     process = NodeProcess(tmp_path_factory.mktemp('robust'), PANDA_PARAMS,
-                          {'node.max_request_timeout': 0.5, 'node.max_joint_state_age': 0.5})
+                          {'node.max_request_timeout': 0.5, 'node.max_joint_state_age': 0.5},
+                          namespace=ROBUST)
     yield process
     assert process.stop(signal.SIGTERM) == 0, process.output()
 
 
+@pytest.fixture(scope='module')
+def module_client(node, module_client_factory):
+    return panda_client(module_client_factory, ROBUST)
+
+
 @pytest.fixture
-def client(node, client_factory):
-    made = panda_client(client_factory)
+def client(node, module_client):
+    made = module_client
+    made.play_state(PANDA_JOINTS, PANDA_HOME)
     yield made
     assert node.alive(), node.output()
     made.play_state(PANDA_JOINTS, PANDA_HOME)
@@ -231,7 +240,7 @@ def test_cartesian_requests_are_bounded(client):
 
 
 def test_a_flood_from_one_client_does_not_starve_another(client, client_factory):
-    flooder = client_factory()
+    flooder = client_factory(ROBUST)
     flooder.wait_ready()
     far = pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0))
     # 50 requests that each use the whole (capped) budget of 0.5 s would take 25 s in order.
@@ -247,7 +256,7 @@ def test_a_flood_from_one_client_does_not_starve_another(client, client_factory)
 
 
 def test_a_burst_beyond_the_queue_is_answered_busy_and_logged(node, client, client_factory):
-    flooder = client_factory()
+    flooder = client_factory(ROBUST)
     flooder.wait_ready()
     far = pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0))
     # 30 requests at once, each using the whole capped budget of 0.5 s; the node queues 8.
@@ -266,7 +275,7 @@ def test_a_burst_beyond_the_queue_is_answered_busy_and_logged(node, client, clie
 
 
 def test_a_client_keeping_requests_outstanding_does_not_starve_another(client, client_factory):
-    flooder = client_factory()
+    flooder = client_factory(ROBUST)
     flooder.wait_ready()
     far = pose_msg((2.0, 0.0, 0.5), (0.0, 0.0, 0.0, 1.0))
     request = ComputeIK.Request(target=far, timeout=0.5)
@@ -358,12 +367,11 @@ def test_without_a_description_it_waits_for_the_topic(tmp_path, ros, client_fact
         assert process.stop() == 0
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_signals_end_the_node_cleanly_and_it_restarts_at_once(tmp_path, ros, client_factory, sig):
-    for attempt in range(2):  # the second start right after the first stop
-        namespace = f'/signal_{int(sig)}'
-        process = NodeProcess(tmp_path, PANDA_PARAMS, namespace=namespace)
-        client = panda_client(client_factory, namespace)
+def test_signals_end_the_node_cleanly_and_it_restarts_at_once(tmp_path, ros, client_factory):
+    # SIGINT, then a start right after the stop, in the same namespace, ended by SIGTERM.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        process = NodeProcess(tmp_path, PANDA_PARAMS, namespace='/signals')
+        client = panda_client(client_factory, '/signals')
         assert client.call('compute_ik', ik_request(REACHABLE)).success
         assert process.stop(sig) == 0, process.output()
         assert 'Traceback' not in process.output()
