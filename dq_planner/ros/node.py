@@ -22,7 +22,6 @@ response, passes :func:`dq_planner.trajectory_contract.check_trajectory`.
 from __future__ import annotations
 
 from collections.abc import Callable
-import dataclasses
 import faulthandler
 import functools
 from pathlib import Path
@@ -31,13 +30,14 @@ import sys
 import threading
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
-from dq_planner.config import describe, TimingConfig
+from dq_planner.config import TimingConfig
 from dq_planner.core_process import CoreProcessError
 from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
 from dq_planner.ros.joint_states import JointStateCache
-from dq_planner.ros.parameters import (declare_groups, descriptor, expected_type, GROUPS,
+from dq_planner.ros.parameters import (declare_groups, declare_robot_parameters,
+                                       describe_parameters, expected_type, GROUPED_TYPES,
                                        read_groups, Settings, unknown_parameters)
 from dq_planner.ros.pipeline import (CheckedPlan, failure_of, REQUEST_QUEUE, RequestError,
                                      RequestPipeline)
@@ -48,7 +48,7 @@ from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -77,10 +77,6 @@ SPIN_PERIOD = 0.25
 
 class StartupError(Exception):
     """The node cannot start; the message is the one line logged before exiting 1."""
-
-
-def _descriptor(description: str, kind: int, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, type=kind, read_only=read_only)
 
 
 def _served(name: str) -> Callable:
@@ -142,25 +138,9 @@ class PlannerNode(Node):
 
     # -- parameters -------------------------------------------------------------------
     def _declare_parameters(self) -> None:
-        text, double_array = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE_ARRAY
-        robot = (('robot_description', 'the URDF XML (as robot_state_publisher takes it)'),
-                 ('urdf_path', 'a URDF file; a relative path is tried against the working '
-                  'directory, then the dq_planner share directory'),
-                 ('base_link', 'the chain base; poses and the trajectory are in its frame'),
-                 ('tip_link', 'the chain tip (the end effector or TCP)'))
         try:
-            for name, description in robot:
-                self.declare_parameter(name, '', _descriptor(description + ' (read-only)', text,
-                                                             read_only=True))
-            self.declare_parameter('acceleration_limits', Parameter.Type.DOUBLE_ARRAY,
-                                   _descriptor('per-joint acceleration limits, base to tip '
-                                               '[rad/s^2 or m/s^2]; unset: '
-                                               'timing.default_acceleration_limit for every '
-                                               'joint (read-only)', double_array, read_only=True))
+            declare_robot_parameters(self)
             declare_groups(self)
-            self._grouped = {f'{prefix}.{item.name}': descriptor(item).type
-                             for prefix, cls in GROUPS.items()
-                             for item in dataclasses.fields(cls)}
         except InvalidParameterTypeException as error:
             name = str(error).split("'")[1]  # "Trying to set parameter 'NAME' to ..."
             hint = expected_type(name)
@@ -183,8 +163,8 @@ class PlannerNode(Node):
             # rclpy has already taken the refused value's type into the descriptor (dynamic
             # typing, so that this reason and not rclpy's reaches the client): put it back.
             for parameter in parameters:
-                if parameter.name in self._grouped:
-                    self.describe_parameter(parameter.name).type = self._grouped[parameter.name]
+                if parameter.name in GROUPED_TYPES:
+                    self.describe_parameter(parameter.name).type = GROUPED_TYPES[parameter.name]
             self.get_logger().warning(f'parameter change refused: {error}')
             return SetParametersResult(successful=False, reason=str(error))
         with self._lock:
@@ -418,15 +398,6 @@ def _resolve_urdf_path(path: str) -> Path:
             return candidate
     raise StartupError(f'urdf_path: file not found: {path} (tried '
                        f'{", ".join(str(c) for c in candidates)})')
-
-
-def describe_parameters() -> str:
-    """Return every tunable parameter with its default, unit and range, one per line."""
-    lines = []
-    for prefix, cls in GROUPS.items():
-        for item in dataclasses.fields(cls):
-            lines.append(f'{prefix}.{item.name} = {item.default!r}\n    {describe(item)}')
-    return '\n'.join(lines)
 
 
 def main(args: list[str] | None = None) -> int:

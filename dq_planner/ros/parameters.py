@@ -39,6 +39,28 @@ _TYPE_WORDS = {float: 'a floating-point number (write 1.0, not 1)', int: 'an int
                str: 'a string', bool: 'true or false'}
 
 
+# The robot: read-only once the node runs (a client cannot switch robots or name a file).
+ROBOT_PARAMETERS = (
+    ('robot_description', 'the URDF XML (as robot_state_publisher takes it)'),
+    ('urdf_path', 'a URDF file; a relative path is tried against the working directory, then '
+     'the dq_planner share directory'),
+    ('base_link', 'the chain base; poses and the trajectory are in its frame'),
+    ('tip_link', 'the chain tip (the end effector or TCP)'),
+)
+
+
+def declare_robot_parameters(node: Node) -> None:
+    """Declare the robot's parameters and acceleration_limits, all read-only."""
+    for name, description in ROBOT_PARAMETERS:
+        node.declare_parameter(name, '', ParameterDescriptor(
+            description=f'{description} (read-only)', type=ParameterType.PARAMETER_STRING,
+            read_only=True))
+    node.declare_parameter('acceleration_limits', Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(
+        description='per-joint acceleration limits, base to tip [rad/s^2 or m/s^2]; unset: '
+        'timing.default_acceleration_limit for every joint (read-only)',
+        type=ParameterType.PARAMETER_DOUBLE_ARRAY, read_only=True))
+
+
 def declare_groups(node: Node) -> None:
     """Declare every parameter of GROUPS on the node (overrides come from the params file).
 
@@ -74,6 +96,15 @@ def descriptor(item: dataclasses.Field) -> ParameterDescriptor:
             out.integer_range = [IntegerRange(
                 from_value=int(m['low']), to_value=2**63 - 1 if high is None else int(high))]
     return out
+
+
+def describe_parameters() -> str:
+    """Return every tunable parameter with its default, unit and range, one per line."""
+    lines = []
+    for prefix, cls in GROUPS.items():
+        for item in dataclasses.fields(cls):
+            lines.append(f'{prefix}.{item.name} = {item.default!r}\n    {describe(item)}')
+    return '\n'.join(lines)
 
 
 def unknown_parameters(given: list[str], known: list[str]) -> list[str]:
@@ -141,3 +172,8 @@ def _check_tolerance_caps(settings: Settings) -> None:
             cap = getattr(settings.node, f'max_{name}')
             if value > cap:
                 raise ConfigError(f'{prefix}.{name}', value, f'must be <= node.max_{name} = {cap}')
+
+
+# The declared type of every grouped parameter (what a refused change puts back).
+GROUPED_TYPES = {f'{prefix}.{item.name}': _TYPES[type(item.default)]
+                 for prefix, cls in GROUPS.items() for item in dataclasses.fields(cls)}
