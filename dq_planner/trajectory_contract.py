@@ -141,23 +141,22 @@ def fit_to_limits(times: np.ndarray, positions: np.ndarray, velocities: np.ndarr
     longer trajectories: reducing the velocity at a point raises its neighbours'
     accelerations.)
     """
-    h = np.diff(times)
-    v = _inside_position_limits(h, positions, velocities, limits)
+    v = _inside_position_limits(times, positions, velocities, limits)
     ratio = limit_ratios(cubic_segments(times, positions, v), limits.velocity,
                          limits.acceleration).max()
     scale = max(1.0, ratio * (1.0 + 1e-9))
     return times * scale, v / scale
 
 
-def _inside_position_limits(h: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
-                            limits: Limits) -> np.ndarray:
+def _inside_position_limits(times: np.ndarray, positions: np.ndarray,
+                            velocities: np.ndarray, limits: Limits) -> np.ndarray:
     """Return velocities with which no segment's cubic leaves the position limits.
 
     Each pass makes the velocities monotone at both ends of every segment (and joint) that
     still leaves them; a segment monotone at both ends stays between its end points. The
     set of such points only grows, so at most one pass per point ends it.
     """
-    times = _times(h)
+    h = np.diff(times)
     v = velocities
     for _ in range(len(times) + 1):
         lowest, highest, _, _ = segment_extremes(cubic_segments(times, positions, v))
@@ -187,10 +186,6 @@ def monotone_velocities(h: np.ndarray, positions: np.ndarray,
     bound = 3.0 * np.minimum(np.abs(before), np.abs(after))
     out[1:-1] = np.where(same_way, np.clip(interior, -bound, bound), 0.0)
     return out
-
-
-def _times(h: np.ndarray) -> np.ndarray:
-    return np.concatenate(([0.0], np.cumsum(h)))
 
 
 def check_trajectory(joint_names: tuple[str, ...], times: np.ndarray, positions: np.ndarray,

@@ -84,7 +84,7 @@ class RequestPipeline:
         chain, core = runtime.chain, runtime.core(role)
         timing = self._timing(settings, velocity, acceleration)
         q0 = self._start_state(chain, settings, start, 'start_state')
-        target = self._pose_in_base(chain, goal, 'goal', start)
+        target = self._pose_in_base(chain, goal, 'goal', start, 'start_state')
         budget, note = self._budget(settings, timeout, settings.node.planning_timeout)
         with self._turn(role):
             planned = core.plan_to_pose(q0, target, settings.planner, budget, timing,
@@ -113,8 +113,8 @@ class RequestPipeline:
                                f'node.max_waypoints = {node.max_waypoints}')
         timing = self._timing(settings, request.velocity_scaling, request.acceleration_scaling)
         q0 = self._start_state(chain, settings, request.start_state, 'start_state')
-        poses = [self._pose_in_base(chain, w, f'waypoints[{i}]', request.start_state)
-                 for i, w in enumerate(request.waypoints)]
+        poses = [self._pose_in_base(chain, w, f'waypoints[{i}]', request.start_state,
+                                    'start_state') for i, w in enumerate(request.waypoints)]
         length = _path_length(chain.forward_kinematics(q0), poses)
         if length > node.max_path_length:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST,
@@ -140,7 +140,7 @@ class RequestPipeline:
                  request: ComputeIK.Request) -> tuple[IkResult, str]:
         """Return the IK answer and a note for the response (caps applied)."""
         chain = runtime.chain
-        target = self._pose_in_base(chain, request.target, 'target', request.seed)
+        target = self._pose_in_base(chain, request.target, 'target', request.seed, 'seed')
         if request.seed.name:
             seed = self._start_state(chain, settings, request.seed, 'seed')
         else:
@@ -217,12 +217,13 @@ class RequestPipeline:
             raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
 
     def _pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str,
-                      state: JointState | None = None) -> np.ndarray:
+                      state: JointState | None, state_field: str) -> np.ndarray:
         """Return a PoseStamped as a 4x4 pose in the base frame.
 
         A link frame other than the base is converted with ``state`` (the request's own
-        start state) when it names joints, else with the latest joint state; without
-        either the request is refused rather than converted at an assumed configuration.
+        start state or seed, named ``state_field``) when it names joints, else with the
+        latest joint state; without either the request is refused rather than converted
+        at an assumed configuration.
         """
         try:
             pose = conv.pose_to_matrix(stamped.pose, f'{field}.pose')
@@ -237,7 +238,7 @@ class RequestPipeline:
                                f'(use {chain.base_link!r}, empty, or a URDF link)')
         if state is not None and state.name:
             try:
-                positions = conv.joint_positions(state, 'start_state')
+                positions = conv.joint_positions(state, state_field)
             except InvalidInputError as error:
                 raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
         else:
