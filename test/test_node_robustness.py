@@ -368,11 +368,15 @@ def test_without_a_description_it_waits_for_the_topic(tmp_path, ros, client_fact
 
 
 def test_signals_end_the_node_cleanly_and_it_restarts_at_once(tmp_path, ros, client_factory):
-    # SIGINT, then a start right after the stop, in the same namespace, ended by SIGTERM.
+    # SIGINT twice (Ctrl-C under ros2 launch: once from the terminal, once from launch),
+    # then a start right after the stop, in the same namespace, ended by SIGTERM.
     for sig in (signal.SIGINT, signal.SIGTERM):
         process = NodeProcess(tmp_path, PANDA_PARAMS, namespace='/signals')
         client = panda_client(client_factory, '/signals')
         assert client.call('compute_ik', ik_request(REACHABLE)).success
+        if sig == signal.SIGINT:
+            process.process.send_signal(sig)
+            time.sleep(0.1)  # the second arrives while the node stops its core processes
         assert process.stop(sig) == 0, process.output()
         assert 'Traceback' not in process.output()
 

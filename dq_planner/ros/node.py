@@ -439,6 +439,9 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # Stopping takes a moment (the core processes end), and a second signal is usual
+        # then: Ctrl-C under ros2 launch reaches the node from the terminal and from launch.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.stop()
             node.destroy_node()
