@@ -60,6 +60,22 @@ def panda_node(tmp_path_factory):
     assert node.stop() == 0, node.output()
 
 
+@pytest.fixture(scope='module')
+def panda_module_client(panda_node, module_client_factory):
+    """One client of the shared Panda node for the module (a new one costs discovery)."""
+    from test_node import panda_client
+    return panda_client(module_client_factory)
+
+
+@pytest.fixture
+def shipped_panda(panda_node, panda_module_client):
+    """The module's client of the shared Panda node, playing the robot at its home pose."""
+    from test_node import PANDA_HOME, PANDA_JOINTS
+    panda_module_client.play_state(PANDA_JOINTS, PANDA_HOME)
+    yield panda_module_client
+    assert panda_node.alive(), panda_node.output()
+
+
 @pytest.fixture(scope='session')
 def ros():
     """Initialise rclpy once for the node tests (real DDS, localhost only)."""

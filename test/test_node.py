@@ -74,18 +74,10 @@ def panda_client(client_factory, namespace=''):
     return client
 
 
-@pytest.fixture(scope='module')
-def panda_module_client(panda_node, module_client_factory):
-    """One client of the shared Panda node for the module (a new one costs discovery)."""
-    return panda_client(module_client_factory)
-
-
 @pytest.fixture
-def panda(panda_node, panda_module_client):
-    """The module's client of the shared Panda node, playing the robot at PANDA_HOME."""
-    panda_module_client.play_state(PANDA_JOINTS, PANDA_HOME)
-    yield panda_module_client
-    assert panda_node.alive(), panda_node.output()
+def panda(shipped_panda):
+    """A client of the shipped Panda node (conftest), playing the robot at PANDA_HOME."""
+    return shipped_panda
 
 
 def ik_request(target, frame='', **fields):

@@ -117,16 +117,10 @@ def test_a_misspelt_parameter_is_reported_with_the_nearest_name(users_node, clie
     assert 'unknown parameter ignored: completely_unknown' in output
 
 
-@pytest.fixture(scope='module')
-def module_client(panda_node, module_client_factory):
-    return panda_client(module_client_factory)
-
-
 @pytest.fixture
-def client(panda_node, module_client):
-    module_client.play_state(PANDA_JOINTS, PANDA_HOME)
-    yield module_client
-    assert panda_node.alive(), panda_node.output()
+def client(shipped_panda):
+    """The client of the shipped Panda node shared with test_node (conftest)."""
+    return shipped_panda
 
 
 def describe(client, name):
