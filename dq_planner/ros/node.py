@@ -37,7 +37,7 @@ from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
 from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.parameters import (declare_groups, declare_robot_parameters,
-                                       describe_parameters, expected_type, GROUPED_TYPES,
+                                       describe_parameters, GROUPED_TYPES,
                                        read_groups, Settings, unknown_parameters)
 from dq_planner.ros.pipeline import (CheckedPlan, failure_of, REQUEST_QUEUE, RequestError,
                                      RequestPipeline)
@@ -141,10 +141,8 @@ class PlannerNode(Node):
         try:
             declare_robot_parameters(self)
             declare_groups(self)
-        except InvalidParameterTypeException as error:
-            name = str(error).split("'")[1]  # "Trying to set parameter 'NAME' to ..."
-            hint = expected_type(name)
-            raise StartupError(f'{error}' + (f' (expected {hint})' if hint else '')) from None
+        except InvalidParameterTypeException as error:  # a robot parameter (typed by rclpy)
+            raise StartupError(f'bad parameter: {error}') from None
         except ConfigError as error:
             raise StartupError(f'bad parameter: {error}') from None
         try:

@@ -116,18 +116,6 @@ def unknown_parameters(given: list[str], known: list[str]) -> list[str]:
     return lines
 
 
-def expected_type(name: str) -> str | None:
-    """Return the words for the type a grouped parameter needs, or None if not one of ours."""
-    prefix, _, field = name.partition('.')
-    cls = GROUPS.get(prefix)
-    if cls is None:
-        return None
-    for item in dataclasses.fields(cls):
-        if item.name == field:
-            return _TYPE_WORDS[type(item.default)]
-    return None
-
-
 @dataclass(frozen=True)
 class Settings:
     """Every tunable setting of the node at one moment; built once per parameter change."""
