@@ -4,9 +4,10 @@
 
 Between consecutive waypoints the tip follows the ScLERP screw, tracked by the planning
 loop without re-anchoring: a tip that cannot follow, a deviation beyond the path
-tolerances, or a joint-space jump ends the path there. As in MoveIt's
-compute_cartesian_path, the part that can be followed is returned with the fraction of
-the path it covers.
+tolerances, a joint-space jump, or (with a collision scene) a point closer to a collision
+than the safety distance ends the path there. As in MoveIt's compute_cartesian_path, the
+part that can be followed is returned with the fraction of the path it covers; the path
+does not bend around obstacles.
 """
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from dq_planner.collision import Contact
 from dq_planner.config import PlannerConfig
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.planner import as_goal, PlanResult, PlanStatus, track_screw
+from dq_planner.planner import as_goal, Avoidance, PlanResult, PlanStatus, track_screw
 from dq_planner.robot import RobotChain
 from dq_planner.sclerp import screw_deviation
 import numpy as np
@@ -49,7 +51,8 @@ class CartesianResult:
 def plan_cartesian_path(chain: RobotChain, q_start: np.ndarray,
                         waypoints: list[np.ndarray | DualQuaternion],
                         config: PlannerConfig | None = None,
-                        should_stop: Callable[[], bool] | None = None) -> CartesianResult:
+                        should_stop: Callable[[], bool] | None = None,
+                        avoidance: Avoidance | None = None) -> CartesianResult:
     """Follow the screw path from the tip pose at ``q_start`` through ``waypoints``.
 
     Args:
@@ -58,10 +61,14 @@ def plan_cartesian_path(chain: RobotChain, q_start: np.ndarray,
         waypoints: tip poses in the base frame (4x4 or unit dual quaternions), in order.
         config: loop settings, including the path tolerances and the jump threshold.
         should_stop: polled every iteration; True ends the path where it is.
+        avoidance: the scene whose collisions end the path (a start in collision raises
+            StartStateInCollisionError).
     """
     config = config or PlannerConfig()
     goals = [as_goal(w, f'waypoints[{i}]') for i, w in enumerate(waypoints)]
     q = chain.check_configuration(q_start, field='q_start')
+    if avoidance is not None:
+        avoidance.check_start(q)
     start = chain.tip_pose(q)
     path, poses = [q], [start]
     worst = np.zeros(2)
@@ -73,14 +80,21 @@ def plan_cartesian_path(chain: RobotChain, q_start: np.ndarray,
         result = track_screw(chain, q, start, goal, config, should_stop, reanchor=False)
         distances, angles = screw_deviation(result.poses, start, goal)
         good = _followed_points(result, distances, angles, steps, config)
+        collision = None
+        if avoidance is not None:
+            collision = _first_collision(result.path[:good], avoidance)
+            if collision is not None:
+                good = collision[0]
         worst = np.maximum(worst, [distances[:good].max(), angles[:good].max()])
         path.extend(result.path[1:good])
         poses.extend(result.poses[1:good])
         q = path[-1]
         if good < len(result.path) or not result.success:
             fraction = (index + float(result.progress[good - 1])) / len(goals)
+            reason = (f'a collision ahead: {collision[1].describe()}' if collision is not None
+                      else _reason(result, good, distances, angles, config))
             message = (f'stopped in segment {index} of {len(goals)} at fraction {fraction:.3f}: '
-                       f'{_reason(result, good, distances, angles, config)}')
+                       f'{reason}')
             break
         fraction = (index + 1) / len(goals)
         start = goal
@@ -103,6 +117,15 @@ def _followed_points(result: PlanResult, distances: np.ndarray, angles: np.ndarr
                 return i
             steps.append(step)
     return len(result.path)
+
+
+def _first_collision(path: np.ndarray, avoidance: Avoidance) -> tuple[int, Contact] | None:
+    """Return (index, pair) of the first point of ``path`` within the safety distance."""
+    for i, q in enumerate(path):
+        contact = avoidance.scene.closest(q, within=avoidance.config.safety_distance)
+        if contact is not None:
+            return max(i, 1), contact
+    return None
 
 
 def _reason(result: PlanResult, good: int, distances: np.ndarray, angles: np.ndarray,

@@ -165,3 +165,39 @@ class NodeConfig(_Validated):
                                      0.0, read_only=True)
     max_trajectory_points: int = setting(20000, 'most points a published trajectory may have',
                                          '', 1, low_open=False, read_only=True)
+    max_collision_objects: int = setting(64, 'most objects the planning scene may hold', '', 0,
+                                         read_only=True)
+    max_primitives: int = setting(256, 'most primitives the planning scene may hold, over all '
+                                  'objects', '', 0, read_only=True)
+
+
+@dataclass(frozen=True)
+class CollisionConfig(_Validated):
+    """Collision avoidance: the robot's geometry against itself and the planning scene.
+
+    A pair of bodies closer than ``influence_distance`` adds the velocity-damper row
+    ``-n^T (J_p2 - J_p1) dq <= damper_gain (d - safety_distance)`` to each planning step,
+    so that their distance d approaches ``safety_distance`` no faster than exponentially.
+    """
+
+    padding: float = setting(0.0, 'added around every link of the robot (and attached object) '
+                             'in every check', 'm', 0.0, 0.1, low_open=False, read_only=True)
+    safety_distance: float = setting(0.005, 'distance the planner and IK keep between bodies; a '
+                                     'start closer than this is in collision', 'm', 0.0, 0.1,
+                                     low_open=False, read_only=True)
+    influence_distance: float = setting(0.05, 'pairs closer than this constrain each planning '
+                                        'step (above safety_distance)', 'm', 0.0, 1.0)
+    damper_gain: float = setting(0.5, 'fraction of the distance beyond safety_distance a pair '
+                                 'may close in one step', '', 0.0, 1.0)
+    self_collision: bool = setting(True, "check the robot's links against each other",
+                                   read_only=True)
+    sampled_pairs: int = setting(0, 'at load, disable self pairs never or always in collision '
+                                 'over this many random configurations (0: off; costs '
+                                 'start-up time)', '', 0, 100000, low_open=False, read_only=True)
+
+    def __post_init__(self) -> None:
+        """Check each field, then that the influence distance exceeds the safety distance."""
+        super().__post_init__()
+        if self.influence_distance <= self.safety_distance:
+            raise ConfigError('influence_distance', self.influence_distance,
+                              f'must be above safety_distance = {self.safety_distance}')

@@ -75,3 +75,21 @@ class JointLimitError(InvalidInputError):
         self.joint, self.value, self.lower, self.upper = joint, value, lower, upper
         super().__init__(f'joint {joint}', f'position {value:.6g} rad is outside its limits '
                          f'[{lower:.6g}, {upper:.6g}]')
+
+
+class StartStateInCollisionError(DqPlannerError):
+    """The start configuration is closer to a collision than the safety distance."""
+
+    def __init__(self, field: str, pair: str) -> None:
+        self.field, self.pair = field, pair
+        super().__init__(f'{field} is in collision: {pair} (closer than '
+                         f'collision.safety_distance)')
+
+
+class GoalInCollisionError(DqPlannerError):
+    """Every solution found for the goal is in collision."""
+
+    def __init__(self, field: str, pair: str) -> None:
+        self.field, self.pair = field, pair
+        super().__init__(f'{field}: every solution found is in collision; the closest pair of '
+                         f'the best one: {pair}')

@@ -17,10 +17,11 @@ from dataclasses import dataclass
 import math
 import time
 
+from dq_planner.collision import Contact
 from dq_planner.config import IkConfig
 from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.planner import as_goal
+from dq_planner.planner import as_goal, Avoidance
 from dq_planner.robot import RobotChain
 from dq_planner.step_kernel import GoalStep
 import numpy as np
@@ -50,6 +51,8 @@ class IkResult:
         iterations: loop iterations over all attempts.
         attempts: starts tried (the seed, then random restarts).
         message: what happened, in words.
+        contact: with collision avoidance, when every solution found collided: the
+            closest pair of the last one (else None).
     """
 
     success: bool
@@ -59,11 +62,13 @@ class IkResult:
     iterations: int
     attempts: int
     message: str
+    contact: Contact | None = None
 
 
 def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
              seed: np.ndarray | None = None, timeout: float | None = None,
-             config: IkConfig | None = None, **overrides: object) -> IkResult:
+             config: IkConfig | None = None, avoidance: Avoidance | None = None,
+             **overrides: object) -> IkResult:
     """Return joint coordinates that put the tip at ``target`` (base frame).
 
     Args:
@@ -72,6 +77,8 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         seed: first start (dof,); None means the middle of the limits.
         timeout: time budget [s]; None means ``config.timeout``.
         config: solver settings; ``overrides`` replace single fields (e.g. ``mode``).
+        avoidance: when given, a solution with a pair closer than its safety distance is
+            rejected and the search goes on.
     """
     started = time.perf_counter()
     config = config or _DEFAULTS
@@ -86,12 +93,17 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
     rng = None
     best_q, best_error, best_distance = start, (np.inf, np.inf), np.inf
     found = False
+    contact = None
     iterations = attempts = 0
     q0 = start
     while True:
         attempts += 1
         q, converged, used, error = _attempt(chain, q0, goal_step, config, deadline)
         iterations += used
+        if converged and avoidance is not None:
+            collides = avoidance.scene.closest(q, within=avoidance.config.safety_distance)
+            if collides is not None:
+                converged, contact = False, collides
         if converged:
             q = chain.turned_towards(q, start)
             distance = float(np.linalg.norm(q - start))
@@ -105,7 +117,12 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
             break
         rng = rng or np.random.default_rng(config.random_seed)
         q0 = _restart(chain, goal_step, rng)
-    return _verified(chain, goal, best_q, found, iterations, attempts, config)
+    result = _verified(chain, goal, best_q, found, iterations, attempts, config)
+    if not found and contact is not None:
+        result.contact = contact
+        result.message = (f'every solution found within {config.timeout:.3g} s is in collision; '
+                          f'the closest pair of the last one: {contact.describe()}')
+    return result
 
 
 def _goal_step(chain: RobotChain, goal: DualQuaternion, config: IkConfig) -> GoalStep:

@@ -28,13 +28,14 @@ import enum
 import math
 
 from dq_planner import quaternion as quat
-from dq_planner.config import PlannerConfig
+from dq_planner.collision import CollisionScene, Contact
+from dq_planner.config import CollisionConfig, PlannerConfig
 from dq_planner.differential import gamma_step, tip_twist
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.errors import InvalidInputError
+from dq_planner.errors import InvalidInputError, StartStateInCollisionError
 from dq_planner.robot import RobotChain
-from dq_planner.sclerp import relative_screw
-from dq_planner.step import bounded_step, posture_step
+from dq_planner.sclerp import relative_screw, screw_deviation
+from dq_planner.step import constrained_step, posture_step
 import numpy as np
 
 
@@ -50,6 +51,10 @@ SINGULAR_VALUE = 1e-3
 MAX_JOINT_STEP = 0.1
 # Iterations the tip may lag behind the screw before the screw is re-anchored at the tip.
 REANCHOR_ITERATIONS = 10
+# Iterations a plan may spend going around obstacles before it counts as stalled.
+DETOUR_ITERATIONS = 400
+# Resolution [m, rad] of the screw against which a plan's deviation is measured.
+DEVIATION_RESOLUTION = 1e-3
 _IDENTITY3 = np.eye(3)
 
 
@@ -80,6 +85,10 @@ class PlanResult:
         reanchors: times the tip could not follow the screw and it was re-anchored at the
             tip; 0 means the path followed the one screw from start to goal.
         progress: (k,) screw parameter tau in [0, 1] of the target at each path point.
+        screw_deviation: largest distance [m] of the tip from the straight screw from the
+            start pose to the goal (bends around obstacles and re-anchoring show here).
+        contact: the closest pair within the influence distance at the last point (None
+            without collision checking or when every pair is farther).
     """
 
     success: bool
@@ -92,6 +101,8 @@ class PlanResult:
     iterations: int
     reanchors: int
     progress: np.ndarray
+    screw_deviation: float = 0.0
+    contact: Contact | None = None
 
 
 def as_goal(goal: np.ndarray | DualQuaternion, field: str = 'goal') -> DualQuaternion:
@@ -138,9 +149,24 @@ def _rotation_angle(twist: np.ndarray) -> float:
     return quat.rotation_angle(math.sqrt(1.0 - s * s), s)
 
 
+@dataclass(frozen=True)
+class Avoidance:
+    """What the loop keeps clear of: the robot in a scene, and the damper's settings."""
+
+    scene: CollisionScene
+    config: CollisionConfig
+
+    def check_start(self, q: np.ndarray, field: str = 'q_start') -> None:
+        """Raise StartStateInCollisionError when a pair at q is within the safety distance."""
+        contact = self.scene.closest(q, within=self.config.safety_distance)
+        if contact is not None:
+            raise StartStateInCollisionError(field, contact.describe())
+
+
 def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQuaternion,
                  config: PlannerConfig | None = None,
-                 should_stop: Callable[[], bool] | None = None) -> PlanResult:
+                 should_stop: Callable[[], bool] | None = None,
+                 avoidance: Avoidance | None = None) -> PlanResult:
     """Plan a joint path from ``q_start`` that moves the tip to ``goal`` along a screw.
 
     Args:
@@ -149,24 +175,35 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
         goal: tip goal in the base frame, a 4x4 pose or a unit dual quaternion.
         config: loop settings; defaults converge on ordinary arms.
         should_stop: polled every iteration; returning True cancels the plan.
+        avoidance: the collision scene to keep clear of (velocity dampers on each step);
+            a start within its safety distance raises StartStateInCollisionError.
     """
     q = chain.check_configuration(q_start, field='q_start')
-    return track_screw(chain, q, chain.tip_pose(q), as_goal(goal), config or PlannerConfig(),
-                       should_stop, reanchor=True)
+    if avoidance is not None:
+        avoidance.check_start(q)
+    start = chain.tip_pose(q)
+    result = track_screw(chain, q, start, as_goal(goal), config or PlannerConfig(),
+                         should_stop, reanchor=True, avoidance=avoidance)
+    distances, _ = screw_deviation(result.poses, start, as_goal(goal), DEVIATION_RESOLUTION)
+    result.screw_deviation = float(distances.max())
+    return result
 
 
 def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: DualQuaternion,
                 config: PlannerConfig, should_stop: Callable[[], bool] | None,
-                reanchor: bool) -> PlanResult:
+                reanchor: bool, avoidance: Avoidance | None = None) -> PlanResult:
     """Run the loop from configuration q along the screw from pose ``start`` to ``goal``.
 
     ``start`` is where the ideal screw begins (the tip pose at q, or the previous waypoint
     of a Cartesian path). With ``reanchor`` False, a tip that cannot follow the screw ends
-    the loop with status OFF_PATH instead of re-anchoring the screw at the tip.
+    the loop with status OFF_PATH instead of re-anchoring the screw at the tip. With
+    ``avoidance``, each step also keeps every pair's velocity damper.
     """
+    no_rows = np.zeros((0, chain.dof)), np.zeros(0), None
+    rows, bounds, contact = no_rows
     start, screw, dtau = _anchor(start, goal, config)
     tau = 0.0
-    lagging = reanchors = 0
+    lagging = reanchors = detours = 0
     path = [q.copy()]
     poses = []
     progress = []
@@ -175,6 +212,8 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     iteration = 0
     for iteration in range(config.max_iterations + 1):
         p, a, jacobian = chain.pose_and_jacobian(q)
+        if avoidance is not None:
+            rows, bounds, contact = avoidance.scene.damper_rows(q, avoidance.config)
         pose = DualQuaternion.from_pose(p, a)
         poses.append(pose)
         progress.append(tau)
@@ -188,6 +227,12 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
             break
         errors.append(position_error + PROGRESS_LENGTH * orientation_error)
         window = config.stall_iterations
+        if detours > DETOUR_ITERATIONS:
+            status = PlanStatus.STALLED
+            break
+        if contact is not None and lagging:  # going around: the error may grow meanwhile
+            errors.clear()
+            detours += 1
         if len(errors) > window and errors[-1] > (1.0 - PROGRESS_FRACTION) * errors[-1 - window]:
             status = _stall_reason(chain, q, jacobian)
             break
@@ -207,21 +252,25 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
                 reanchors += 1
         target = _on_screw(start, screw, tau) if tau < 1.0 else goal
         twist = config.beta * tip_twist(a, gamma_step(p, a, target))
+        if contact is not None and lagging:
+            twist = _detour(twist, contact, avoidance.scene.chain)
         lower = np.maximum(chain.lower - q, -MAX_JOINT_STEP)
         upper = np.minimum(chain.upper - q, MAX_JOINT_STEP)
-        dq = bounded_step(jacobian, twist, lower, upper, config.damping,
-                          posture_step(q, chain.lower, chain.upper, config.posture_gain))
+        dq = constrained_step(jacobian, twist, lower, upper, config.damping, rows, bounds,
+                              posture_step(q, chain.lower, chain.upper, config.posture_gain))
         q = chain.clip(q + dq)
         path.append(q.copy())
     if len(path) > len(poses):  # the loop stopped before evaluating the last step
         path.pop()
     message = _message(chain, status, q, position_error, orientation_error, iteration)
+    if contact is not None and status is not PlanStatus.CONVERGED:
+        message += f'; held back by a collision: {contact.describe()}'
     if reanchors:
         message += (f'; the tip could not follow the one screw and it was re-anchored '
                     f'{reanchors} times, so the path leaves the straight screw')
     return PlanResult(status is PlanStatus.CONVERGED, status, message,
                       np.array(path), poses, position_error, orientation_error, iteration,
-                      reanchors, np.array(progress))
+                      reanchors, np.array(progress), contact=contact)
 
 
 def _anchor(start: DualQuaternion, goal: DualQuaternion,
@@ -232,6 +281,29 @@ def _anchor(start: DualQuaternion, goal: DualQuaternion,
     # is |rho| of the relative screw's log (expressed in the start tip frame).
     travel, angle = float(np.linalg.norm(screw[3:])), float(np.linalg.norm(screw[:3]))
     return start, screw, screw_fraction(travel, angle, config)
+
+
+def _detour(twist: np.ndarray, contact: Contact, chain: RobotChain) -> np.ndarray:
+    """Return the tip twist with a sideways part that takes it around a blocking body.
+
+    A tip held back by a damper slides only along the tangent part of its twist; aimed
+    straight at an obstacle it has none and stalls. The part added is across the travel
+    direction, towards the blocking body's nearest edge (the contact's escape, base frame),
+    with the magnitude of the linear part of the twist.
+    """
+    speed = float(np.linalg.norm(twist[:3]))
+    if speed == 0.0:
+        return twist
+    travel = twist[:3] / speed
+    for direction in (chain.base_from_world[:3, :3] @ np.asarray(contact.escape),
+                      np.array((0.0, 0.0, 1.0)), np.array((0.0, 1.0, 0.0))):
+        across = direction - (direction @ travel) * travel
+        norm = float(np.linalg.norm(across))
+        if norm > 0.1:
+            out = twist.copy()
+            out[:3] += speed * across / norm
+            return out
+    return twist
 
 
 def _on_screw(start: DualQuaternion, screw: np.ndarray, tau: float) -> DualQuaternion:

@@ -140,10 +140,11 @@ class RobotChain:
         except Exception as error:
             raise UrdfError(f'Pinocchio cannot build the URDF: {error}') from error
         self._full_data = self._full_model.createData()
-        locked = [i for i in range(1, self._full_model.njoints)
-                  if self._full_model.names[i] not in self.joint_names]
+        self.urdf_xml = urdf_xml
+        self._locked = [i for i in range(1, self._full_model.njoints)
+                        if self._full_model.names[i] not in self.joint_names]
         try:
-            self._model = pin.buildReducedModel(self._full_model, locked,
+            self._model = pin.buildReducedModel(self._full_model, self._locked,
                                                 pin.neutral(self._full_model))
         except Exception as error:  # e.g. a movable joint named as a link (Pinocchio 4.1)
             raise UrdfError(f'Pinocchio cannot reduce the model to the chain: {error}') from error
@@ -172,6 +173,20 @@ class RobotChain:
         twin._data = self._model.createData()
         twin._full_data = self._full_model.createData()
         return twin
+
+    def reduce_geometry(self, geometry: pin.GeometryModel) -> tuple[pin.Model, pin.GeometryModel]:
+        """Return the chain's model and ``geometry`` (built on the full URDF) reduced to it.
+
+        Geometry on a joint outside the chain moves to the nearest chain joint (or to the
+        root), placed as at zero: links fixed to the chain, such as a hand, move with it.
+        """
+        return pin.buildReducedModel(self._full_model, geometry, self._locked,
+                                     pin.neutral(self._full_model))
+
+    @property
+    def full_model(self) -> pin.Model:
+        """Pinocchio's model of the whole URDF (geometry is built on it)."""
+        return self._full_model
 
     @property
     def dof(self) -> int:

@@ -12,11 +12,22 @@ problem is solved by a compiled active-set method (:mod:`dq_planner.step_kernel`
 first iterate is that unbounded damped step. A posture step, projected onto the null space
 of J so that it leaves the tip still, is then added as far as the bounds allow; on a
 redundant arm it moves joints towards mid-range.
+
+With collision-avoidance rows ``A dq <= b`` (velocity dampers) the problem is a general
+small QP, solved by DAQP (a dual active-set solver for dense QPs of this size: 14 us per
+step through Python on this machine, against 23 us for quadprog and 100 us for proxsuite's
+dense solver, measured by ``bench/collision_benchmark.py``). ``dq = 0`` satisfies the rows
+whenever every pair is beyond its safety distance, so the problem is always feasible then.
 """
 
+import daqp
 # dq_planner.quaternion, imported with the package, says how to build it when it is missing.
 from dq_planner.step_kernel import bounded_least_squares
 import numpy as np
+
+
+# DAQP's exit flags that mean a solution was found (optimal, or optimal with soft rows).
+_SOLVED = (1, 2)
 
 
 def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
@@ -35,17 +46,51 @@ def bounded_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
     """
     step = bounded_least_squares(jacobian, twist, lower, upper, damping)
     if posture is not None:
-        step = step + _within_box(null_space_projection(jacobian, posture), step, lower, upper)
+        step = step + _within(null_space_projection(jacobian, posture), step, lower, upper)
     return step
 
 
-def _within_box(motion: np.ndarray, step: np.ndarray, lower: np.ndarray,
-                upper: np.ndarray) -> np.ndarray:
-    """Return ``alpha * motion`` with the largest alpha in [0, 1] keeping step inside the box."""
+def constrained_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
+                     upper: np.ndarray, damping: float, rows: np.ndarray, bounds: np.ndarray,
+                     posture: np.ndarray | None = None) -> np.ndarray:
+    """Return :func:`bounded_step`'s dq subject also to ``rows @ dq <= bounds``.
+
+    ``rows`` (m x dof) and ``bounds`` (m,) are the collision dampers; with m = 0 this is
+    :func:`bounded_step`. Returns zeros if the solver finds no solution (the caller's loop
+    then stalls with its reason rather than stepping into a collision).
+    """
+    if not len(rows):
+        return bounded_step(jacobian, twist, lower, upper, damping, posture)
+    dof = jacobian.shape[1]
+    hessian = jacobian.T @ jacobian + damping * np.eye(dof)
+    upper_all = np.concatenate((np.minimum(upper, 1e30), bounds))
+    lower_all = np.concatenate((np.maximum(lower, -1e30), np.full(len(bounds), -1e30)))
+    step, _, flag, _ = daqp.solve(hessian, -jacobian.T @ twist, np.ascontiguousarray(rows),
+                                  upper_all, lower_all, np.zeros(len(upper_all), dtype=np.int32))
+    if flag not in _SOLVED:
+        return np.zeros(dof)
+    step = np.clip(step, lower, upper)
+    if posture is not None:
+        step = step + _within(null_space_projection(jacobian, posture), step, lower, upper,
+                              rows, bounds)
+    return step
+
+
+def _within(motion: np.ndarray, step: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+            rows: np.ndarray | None = None, bounds: np.ndarray | None = None) -> np.ndarray:
+    """Return ``alpha * motion``, the largest alpha in [0, 1] keeping step + it feasible.
+
+    Feasible: inside the box, and ``rows @ (step + alpha motion) <= bounds`` when given.
+    """
     with np.errstate(divide='ignore', invalid='ignore'):
         room = np.where(motion > 0, (upper - step) / motion,
                         np.where(motion < 0, (lower - step) / motion, np.inf))
-    return max(0.0, min(1.0, float(np.min(room)))) * motion
+        alpha = float(np.min(room))
+        if rows is not None:
+            rate = rows @ motion
+            slack = bounds - rows @ step
+            alpha = min(alpha, float(np.min(np.where(rate > 0, slack / rate, np.inf))))
+    return max(0.0, min(1.0, alpha)) * motion
 
 
 def null_space_projection(jacobian: np.ndarray, step: np.ndarray) -> np.ndarray:

@@ -19,14 +19,23 @@ runs, per joint and segment of duration ``h`` (local time ``tau`` in [0, h])::
 everywhere on every segment, not only at the points. For a cubic these extrema have closed
 forms (the acceleration is linear, the velocity quadratic), so :func:`check_trajectory`
 is exact rather than sampled. :func:`fit_to_limits` is how the timing meets the contract.
+
+**Collisions.** With a collision scene, the same cubic is sampled so densely that no point
+of any link moves more than ``COLLISION_SAMPLE_MOTION`` between samples (a bound from the
+segment's largest joint speeds and each joint's reach), and every sample must be clear of
+the scene and of the robot itself.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from dq_planner.errors import DqPlannerError
 import numpy as np
+
+if TYPE_CHECKING:
+    from dq_planner.collision import CollisionScene
 
 
 # Relative slack on velocity and acceleration limits for round-off [-].
@@ -35,6 +44,8 @@ LIMIT_SLACK = 1e-6
 POSITION_SLACK = 1e-9
 # Largest final velocity that counts as at rest [rad/s or m/s].
 REST_VELOCITY = 1e-12
+# Farthest any link point moves between two samples of the collision check [m].
+COLLISION_SAMPLE_MOTION = 0.01
 
 
 class UnsafeTrajectoryError(DqPlannerError):
@@ -190,7 +201,7 @@ def monotone_velocities(h: np.ndarray, positions: np.ndarray,
 
 def check_trajectory(joint_names: tuple[str, ...], times: np.ndarray, positions: np.ndarray,
                      velocities: np.ndarray, accelerations: np.ndarray,
-                     limits: Limits) -> None:
+                     limits: Limits, scene: CollisionScene | None = None) -> None:
     """Raise UnsafeTrajectoryError unless the trajectory meets the contract.
 
     Args:
@@ -201,6 +212,7 @@ def check_trajectory(joint_names: tuple[str, ...], times: np.ndarray, positions:
         accelerations: (k, n) as read back; must be empty (n = 0), or the controller
             would run another interpolant than the one checked here.
         limits: what positions, velocities and accelerations must stay within.
+        scene: the collision scene the trajectory was planned in; None skips the check.
     """
     dof = len(joint_names)
     k = len(times)
@@ -228,6 +240,44 @@ def check_trajectory(joint_names: tuple[str, ...], times: np.ndarray, positions:
         _check_segments(joint_names, cubic_segments(times, positions, velocities), limits)
     if np.abs(velocities[-1]).max() > REST_VELOCITY:
         raise UnsafeTrajectoryError('the final point is not at rest (non-zero velocity)')
+    if scene is not None:
+        _check_collisions(times, positions, velocities, scene)
+
+
+def collision_samples(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
+                      motion_rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (times, configurations) of the controller's cubic, dense enough for collisions.
+
+    On each segment, samples are at most ``COLLISION_SAMPLE_MOTION / sum_j(r_j |v_j|max)``
+    apart, with ``|v_j|max`` the joint's largest speed on the segment (exact) and ``r_j``
+    (``motion_rates``) the farthest any link point moves per unit of joint j: so no point
+    moves more than COLLISION_SAMPLE_MOTION between samples. The points themselves are
+    samples.
+    """
+    if len(times) < 2:
+        return times.copy(), positions.copy()
+    segments = cubic_segments(times, positions, velocities)
+    _, _, speed, _ = segment_extremes(segments)
+    counts = np.maximum(1, np.ceil(segments.h[:, 0] * (speed @ motion_rates)
+                                   / COLLISION_SAMPLE_MOTION)).astype(int)
+    index = np.repeat(np.arange(len(counts)), counts)
+    fraction = (np.concatenate([np.arange(n) for n in counts]) / counts[index])[:, None]
+    tau = fraction * segments.h[index]
+    q = segments.p0[index] + tau * (segments.v0[index]
+                                    + tau * (segments.c2[index] + tau * segments.c3[index]))
+    return (np.append(times[index] + tau[:, 0], times[-1]),
+            np.vstack((q, positions[-1])))
+
+
+def _check_collisions(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
+                      scene: CollisionScene) -> None:
+    """Raise unless every sample of the interpolated trajectory is clear of collisions."""
+    sample_times, samples = collision_samples(times, positions, velocities,
+                                              scene.robot.motion_rates)
+    for t, q in zip(sample_times, samples):
+        contact = scene.closest(q, within=0.0)
+        if contact is not None:
+            raise UnsafeTrajectoryError(f'in collision at t = {t:.4g} s: {contact.describe()}')
 
 
 def _check_points(joint_names: tuple[str, ...], positions: np.ndarray, velocities: np.ndarray,

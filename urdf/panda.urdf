@@ -16,16 +16,102 @@
      The hand frame is rotated -pi/4 about the flange axis; the TCP lies 0.1034 m beyond it.
      Acceleration limits are not URDF attributes: see config/panda.yaml. -->
 <robot name="panda">
-  <link name="panda_link0"/>
-  <link name="panda_link1"/>
-  <link name="panda_link2"/>
-  <link name="panda_link3"/>
-  <link name="panda_link4"/>
-  <link name="panda_link5"/>
-  <link name="panda_link6"/>
-  <link name="panda_link7"/>
+  <link name="panda_link0">
+    <collision name="panda_link0_capsule">
+      <origin xyz="-0.075 0 0.06" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder length="0.03" radius="0.06"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_link0_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="panda_link1">
+    <collision name="panda_link1_capsule">
+      <origin xyz="0 0 -0.1915" rpy="0 0 0"/>
+      <geometry><cylinder length="0.283" radius="0.06"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_link1_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="panda_link2">
+    <collision name="panda_link2_capsule">
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder length="0.12" radius="0.06"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_link2_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="panda_link3">
+    <collision name="panda_link3_capsule">
+      <origin xyz="0 0 -0.145" rpy="0 0 0"/>
+      <geometry><cylinder length="0.15" radius="0.06"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_link3_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="panda_link4">
+    <collision name="panda_link4_capsule">
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder length="0.12" radius="0.06"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_link4_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="panda_link5">
+    <collision name="panda_link5_capsule">
+      <origin xyz="0 0 -0.26" rpy="0 0 0"/>
+      <geometry><cylinder length="0.1" radius="0.06"/></geometry>
+    </collision>
+    <collision name="panda_link5_forearm_capsule">
+      <origin xyz="0 0.08 -0.13" rpy="0 0 0"/>
+      <geometry><cylinder length="0.14" radius="0.025"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_link5_capsule"/>
+      <capsule name="panda_link5_forearm_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="panda_link6">
+    <collision name="panda_link6_capsule">
+      <origin xyz="0 0 -0.03" rpy="0 0 0"/>
+      <geometry><cylinder length="0.08" radius="0.05"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_link6_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="panda_link7">
+    <collision name="panda_link7_capsule">
+      <origin xyz="0 0 0.01" rpy="0 0 0"/>
+      <geometry><cylinder length="0.14" radius="0.04"/></geometry>
+    </collision>
+    <collision name="panda_link7_flange_capsule">
+      <origin xyz="0.04 0.04 0.09" rpy="1.57 0 -0.785"/>
+      <geometry><cylinder length="0.01" radius="0.015"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_link7_capsule"/>
+      <capsule name="panda_link7_flange_capsule"/>
+    </collision_checking>
+  </link>
   <link name="panda_link8"/>
-  <link name="panda_hand"/>
+  <link name="panda_hand">
+    <collision name="panda_hand_capsule">
+      <origin xyz="0 0 0.03" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder length="0.15" radius="0.04"/></geometry>
+    </collision>
+    <collision name="panda_fingers_box">
+      <origin xyz="0 0 0.085" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.1 0.055"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="panda_hand_capsule"/>
+    </collision_checking>
+  </link>
   <link name="panda_hand_tcp"/>
   <joint name="panda_joint1" type="revolute">
     <parent link="panda_link0"/><child link="panda_link1"/>

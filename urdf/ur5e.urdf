@@ -15,13 +15,79 @@
      UR5e data sheet: +-360 deg on every joint, 180 deg/s on every joint; effort [Nm].
      Acceleration limits are not URDF attributes: see config/ur5e.yaml. -->
 <robot name="ur5e">
-  <link name="base_link"/>
-  <link name="shoulder_link"/>
-  <link name="upper_arm_link"/>
-  <link name="forearm_link"/>
-  <link name="wrist_1_link"/>
-  <link name="wrist_2_link"/>
-  <link name="wrist_3_link"/>
+  <link name="base_link">
+    <collision name="base_capsule">
+      <origin xyz="0 0 0.045" rpy="0 0 0"/>
+      <geometry><cylinder length="0.09" radius="0.075"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="base_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="shoulder_link">
+    <collision name="shoulder_capsule">
+      <origin xyz="0 0 0.13" rpy="0 0 0"/>
+      <geometry><cylinder length="0.07" radius="0.06"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="shoulder_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="upper_arm_link">
+    <collision name="shoulder_joint_capsule">
+      <origin xyz="0 0 0.069" rpy="0 0 0"/>
+      <geometry><cylinder length="0.138" radius="0.06"/></geometry>
+    </collision>
+    <collision name="upper_arm_capsule">
+      <origin xyz="-0.2125 0 0.138" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder length="0.425" radius="0.054"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="shoulder_joint_capsule"/>
+      <capsule name="upper_arm_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="forearm_link">
+    <collision name="elbow_capsule">
+      <origin xyz="0 0 0.07" rpy="0 0 0"/>
+      <geometry><cylinder length="0.12" radius="0.05"/></geometry>
+    </collision>
+    <collision name="forearm_capsule">
+      <origin xyz="-0.196 0 0.007" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder length="0.3922" radius="0.04"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="elbow_capsule"/>
+      <capsule name="forearm_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="wrist_1_link">
+    <collision name="wrist_1_capsule">
+      <origin xyz="0 0 0.06" rpy="0 0 0"/>
+      <geometry><cylinder length="0.1" radius="0.045"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="wrist_1_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="wrist_2_link">
+    <collision name="wrist_2_capsule">
+      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <geometry><cylinder length="0.09" radius="0.045"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="wrist_2_capsule"/>
+    </collision_checking>
+  </link>
+  <link name="wrist_3_link">
+    <collision name="wrist_3_capsule">
+      <origin xyz="0 0 0.045" rpy="0 0 0"/>
+      <geometry><cylinder length="0.07" radius="0.045"/></geometry>
+    </collision>
+    <collision_checking>
+      <capsule name="wrist_3_capsule"/>
+    </collision_checking>
+  </link>
   <link name="tool0"/>
   <joint name="shoulder_pan_joint" type="revolute">
     <parent link="base_link"/><child link="shoulder_link"/>

@@ -1,0 +1,394 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Collision geometry of the chain and the planning scene, on Pinocchio and coal.
+
+:class:`RobotGeometry` reads the URDF's ``<collision>`` elements (boxes, spheres,
+cylinders, capsules and meshes) on the chain's reduced model, so that links fixed to the
+chain (a hand, a flange) move with it, and chooses the self-collision pairs: every pair of
+bodies except those on the same or adjacent joints, pairs an SRDF disables, and, opt-in,
+pairs never or always in collision over random configurations. :meth:`RobotGeometry.scene`
+adds a planning scene's objects and gives a :class:`CollisionScene`, which answers
+distances, the closest pair and the velocity-damper rows of a planning step.
+
+Distances are signed clearances [m] after padding: negative in penetration. Everything is
+in Pinocchio's world frame (the reduced model's root); the damper rows are frame-free.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import itertools
+import os
+from pathlib import Path
+import re
+
+import coal
+from dq_planner.config import CollisionConfig
+from dq_planner.errors import UrdfError
+from dq_planner.robot import RobotChain
+from dq_planner.scene import PlanningScene, Primitive
+from lxml import etree
+import numpy as np
+import pinocchio as pin
+
+
+# Random configurations are drawn with this seed when pairs are sampled at load.
+SAMPLE_SEED = 0
+_PACKAGE_URI = re.compile(r'^package://([^/]+)/(.*)$')
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The closest pair of a query: the bodies' names and their clearance [m].
+
+    ``escape`` (damper queries only): a unit direction (world frame) tangent to the
+    contact along which body 1 gets around body 2 soonest: from body 2's centre towards
+    its witness point, without the part along the normal.
+    """
+
+    first: str
+    second: str
+    clearance: float
+    escape: tuple[float, float, float] | None = None
+
+    def describe(self) -> str:
+        """Return the pair in words, e.g. ``panda_link5 and 'shelf' at 3.2 mm``."""
+        return f'{self.first} and {self.second} at {self.clearance * 1e3:.3g} mm'
+
+
+def package_directories(environ: dict[str, str] | None = None) -> list[str]:
+    """Return the directories holding ROS packages, as ROS tools look them up.
+
+    ``<prefix>/share`` for each prefix on ``AMENT_PREFIX_PATH``, then each entry of
+    ``ROS_PACKAGE_PATH`` and its parent (an entry may be a package or hold packages).
+    """
+    environ = os.environ if environ is None else environ
+    found = [str(Path(p) / 'share') for p in environ.get('AMENT_PREFIX_PATH', '').split(':')
+             if p]
+    for entry in filter(None, environ.get('ROS_PACKAGE_PATH', '').split(':')):
+        found += [entry, str(Path(entry).parent)]
+    return found
+
+
+def check_meshes(urdf_xml: str, package_dirs: list[str]) -> None:
+    """Raise UrdfError naming the file and package of a collision mesh that cannot be found."""
+    root = etree.fromstring(urdf_xml.encode('utf-8'))
+    for mesh in root.iterfind('link/collision/geometry/mesh'):
+        uri = mesh.get('filename', '')
+        match = _PACKAGE_URI.match(uri)
+        if match:
+            package, relative = match.groups()
+            roots = [Path(d) / package for d in package_dirs if (Path(d) / package).is_dir()]
+            if not roots:
+                raise UrdfError(f'collision mesh {uri}: package {package!r} is not found on '
+                                f'AMENT_PREFIX_PATH or ROS_PACKAGE_PATH')
+            if not any((r / relative).is_file() for r in roots):
+                raise UrdfError(f'collision mesh {uri}: no file {relative!r} in package '
+                                f'{package!r} ({", ".join(str(r) for r in roots)})')
+        elif not Path(uri.removeprefix('file://')).is_file():
+            raise UrdfError(f'collision mesh {uri}: file not found')
+
+
+def disabled_pairs_of_srdf(srdf_xml: str) -> set[frozenset[str]]:
+    """Return the link pairs an SRDF's ``disable_collisions`` elements list."""
+    try:
+        root = etree.fromstring(srdf_xml.encode('utf-8'))
+    except etree.XMLSyntaxError as error:
+        raise UrdfError(f'cannot parse the SRDF: malformed XML: {error}') from error
+    return {frozenset((e.get('link1', ''), e.get('link2', '')))
+            for e in root.iterfind('disable_collisions')}
+
+
+def _bounding_sphere(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, float]:
+    """Return (centre in the object's frame, radius [m]) of a sphere holding the shape."""
+    if isinstance(geometry, coal.Sphere):
+        return np.zeros(3), float(geometry.radius)
+    if isinstance(geometry, coal.Box):
+        return np.zeros(3), float(np.linalg.norm(geometry.halfSide))
+    if isinstance(geometry, coal.Capsule):
+        return np.zeros(3), float(geometry.radius + geometry.halfLength)
+    if isinstance(geometry, coal.Cylinder):
+        return np.zeros(3), float(np.hypot(geometry.radius, geometry.halfLength))
+    geometry.computeLocalAABB()
+    return np.array(geometry.aabb_center), float(geometry.aabb_radius)
+
+
+def shape_of(primitive: Primitive) -> coal.CollisionGeometry:
+    """Return the coal shape of a scene primitive (dimensions as shape_msgs/SolidPrimitive)."""
+    d = primitive.dimensions
+    if primitive.shape == 'box':
+        return coal.Box(*d)
+    if primitive.shape == 'sphere':
+        return coal.Sphere(d[0])
+    return coal.Cylinder(d[1], d[0])  # SolidPrimitive stores (height, radius)
+
+
+class RobotGeometry:
+    """The chain's collision bodies and self-collision pairs, fixed once built.
+
+    Picklable: it is rebuilt from the URDF in the receiving process (coal's shapes are
+    not), with the pairs as chosen here.
+    """
+
+    def __init__(self, chain: RobotChain, config: CollisionConfig = CollisionConfig(),
+                 srdf_xml: str = '', package_dirs: list[str] | None = None,
+                 disabled: set[frozenset[str]] | None = None) -> None:
+        """Build the geometry; raises UrdfError for a mesh that cannot be found.
+
+        ``disabled`` (body-name pairs) replaces the SRDF and sampling, for unpickling.
+        """
+        self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
+        self.package_dirs = package_directories() if package_dirs is None else package_dirs
+        check_meshes(chain.urdf_xml, self.package_dirs)
+        try:
+            full = pin.buildGeomFromUrdfString(chain.full_model, chain.urdf_xml,
+                                               pin.GeometryType.COLLISION, None,
+                                               self.package_dirs)
+        except ValueError as error:
+            raise UrdfError(f'cannot build the collision geometry: {error}') from error
+        self.model, self.geometry = chain.reduce_geometry(full)
+        self.names = [o.name for o in self.geometry.geometryObjects]
+        self.links = [self.model.frames[o.parentFrame].name
+                      for o in self.geometry.geometryObjects]
+        sample = disabled is None and config.self_collision and config.sampled_pairs > 0
+        if disabled is None:
+            link_pairs = disabled_pairs_of_srdf(srdf_xml) if srdf_xml else set()
+            disabled = {frozenset((self.names[a], self.names[b]))
+                        for a, b in self._candidate_pairs()
+                        if frozenset((self.links[a], self.links[b])) in link_pairs}
+        self.disabled = set(disabled)
+        self.self_pairs = [] if not config.self_collision else [
+            (a, b) for a, b in self._candidate_pairs()
+            if frozenset((self.names[a], self.names[b])) not in self.disabled]
+        if sample:
+            self._disable_sampled(config.sampled_pairs)
+        self._motion_rates = self._joint_motion_rates()
+
+    def __reduce__(self) -> tuple:
+        """Rebuild from the URDF in the receiving process, with the same pairs."""
+        return (RobotGeometry,
+                (self.chain, self.config, self.srdf_xml, self.package_dirs, self.disabled))
+
+    def _candidate_pairs(self) -> list[tuple[int, int]]:
+        """Return the body pairs on different, non-adjacent joints."""
+        parents = self.model.parents
+        joints = [o.parentJoint for o in self.geometry.geometryObjects]
+        return [(a, b) for a, b in itertools.combinations(range(len(joints)), 2)
+                if joints[a] != joints[b] and parents[joints[a]] != joints[b]
+                and parents[joints[b]] != joints[a]]
+
+    def _disable_sampled(self, count: int) -> None:
+        """Disable self pairs never or always in collision over ``count`` configurations."""
+        scene = CollisionScene(self, PlanningScene())
+        rng = np.random.default_rng(SAMPLE_SEED)
+        hits = np.zeros(len(self.self_pairs), dtype=int)
+        for q in self.chain.random_configuration(rng, count):
+            hits += scene.self_distances(q) < 0.0
+        for (a, b), n in zip(self.self_pairs, hits):
+            if n in (0, count):
+                self.disabled.add(frozenset((self.names[a], self.names[b])))
+        self.self_pairs = [(a, b) for (a, b), n in zip(self.self_pairs, hits)
+                           if n not in (0, count)]
+
+    def _joint_motion_rates(self) -> np.ndarray:
+        """Return per chain joint how far [m] any body point moves per unit of that joint.
+
+        A revolute joint moves a point at most its distance from the joint's origin per
+        radian; that distance is bounded by the lengths of the links between them plus
+        the body's bounding sphere, whatever the configuration. A prismatic joint moves
+        every point beyond it by its own motion.
+        """
+        placements = self.model.jointPlacements
+        rates = np.zeros(self.chain.dof)
+        for obj in self.geometry.geometryObjects:
+            centre, radius = _bounding_sphere(obj.geometry)
+            reach = float(np.linalg.norm(obj.placement.act(centre))) + radius
+            for joint in range(obj.parentJoint, 0, -1):
+                kind = self.chain.joints[joint - 1].kind
+                rate = 1.0 if kind == 'prismatic' else reach + 2.0 * self.config.padding
+                rates[joint - 1] = max(rates[joint - 1], rate)
+                reach += float(np.linalg.norm(placements[joint].translation))
+        return rates
+
+    @property
+    def motion_rates(self) -> np.ndarray:
+        """Per chain joint, the farthest any body point moves per unit of the joint [m]."""
+        return self._motion_rates
+
+    def scene(self, scene: PlanningScene) -> CollisionScene:
+        """Return the collision queries of the robot in ``scene``."""
+        return CollisionScene(self, scene)
+
+
+class CollisionScene:
+    """Distance queries of the robot against itself and one planning scene.
+
+    Holds Pinocchio's and coal's scratch data: one per thread.
+    """
+
+    def __init__(self, robot: RobotGeometry, scene: PlanningScene) -> None:
+        """Add the scene's objects to a copy of the robot's geometry and choose the pairs."""
+        self.robot, self.planning_scene = robot, scene
+        self.chain = robot.chain
+        self.model = robot.model
+        geometry = robot.geometry.copy()
+        names = list(robot.names)
+        links = list(robot.links)
+        robot_bodies = list(range(len(names)))
+        moving = [i for i in robot_bodies if geometry.geometryObjects[i].parentJoint != 0]
+        world_from_base = np.linalg.inv(self.chain.base_from_world)
+        attached, world, touching = [], [], {}
+        for obj in scene.objects:
+            if obj.attach_link:
+                frame = self.model.frames[self.model.getFrameId(obj.attach_link, pin.BODY)]
+                joint, placement = frame.parentJoint, frame.placement.homogeneous
+            else:
+                joint, placement = 0, world_from_base
+            base = placement @ obj.pose.matrix()
+            for i, primitive in enumerate(obj.primitives):
+                name = f"'{obj.id}'" if len(obj.primitives) == 1 else f"'{obj.id}'[{i}]"
+                index = geometry.addGeometryObject(pin.GeometryObject(
+                    name, joint, pin.SE3(base @ primitive.pose.matrix()), shape_of(primitive)))
+                names.append(name)
+                links.append(obj.attach_link)
+                if obj.attach_link:
+                    attached.append(index)
+                    touching[index] = {obj.attach_link, *obj.touch_links}
+                else:
+                    world.append(index)
+        pairs = [(a, b, 2) for a, b in robot.self_pairs]
+        joints = [o.parentJoint for o in geometry.geometryObjects]
+        for item in attached:
+            pairs += [(body, item, 2) for body in robot_bodies
+                      if joints[body] != joints[item] and links[body] not in touching[item]]
+        for item in world:
+            pairs += [(body, item, 1) for body in moving + attached]
+        self.geometry = geometry
+        self.names = names
+        self._joints = np.array(joints)
+        self._pair_first = np.array([a for a, _, _ in pairs], dtype=int)
+        self._pair_second = np.array([b for _, b, _ in pairs], dtype=int)
+        self._pad = robot.config.padding * np.array([n for _, _, n in pairs], dtype=float)
+        for a, b, _ in pairs:
+            geometry.addCollisionPair(pin.CollisionPair(a, b))
+        spheres = [_bounding_sphere(o.geometry) for o in geometry.geometryObjects]
+        self._centres = [pin.SE3(np.eye(3), c) for c, _ in spheres]
+        radii = np.array([r for _, r in spheres])
+        self._radius_sum = (radii[self._pair_first] + radii[self._pair_second]
+                            if pairs else np.zeros(0))
+        self._self_count = len(robot.self_pairs)
+        self.data = self.model.createData()
+        self.geometry_data = pin.GeometryData(geometry)
+
+    @property
+    def pair_count(self) -> int:
+        """Number of pairs checked."""
+        return len(self._pair_first)
+
+    def _place(self, q: np.ndarray) -> None:
+        pin.forwardKinematics(self.model, self.data, self.chain.pinocchio_configuration(q))
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
+
+    def _gaps(self, pairs: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """Return lower bounds of the pairs' clearances from bounding spheres (placed)."""
+        centres = np.array([(m * c).translation for m, c in
+                            zip(self.geometry_data.oMg, self._centres)])
+        first, second = self._pair_first[pairs], self._pair_second[pairs]
+        return (np.linalg.norm(centres[first] - centres[second], axis=1)
+                - self._radius_sum[pairs] - self._pad[pairs])
+
+    def _distance(self, k: int) -> coal.DistanceResult:
+        return pin.computeDistance(self.geometry, self.geometry_data, int(k))
+
+    def self_distances(self, q: np.ndarray) -> np.ndarray:
+        """Return the clearance [m] of every self-collision pair at q (exact, no culling)."""
+        self._place(q)
+        return np.array([self._distance(k).min_distance - self._pad[k]
+                         for k in range(self._self_count)])
+
+    def closest(self, q: np.ndarray, within: float = np.inf) -> Contact | None:
+        """Return the closest pair at q, or None when no pair is closer than ``within`` [m].
+
+        Pairs whose bounding spheres are farther apart than ``within`` are not computed.
+        """
+        if not self.pair_count:
+            return None
+        self._place(q)
+        gaps = self._gaps()
+        best, best_k = np.inf, -1
+        for k in np.argsort(gaps):
+            if gaps[k] >= min(best, within):
+                break
+            d = self._distance(k).min_distance - self._pad[k]
+            if d < best:
+                best, best_k = d, k
+        if best_k < 0 or best >= within:
+            return None
+        return Contact(self.names[self._pair_first[best_k]],
+                       self.names[self._pair_second[best_k]], float(best))
+
+    def clearance(self, q: np.ndarray) -> float:
+        """Return the smallest clearance [m] at q (inf without pairs)."""
+        contact = self.closest(q)
+        return np.inf if contact is None else contact.clearance
+
+    def damper_rows(self, q: np.ndarray, config: CollisionConfig
+                    ) -> tuple[np.ndarray, np.ndarray, Contact | None]:
+        """Return (A, b, closest) with ``A dq <= b`` the velocity dampers of the pairs at q.
+
+        One row per pair closer than the influence distance d_i:
+        ``-n^T (J_p2 - J_p1) dq <= damper_gain (d - d_s)``, n the unit normal from body 1's
+        witness point to body 2's, J_p a witness point's Jacobian. ``closest`` is the
+        closest of those pairs (None when no pair is within d_i).
+        """
+        dof = self.chain.dof
+        if not self.pair_count:
+            return np.zeros((0, dof)), np.zeros(0), None
+        self._place(q)
+        gaps = self._gaps()
+        near = np.flatnonzero(gaps < config.influence_distance)
+        rows, bounds, closest = [], [], None
+        jacobians = {}
+        for k in near:
+            result = self._distance(k)
+            d = result.min_distance - self._pad[k]
+            if d >= config.influence_distance:
+                continue
+            normal = np.asarray(result.normal)
+            if closest is None or d < closest.clearance:
+                closest = Contact(self.names[self._pair_first[k]],
+                                  self.names[self._pair_second[k]], float(d),
+                                  self._escape(k, result, normal))
+            if not jacobians:
+                pin.computeJointJacobians(self.model, self.data)
+            row = np.zeros(dof)
+            for body, point, sign in ((self._pair_first[k], result.getNearestPoint1(), 1.0),
+                                      (self._pair_second[k], result.getNearestPoint2(), -1.0)):
+                joint = int(self._joints[body])
+                if joint == 0:
+                    continue
+                if joint not in jacobians:
+                    jacobians[joint] = pin.getJointJacobian(self.model, self.data, joint,
+                                                            pin.LOCAL_WORLD_ALIGNED)
+                jacobian = jacobians[joint]
+                offset = np.asarray(point) - self.data.oMi[joint].translation
+                # n . (v + w x r) = n . v + (r x n) . w
+                row += sign * (normal @ jacobian[:3] + np.cross(offset, normal) @ jacobian[3:])
+            rows.append(row)
+            bounds.append(config.damper_gain * (d - config.safety_distance))
+        if not rows:
+            return np.zeros((0, dof)), np.zeros(0), None
+        return np.array(rows), np.array(bounds), closest
+
+    def _escape(self, k: int, result: coal.DistanceResult,
+                normal: np.ndarray) -> tuple[float, float, float]:
+        """Return the unit escape direction of pair k (see :class:`Contact`)."""
+        second = int(self._pair_second[k])
+        centre = (self.geometry_data.oMg[second] * self._centres[second]).translation
+        for direction in (np.asarray(result.getNearestPoint2()) - centre, np.array((0, 0, 1.0)),
+                          np.array((1.0, 0, 0))):
+            tangent = direction - (direction @ normal) * normal
+            norm = float(np.linalg.norm(tangent))
+            if norm > 1e-3:
+                return tuple(float(v) for v in tangent / norm)
+        return (0.0, 0.0, 1.0)

@@ -1,0 +1,218 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The planning scene: collision objects that clients add, move and remove.
+
+An object is a set of primitives (boxes, spheres, cylinders) placed relative to the
+object's own frame. The object's pose is in the chain's base frame, or, for an object
+attached to a link (a grasped part), in that link's frame, so that it moves with it.
+A :class:`PlanningScene` is immutable: :meth:`PlanningScene.apply` checks every change
+first and returns a new scene, or raises and changes nothing (all or nothing). Lengths
+are in metres; quaternions are (w, x, y, z).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import enum
+import math
+
+from dq_planner.errors import InvalidInputError
+import numpy as np
+import pinocchio as pin
+
+
+# Dimensions each shape takes, in shape_msgs/SolidPrimitive's order.
+SHAPE_DIMENSIONS = {
+    'box': ('x', 'y', 'z'),  # full side lengths
+    'sphere': ('radius',),
+    'cylinder': ('height', 'radius'),  # along the primitive's z axis, centred
+}
+# A quaternion this far from unit norm is refused rather than normalised [-].
+QUATERNION_NORM_TOLERANCE = 1e-3
+
+
+class Operation(enum.IntEnum):
+    """What a change does (moveit_msgs/CollisionObject's values)."""
+
+    ADD = 0  # add, or replace the object with the same id
+    REMOVE = 1  # remove the object; an empty id removes every object
+    APPEND = 2  # add primitives to an object (a new id is added)
+    MOVE = 3  # give a world object a new pose, keeping its primitives
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid pose: position [m] and unit quaternion (w, x, y, z)."""
+
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+
+    def matrix(self) -> np.ndarray:
+        """Return the 4x4 homogeneous matrix of the pose."""
+        w, x, y, z = self.orientation
+        out = np.eye(4)
+        out[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        out[:3, 3] = self.position
+        return out
+
+    @staticmethod
+    def from_matrix(matrix: np.ndarray) -> Pose:
+        """Return the pose of a 4x4 homogeneous matrix."""
+        q = pin.Quaternion(np.asarray(matrix[:3, :3]))
+        return Pose(tuple(float(v) for v in matrix[:3, 3]),
+                    (float(q.w), float(q.x), float(q.y), float(q.z)))
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """A box, sphere or cylinder placed at ``pose`` in its object's frame."""
+
+    shape: str
+    dimensions: tuple[float, ...]
+    pose: Pose = Pose()
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """A collision object.
+
+    Attributes:
+        id: unique name in the scene.
+        pose: the object's frame, in the base frame, or in ``attach_link``'s frame.
+        primitives: its shapes, placed relative to ``pose``.
+        attach_link: '' for an object fixed in the world; a link name for one that moves
+            with that link.
+        touch_links: links an attached object may touch (besides ``attach_link``).
+    """
+
+    id: str
+    pose: Pose = Pose()
+    primitives: tuple[Primitive, ...] = ()
+    attach_link: str = ''
+    touch_links: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class ObjectChange:
+    """One change to the scene: an operation and the object it carries."""
+
+    operation: Operation
+    object: SceneObject
+
+
+@dataclass(frozen=True)
+class SceneLimits:
+    """What a scene may hold: objects, and primitives over all objects."""
+
+    max_objects: int = 64
+    max_primitives: int = 256
+
+
+@dataclass(frozen=True)
+class PlanningScene:
+    """The objects of the scene, in the order they were first added."""
+
+    objects: tuple[SceneObject, ...] = field(default=())
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        """The ids of the objects."""
+        return tuple(o.id for o in self.objects)
+
+    def get(self, object_id: str) -> SceneObject | None:
+        """Return the object with this id, or None."""
+        return next((o for o in self.objects if o.id == object_id), None)
+
+    def apply(self, changes: list[ObjectChange], replace: bool = False,
+              limits: SceneLimits = SceneLimits(), field_name: str = 'collision_objects'
+              ) -> PlanningScene:
+        """Return the scene after ``changes`` (all of them, or none: raises InvalidInputError).
+
+        ``replace`` removes every object first. The error's field names the change, e.g.
+        ``collision_objects[2].primitives[0].dimensions``.
+        """
+        objects = {} if replace else {o.id: o for o in self.objects}
+        for index, change in enumerate(changes):
+            where = f'{field_name}[{index}]'
+            _apply_one(objects, change, where)
+        primitives = sum(len(o.primitives) for o in objects.values())
+        if len(objects) > limits.max_objects:
+            raise InvalidInputError(field_name, f'the scene would hold {len(objects)} objects, '
+                                    f'more than node.max_collision_objects = '
+                                    f'{limits.max_objects}')
+        if primitives > limits.max_primitives:
+            raise InvalidInputError(field_name, f'the scene would hold {primitives} primitives, '
+                                    f'more than node.max_primitives = {limits.max_primitives}')
+        return PlanningScene(tuple(objects.values()))
+
+
+def _apply_one(objects: dict[str, SceneObject], change: ObjectChange, where: str) -> None:
+    """Apply one checked change to ``objects`` (id -> object) in place."""
+    obj = change.object
+    try:
+        operation = Operation(change.operation)
+    except ValueError:
+        raise InvalidInputError(f'{where}.operation', f'{change.operation} is not ADD (0), REMOVE '
+                                f'(1), APPEND (2) or MOVE (3)') from None
+    if operation is Operation.REMOVE:
+        if not obj.id:
+            objects.clear()
+        elif objects.pop(obj.id, None) is None:
+            raise InvalidInputError(f'{where}.id', f'no object {obj.id!r} to remove')
+        return
+    if not obj.id:
+        raise InvalidInputError(f'{where}.id', 'is empty (only REMOVE takes an empty id)')
+    check_pose(obj.pose, f'{where}.pose')
+    existing = objects.get(obj.id)
+    if operation is Operation.MOVE:
+        if existing is None:
+            raise InvalidInputError(f'{where}.id', f'no object {obj.id!r} to move')
+        if existing.attach_link or obj.attach_link:
+            raise InvalidInputError(f'{where}.attach_link', 'MOVE applies to world objects; '
+                                    'REMOVE an attached object and ADD it again')
+        objects[obj.id] = SceneObject(obj.id, obj.pose, existing.primitives)
+        return
+    if not obj.primitives:
+        raise InvalidInputError(f'{where}.primitives', 'the list is empty')
+    for i, primitive in enumerate(obj.primitives):
+        check_primitive(primitive, f'{where}.primitives[{i}]')
+    if operation is Operation.APPEND and existing is not None:
+        if existing.attach_link != obj.attach_link:
+            raise InvalidInputError(f'{where}.attach_link', f'{obj.attach_link!r} is not the '
+                                    f'attach_link of {obj.id!r} ({existing.attach_link!r})')
+        relative = np.linalg.inv(existing.pose.matrix()) @ obj.pose.matrix()
+        added = tuple(Primitive(p.shape, p.dimensions,
+                                Pose.from_matrix(relative @ p.pose.matrix()))
+                      for p in obj.primitives)
+        objects[obj.id] = SceneObject(obj.id, existing.pose, existing.primitives + added,
+                                      existing.attach_link, existing.touch_links)
+        return
+    objects[obj.id] = obj
+
+
+def check_pose(pose: Pose, where: str) -> None:
+    """Raise InvalidInputError unless the pose is finite with a unit quaternion."""
+    values = (*pose.position, *pose.orientation)
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidInputError(where, 'has a component that is not a finite number')
+    norm = math.sqrt(sum(v * v for v in pose.orientation))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise InvalidInputError(f'{where}.orientation', f'the quaternion has norm {norm:.6g}, '
+                                f'not 1')
+
+
+def check_primitive(primitive: Primitive, where: str) -> None:
+    """Raise InvalidInputError unless the shape is known with positive finite dimensions."""
+    names = SHAPE_DIMENSIONS.get(primitive.shape)
+    if names is None:
+        raise InvalidInputError(f'{where}.type', f'{primitive.shape!r} is not supported (box, '
+                                f'sphere and cylinder are)')
+    if len(primitive.dimensions) != len(names):
+        raise InvalidInputError(f'{where}.dimensions', f'a {primitive.shape} takes '
+                                f'{len(names)} ({", ".join(names)}), got '
+                                f'{len(primitive.dimensions)}')
+    for name, value in zip(names, primitive.dimensions):
+        if not (math.isfinite(value) and value > 0.0):
+            raise InvalidInputError(f'{where}.dimensions', f'{name} = {value!r} is not a '
+                                    f'positive finite number [m]')
+    check_pose(primitive.pose, f'{where}.pose')
