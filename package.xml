@@ -19,12 +19,14 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>shape_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-lxml</exec_depend>
   <!-- Not in rosdep for every platform: installed from PyPI (requirements.txt). -->
-  <!-- pin (Pinocchio), yourdfpy, toppra -->
+  <!-- pin (Pinocchio, with coal), yourdfpy, toppra, daqp -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

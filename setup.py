@@ -18,7 +18,7 @@ setup(
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
-        (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf')),
+        (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf') + glob('urdf/*.srdf')),
     ],
     # The IK's inner loop, compiled: see dq_planner/step_kernel.pyx. setuptools runs
     # Cython on a .pyx source at build time (not when colcon reads this file's metadata).

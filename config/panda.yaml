@@ -7,6 +7,8 @@
     # A relative path is tried against the working directory, then the dq_planner share
     # directory (where colcon installs urdf/).
     urdf_path: urdf/panda.urdf
+    # Self-collision pairs that never collide (disable_collisions), resolved like urdf_path.
+    srdf_path: urdf/panda.srdf
     base_link: panda_link0
     tip_link: panda_hand_tcp
     # Franka's published joint acceleration limits, base to tip [rad/s^2].

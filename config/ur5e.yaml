@@ -7,6 +7,8 @@
     # A relative path is tried against the working directory, then the dq_planner share
     # directory (where colcon installs urdf/).
     urdf_path: urdf/ur5e.urdf
+    # Self-collision pairs that never collide (disable_collisions), resolved like urdf_path.
+    srdf_path: urdf/ur5e.srdf
     base_link: base_link
     tip_link: tool0
     # UR does not publish joint acceleration limits; a conservative value used by the

@@ -36,11 +36,13 @@ import traceback
 from typing import Any
 
 from dq_planner.cartesian import CartesianResult, plan_cartesian_path
-from dq_planner.config import IkConfig, PlannerConfig, TimingConfig
+from dq_planner.collision import CollisionScene, RobotGeometry
+from dq_planner.config import CollisionConfig, IkConfig, PlannerConfig, TimingConfig
 from dq_planner.errors import DqPlannerError
 from dq_planner.ik import IkResult, solve_ik
-from dq_planner.planner import plan_to_pose, PlanResult
+from dq_planner.planner import Avoidance, plan_to_pose, PlanResult
 from dq_planner.robot import RobotChain
+from dq_planner.scene import PlanningScene
 from dq_planner.timing import time_parametrize, TimedTrajectory
 import numpy as np
 
@@ -69,6 +71,14 @@ class InternalError(DqPlannerError):
         super().__init__(f'internal error: {error!r}')
 
 
+@dataclass(frozen=True)
+class Obstacles:
+    """What a call keeps clear of: a planning scene and the collision settings."""
+
+    scene: PlanningScene
+    config: CollisionConfig
+
+
 @dataclass
 class TimedPlan:
     """A plan and, when it succeeded, its time parametrization."""
@@ -91,13 +101,15 @@ class CoreProcess:
     Thread-safe: concurrent callers are served one after the other, in lock order.
     """
 
-    def __init__(self, chain: RobotChain, name: str, plans: bool = True) -> None:
+    def __init__(self, chain: RobotChain, name: str, plans: bool = True,
+                 geometry: RobotGeometry | None = None) -> None:
         """Start a child serving ``chain``; :meth:`wait_ready` (or the first call) waits.
 
         ``plans`` False: the child serves only IK, and skips loading and warming up the
-        planning and timing code (a faster start).
+        planning and timing code (a faster start). ``geometry``: the robot's collision
+        geometry, which every call may check against a planning scene.
         """
-        self._robot = (chain, plans)
+        self._robot = (chain, plans, geometry)
         self.name = name
         self._calls = itertools.count(1)
         self._lock = threading.Lock()
@@ -108,26 +120,36 @@ class CoreProcess:
             self._launch()
 
     # -- the calls --------------------------------------------------------------------
-    def solve_ik(self, target: np.ndarray, seed: np.ndarray, config: IkConfig) -> IkResult:
-        """Return :func:`dq_planner.solve_ik` of the target (4x4, base frame)."""
-        return self._call('ik', (target, seed, config), config.timeout)
+    def solve_ik(self, target: np.ndarray, seed: np.ndarray, config: IkConfig,
+                 avoid: Obstacles | None = None) -> IkResult:
+        """Return :func:`dq_planner.solve_ik` of the target (4x4, base frame).
+
+        ``avoid``: reject solutions in collision with this scene.
+        """
+        return self._call('ik', (target, seed, config, avoid), config.timeout)
 
     def plan_to_pose(self, q_start: np.ndarray, goal: np.ndarray, config: PlannerConfig,
                      budget: float, timing: TimingConfig, accelerations: np.ndarray,
-                     should_stop: Callable[[], bool] | None = None) -> TimedPlan:
+                     should_stop: Callable[[], bool] | None = None,
+                     avoid: Obstacles | None = None) -> TimedPlan:
         """Plan to ``goal`` within ``budget`` [s]; time the path when planning succeeds.
 
         ``should_stop`` is polled by the calling thread; once it returns True the plan is
-        cancelled (status CANCELLED), as when the budget runs out.
+        cancelled (status CANCELLED), as when the budget runs out. ``avoid``: keep clear
+        of this scene.
         """
-        args = (q_start, goal, config, budget, timing, accelerations)
+        args = (q_start, goal, config, budget, timing, accelerations, avoid)
         return self._call('plan', args, budget, should_stop)
 
     def plan_cartesian_path(self, q_start: np.ndarray, waypoints: list[np.ndarray],
                             config: PlannerConfig, budget: float, timing: TimingConfig,
-                            accelerations: np.ndarray) -> TimedCartesianPath:
-        """Follow the waypoints within ``budget`` [s]; time whatever path was achieved."""
-        args = (q_start, waypoints, config, budget, timing, accelerations)
+                            accelerations: np.ndarray,
+                            avoid: Obstacles | None = None) -> TimedCartesianPath:
+        """Follow the waypoints within ``budget`` [s]; time whatever path was achieved.
+
+        ``avoid``: the path stops before its first collision with this scene.
+        """
+        args = (q_start, waypoints, config, budget, timing, accelerations, avoid)
         return self._call('cartesian', args, budget)
 
     def wait_ready(self) -> None:
@@ -254,10 +276,27 @@ class _Inbox:
         return self.cancelled
 
 
+class _Robot:
+    """The child's robot: its chain, and its collision geometry in the latest scene."""
+
+    def __init__(self, chain: RobotChain, geometry: RobotGeometry | None) -> None:
+        self.chain, self.geometry = chain, geometry
+        self._scene: tuple[PlanningScene, CollisionScene] | None = None
+
+    def avoidance(self, avoid: Obstacles | None) -> Avoidance | None:
+        """Return the avoidance for a call (the scene's geometry built once per scene)."""
+        if avoid is None or self.geometry is None:
+            return None
+        if self._scene is None or self._scene[0] != avoid.scene:
+            self._scene = avoid.scene, self.geometry.scene(avoid.scene)
+        return Avoidance(self._scene[1], avoid.config)
+
+
 def serve(connection: Connection) -> None:
     """Take the chain sent first, then serve calls until the socket closes or None comes."""
     try:
-        chain, plans = connection.recv()
+        chain, plans, geometry = connection.recv()
+        robot = _Robot(chain, geometry)
         _warm_up(chain, plans)
     except (EOFError, OSError):
         return
@@ -278,7 +317,7 @@ def serve(connection: Connection) -> None:
         inbox.current, function, args = message
         inbox.cancelled = False
         try:
-            answer = (True, _FUNCTIONS[function](chain, inbox.should_stop, *args))
+            answer = (True, _FUNCTIONS[function](robot, inbox.should_stop, *args))
         except DqPlannerError as error:
             answer = (False, error)
         except Exception as error:  # a bug: report it with its traceback, keep serving
@@ -295,15 +334,17 @@ def _or_after(stopped: Callable[[], bool], budget: float) -> Callable[[], bool]:
     return lambda: stopped() or time.monotonic() > deadline
 
 
-def _ik(chain: RobotChain, stopped: Callable[[], bool], target: np.ndarray, seed: np.ndarray,
-        config: IkConfig) -> IkResult:
-    return solve_ik(chain, target, seed, config=config)
+def _ik(robot: _Robot, stopped: Callable[[], bool], target: np.ndarray, seed: np.ndarray,
+        config: IkConfig, avoid: Obstacles | None) -> IkResult:
+    return solve_ik(robot.chain, target, seed, config=config, avoidance=robot.avoidance(avoid))
 
 
-def _plan(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
+def _plan(robot: _Robot, stopped: Callable[[], bool], q_start: np.ndarray,
           goal: np.ndarray, config: PlannerConfig, budget: float, timing: TimingConfig,
-          accelerations: np.ndarray) -> TimedPlan:
-    result = plan_to_pose(chain, q_start, goal, config, should_stop=_or_after(stopped, budget))
+          accelerations: np.ndarray, avoid: Obstacles | None) -> TimedPlan:
+    chain = robot.chain
+    result = plan_to_pose(chain, q_start, goal, config, should_stop=_or_after(stopped, budget),
+                          avoidance=robot.avoidance(avoid))
     trajectory = None
     if result.success:
         trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing,
@@ -311,11 +352,14 @@ def _plan(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
     return TimedPlan(result, trajectory)
 
 
-def _cartesian(chain: RobotChain, stopped: Callable[[], bool], q_start: np.ndarray,
+def _cartesian(robot: _Robot, stopped: Callable[[], bool], q_start: np.ndarray,
                waypoints: list[np.ndarray], config: PlannerConfig, budget: float,
-               timing: TimingConfig, accelerations: np.ndarray) -> TimedCartesianPath:
+               timing: TimingConfig, accelerations: np.ndarray,
+               avoid: Obstacles | None) -> TimedCartesianPath:
+    chain = robot.chain
     result = plan_cartesian_path(chain, q_start, waypoints, config,
-                                 should_stop=_or_after(stopped, budget))
+                                 should_stop=_or_after(stopped, budget),
+                                 avoidance=robot.avoidance(avoid))
     trajectory = None
     if len(result.plan.path) > 1:
         trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,

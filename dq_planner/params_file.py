@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from dq_planner.collision import RobotGeometry
 from dq_planner.config import TimingConfig
 from dq_planner.robot import load_chain, RobotChain
 from dq_planner.timing import acceleration_limits
@@ -33,3 +34,15 @@ def chain_from_params_file(params_file: Path) -> tuple[RobotChain, np.ndarray]:
     default = params.get('timing.default_acceleration_limit',
                          TimingConfig().default_acceleration_limit)
     return chain, acceleration_limits(chain.dof, params.get('acceleration_limits', []), default)
+
+
+def geometry_from_params_file(params_file: Path, chain: RobotChain) -> RobotGeometry:
+    """Return the collision geometry of a params file's robot, with its SRDF pairs."""
+    params = read_parameters(params_file)
+    srdf = ''
+    if params.get('srdf_path'):
+        path = Path(params['srdf_path'])
+        if not path.is_absolute():
+            path = Path(params_file).resolve().parents[1] / path
+        srdf = path.read_text(encoding='utf-8')
+    return RobotGeometry(chain, srdf_xml=srdf)

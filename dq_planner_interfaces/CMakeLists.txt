@@ -8,14 +8,19 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(sensor_msgs REQUIRED)
+find_package(shape_msgs REQUIRED)
+find_package(std_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/CollisionObject.msg"
   "msg/PlannerErrorCode.msg"
+  "srv/ApplyPlanningScene.srv"
+  "srv/GetPlanningScene.srv"
   "srv/ComputeIK.srv"
   "srv/PlanToPose.srv"
   "srv/PlanCartesianPath.srv"
-  DEPENDENCIES geometry_msgs nav_msgs sensor_msgs trajectory_msgs
+  DEPENDENCIES geometry_msgs nav_msgs sensor_msgs shape_msgs std_msgs trajectory_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -14,7 +14,9 @@ import time
 import uuid
 
 from dq_planner.ros import conversions as conv
-from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
+from dq_planner_interfaces.msg import CollisionObject
+from dq_planner_interfaces.srv import (ApplyPlanningScene, ComputeIK, GetPlanningScene,
+                                       PlanCartesianPath, PlanToPose)
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
@@ -23,9 +25,11 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 import yaml
 
 
@@ -116,10 +120,18 @@ class Client:
         node.create_subscription(PathMsg, 'planned_path', self.paths.append, 10)
         self.state_pub = node.create_publisher(JointState, 'joint_states', 10)
         self.goal_pub = node.create_publisher(PoseStamped, 'goal_pose', 10)
+        self.object_pub = node.create_publisher(CollisionObject, 'collision_object', 10)
+        self.markers: list[MarkerArray] = []
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        node.create_subscription(MarkerArray, 'scene_markers', self.markers.append, latched)
         self.services = {
             'compute_ik': node.create_client(ComputeIK, 'compute_ik'),
             'plan_to_pose': node.create_client(PlanToPose, 'plan_to_pose'),
             'plan_cartesian_path': node.create_client(PlanCartesianPath, 'plan_cartesian_path'),
+            'apply_planning_scene': node.create_client(ApplyPlanningScene,
+                                                       'apply_planning_scene'),
+            'get_planning_scene': node.create_client(GetPlanningScene, 'get_planning_scene'),
             'set_parameters': node.create_client(SetParameters, f'{node_name}/set_parameters'),
             'get_parameters': node.create_client(GetParameters, f'{node_name}/get_parameters'),
         }

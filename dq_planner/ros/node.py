@@ -10,7 +10,11 @@ Topics (relative names, so namespaces and remaps move them):
         robot_description nor the urdf_path parameter is set.
     joint_trajectory (trajectory_msgs/JointTrajectory, out): for joint_trajectory_controller.
     planned_path (nav_msgs/Path, out): the planned tip poses, for RViz.
-Services: compute_ik, plan_to_pose, plan_cartesian_path (dq_planner_interfaces).
+    collision_object (dq_planner_interfaces/CollisionObject, in): a scene change, as
+        apply_planning_scene takes it, for fire-and-forget clients (refusals are logged).
+    scene_markers (visualization_msgs/MarkerArray, out, transient local): the scene, for RViz.
+Services: compute_ik, plan_to_pose, plan_cartesian_path, apply_planning_scene,
+get_planning_scene (dq_planner_interfaces).
 
 This module is the wiring: parameters, publishers, subscriptions, services, and handlers
 that turn messages into calls of the request pipeline (:mod:`dq_planner.ros.pipeline`) and
@@ -33,8 +37,10 @@ from ament_index_python.packages import get_package_share_directory, PackageNotF
 from dq_planner.config import TimingConfig
 from dq_planner.core_process import CoreProcessError
 from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError
+from dq_planner.collision import RobotGeometry
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
+from dq_planner.ros import scene_messages
 from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.parameters import (declare_groups, declare_robot_parameters,
                                        describe_parameters, GROUPED_TYPES,
@@ -42,9 +48,11 @@ from dq_planner.ros.parameters import (declare_groups, declare_robot_parameters,
 from dq_planner.ros.pipeline import (CheckedPlan, failure_of, REQUEST_QUEUE, RequestError,
                                      RequestPipeline)
 from dq_planner.ros.robot_runtime import RobotRuntime
+from dq_planner.scene import PlanningScene, SceneLimits
 from dq_planner.timing import acceleration_limits
-from dq_planner_interfaces.msg import PlannerErrorCode
-from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
+from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
+from dq_planner_interfaces.srv import (ApplyPlanningScene, ComputeIK, GetPlanningScene,
+                                       PlanCartesianPath, PlanToPose)
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
@@ -59,6 +67,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 
 NODE_NAME = 'dq_planner'
@@ -108,6 +117,7 @@ class PlannerNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._lock = threading.Lock()
         self._runtime: RobotRuntime | None = None
+        self._scene = PlanningScene()
         self._pending_goal: PoseStamped | None = None
         self._goal_serial = 0
         self._goal_event = threading.Event()
@@ -122,13 +132,20 @@ class PlannerNode(Node):
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory',
                                                      QUEUE_DEPTH)
         self._path_pub = self.create_publisher(PathMsg, 'planned_path', QUEUE_DEPTH)
+        self._markers_pub = self.create_publisher(MarkerArray, 'scene_markers', QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=ReliabilityPolicy.RELIABLE))
+        self.create_subscription(CollisionObject, 'collision_object', self._on_collision_object,
+                                 QUEUE_DEPTH, callback_group=MutuallyExclusiveCallbackGroup())
         # A robot named by parameters is loaded (core processes ready) before the services
         # appear, so that a client seeing them is served at once; a robot awaited on the
         # topic is not, and the services answer ROBOT_NOT_READY until it comes.
         self._load_robot()
         services = ((ComputeIK, 'compute_ik', self._on_compute_ik),
                     (PlanToPose, 'plan_to_pose', self._on_plan_to_pose),
-                    (PlanCartesianPath, 'plan_cartesian_path', self._on_plan_cartesian_path))
+                    (PlanCartesianPath, 'plan_cartesian_path', self._on_plan_cartesian_path),
+                    (ApplyPlanningScene, 'apply_planning_scene', self._on_apply_planning_scene),
+                    (GetPlanningScene, 'get_planning_scene', self._on_get_planning_scene))
         services_group = ReentrantCallbackGroup()  # requests wait in the pipeline's queues
         for kind, name, handler in services:
             self.create_service(kind, name, handler, qos_profile=_request_qos(),
@@ -200,7 +217,7 @@ class PlannerNode(Node):
         if description.strip():
             self._set_robot(description, 'the robot_description parameter', base, tip, fatal=True)
         elif path:
-            file = _resolve_urdf_path(path)
+            file = _resolve_path('urdf_path', path)
             self._set_robot(file.read_text(encoding='utf-8'), str(file), base, tip, fatal=True)
         else:
             qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -224,7 +241,8 @@ class PlannerNode(Node):
                 raise DqPlannerError('the robot description is empty')
             chain = RobotChain(urdf, base, tip)
             accelerations = self._read_acceleration_limits(chain.dof, self._settings.timing)
-            runtime = RobotRuntime(chain, accelerations)
+            geometry = RobotGeometry(chain, self._settings.collision, self._srdf())
+            runtime = RobotRuntime(chain, accelerations, geometry)
         except StartupError as error:
             if fatal:
                 raise
@@ -244,15 +262,25 @@ class PlannerNode(Node):
         with self._lock:
             self._runtime = runtime
         self.get_logger().info(f'robot loaded from {source}: {chain.dof} joints '
-                               f'({", ".join(chain.joint_names)}), {base} -> {tip}')
+                               f'({", ".join(chain.joint_names)}), {base} -> {tip}; '
+                               f'{len(geometry.names)} collision bodies, '
+                               f'{len(geometry.self_pairs)} self-collision pairs checked')
 
-    def _robot(self) -> tuple[RobotRuntime, Settings]:
-        """Return the robot runtime and the settings of the moment."""
+    def _srdf(self) -> str:
+        """Return the SRDF of robot_description_semantic or srdf_path ('' for none)."""
+        semantic = self.get_parameter('robot_description_semantic').value
+        if semantic.strip():
+            return semantic
+        path = self.get_parameter('srdf_path').value
+        return _resolve_path('srdf_path', path).read_text(encoding='utf-8') if path else ''
+
+    def _robot(self) -> tuple[RobotRuntime, Settings, PlanningScene]:
+        """Return the robot runtime, the settings and the planning scene of the moment."""
         with self._lock:
             if self._runtime is None:
                 raise RequestError(PlannerErrorCode.ROBOT_NOT_READY,
                                    'no robot model yet: waiting for robot_description')
-            return self._runtime, self._settings
+            return self._runtime, self._settings, self._scene
 
     # -- goal_pose --------------------------------------------------------------------
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -272,11 +300,11 @@ class PlannerNode(Node):
             if goal is None:
                 continue
             try:
-                runtime, settings = self._robot()
+                runtime, settings, scene = self._robot()
                 plan, _ = self._pipeline.plan_to_pose(
-                    runtime, settings, 'goal', goal, None, 0.0, 0.0, 0.0,
+                    runtime, settings, scene, 'goal', goal, None, 0.0, 0.0, 0.0,
                     lambda: self._goal_serial != serial or self._stopping.is_set())
-                if self._publish(runtime.chain, plan):
+                if self._publish(runtime, plan):
                     duration = conv.duration_to_seconds(plan.trajectory.points[-1].time_from_start)
                     self.get_logger().info(f'goal_pose: published {len(plan.trajectory.points)}'
                                            f' points over {duration:.2f} s; '
@@ -289,12 +317,12 @@ class PlannerNode(Node):
                 _, message = self._failure('goal_pose', error)
                 self.get_logger().error(f'goal_pose not executed: {message}')
 
-    def _publish(self, chain: RobotChain, plan: CheckedPlan) -> bool:
+    def _publish(self, runtime: RobotRuntime, plan: CheckedPlan) -> bool:
         """Publish a plan for execution; the contract check runs again right before."""
         if len(plan.trajectory.points) < 2:
             self.get_logger().info('already at the goal: nothing to execute')
             return False
-        self._pipeline.check(chain, plan)
+        self._pipeline.check(runtime, plan)
         self._trajectory_pub.publish(plan.trajectory)
         self._path_pub.publish(plan.path)
         return True
@@ -303,29 +331,32 @@ class PlannerNode(Node):
     @_served('compute_ik')
     def _on_compute_ik(self, request: ComputeIK.Request,
                        response: ComputeIK.Response) -> ComputeIK.Response:
-        runtime, settings = self._robot()
-        result, note = self._pipeline.solve_ik(runtime, settings, request)
+        runtime, settings, scene = self._robot()
+        result, note = self._pipeline.solve_ik(runtime, settings, scene, request)
         response.solution = conv.joint_state(runtime.chain.joint_names, result.q)
         response.solution.header.stamp = self.get_clock().now().to_msg()
         response.position_error = result.position_error
         response.orientation_error = result.orientation_error
         response.iterations = int(result.iterations)
         response.success = result.success
-        response.error_code.val = (PlannerErrorCode.SUCCESS if result.success
-                                   else PlannerErrorCode.NO_IK_SOLUTION)
+        response.error_code.val = (
+            PlannerErrorCode.SUCCESS if result.success
+            else PlannerErrorCode.GOAL_IN_COLLISION if result.contact is not None
+            else PlannerErrorCode.NO_IK_SOLUTION)
         response.message = result.message + note
         return response
 
     @_served('plan_to_pose')
     def _on_plan_to_pose(self, request: PlanToPose.Request,
                          response: PlanToPose.Response) -> PlanToPose.Response:
-        runtime, settings = self._robot()
+        runtime, settings, scene = self._robot()
         plan, note = self._pipeline.plan_to_pose(
-            runtime, settings, 'plan', request.goal, request.start_state, request.timeout,
+            runtime, settings, scene, 'plan', request.goal, request.start_state, request.timeout,
             request.velocity_scaling, request.acceleration_scaling, lambda: False)
         if request.execute:
-            self._publish(runtime.chain, plan)
+            self._publish(runtime, plan)
         response.trajectory, response.planned_path = plan.trajectory, plan.path
+        response.screw_deviation = plan.result.screw_deviation
         response.position_error = plan.result.position_error
         response.orientation_error = plan.result.orientation_error
         response.success = True
@@ -337,20 +368,72 @@ class PlannerNode(Node):
     def _on_plan_cartesian_path(
             self, request: PlanCartesianPath.Request,
             response: PlanCartesianPath.Response) -> PlanCartesianPath.Response:
-        runtime, settings = self._robot()
-        result, plan, note = self._pipeline.plan_cartesian_path(runtime, settings, request)
+        runtime, settings, scene = self._robot()
+        result, plan, note = self._pipeline.plan_cartesian_path(runtime, settings, scene,
+                                                                request)
         response.fraction = result.fraction
         response.max_position_deviation = result.max_position_deviation
         response.max_orientation_deviation = result.max_orientation_deviation
         if plan is not None:
             response.trajectory, response.planned_path = plan.trajectory, plan.path
             if request.execute and result.fraction > 0.0:
-                self._publish(runtime.chain, plan)
+                self._publish(runtime, plan)
         response.success = result.fraction >= 1.0
         response.error_code.val = (PlannerErrorCode.SUCCESS if response.success
                                    else PlannerErrorCode.PARTIAL_PATH)
         response.message = result.message + note
         return response
+
+    # -- planning scene -----------------------------------------------------------------
+    @_served('apply_planning_scene')
+    def _on_apply_planning_scene(
+            self, request: ApplyPlanningScene.Request,
+            response: ApplyPlanningScene.Response) -> ApplyPlanningScene.Response:
+        try:
+            self._apply_scene(request.collision_objects, request.replace, 'collision_objects')
+        finally:
+            response.object_ids = list(self._scene.ids)
+        response.success = True
+        response.error_code.val = PlannerErrorCode.SUCCESS
+        response.message = f'the scene holds {len(response.object_ids)} objects'
+        return response
+
+    def _on_get_planning_scene(
+            self, request: GetPlanningScene.Request,
+            response: GetPlanningScene.Response) -> GetPlanningScene.Response:
+        with self._lock:
+            scene, runtime = self._scene, self._runtime
+        if runtime is not None:
+            response.collision_objects = scene_messages.messages_of_scene(
+                scene, runtime.chain.base_link)
+        return response
+
+    def _on_collision_object(self, msg: CollisionObject) -> None:
+        try:
+            self._apply_scene([msg], False, 'collision_object')
+        except Exception as error:
+            _, message = self._failure('collision_object', error)
+            self.get_logger().warning(f'collision_object refused: {message}')
+
+    def _apply_scene(self, messages: list[CollisionObject], replace: bool, field: str) -> None:
+        """Apply scene changes all or nothing, then publish the markers; raises when refused."""
+        runtime, settings, _ = self._robot()
+        chain = runtime.chain
+        changes = scene_messages.changes_of_messages(
+            chain, messages, field,
+            lambda c, stamped, where: self._pipeline.pose_in_base(c, stamped, f'{where}.header',
+                                                                  None, 'joint_states'),
+            lambda link, where: self._pipeline.link_pose_now(chain, link, where))
+        node = settings.node
+        limits = SceneLimits(node.max_collision_objects, node.max_primitives)
+        stamp = self.get_clock().now().to_msg()
+        with self._lock:
+            scene = self._scene.apply(changes, replace, limits, field)
+            markers = scene_messages.scene_markers(scene, chain.base_link, stamp)
+            self._scene = scene
+        self._markers_pub.publish(markers)
+        self.get_logger().info(f'planning scene: {len(scene.objects)} objects '
+                               f'({", ".join(scene.ids) or "none"})')
 
     def _failure(self, name: str, error: Exception) -> tuple[int, str]:
         """Return (error code, message) of a failure; log it when it is not the client's."""
@@ -384,7 +467,7 @@ def _request_qos() -> QoSProfile:
     return QoSProfile(depth=MIDDLEWARE_REQUEST_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def _resolve_urdf_path(path: str) -> Path:
+def _resolve_path(parameter: str, path: str) -> Path:
     candidates = [Path(path)]
     if not Path(path).is_absolute():
         try:
@@ -394,7 +477,7 @@ def _resolve_urdf_path(path: str) -> Path:
     for candidate in candidates:
         if candidate.is_file():
             return candidate
-    raise StartupError(f'urdf_path: file not found: {path} (tried '
+    raise StartupError(f'{parameter}: file not found: {path} (tried '
                        f'{", ".join(str(c) for c in candidates)})')
 
 

@@ -16,8 +16,8 @@ import dataclasses
 from dataclasses import dataclass
 import difflib
 
-from dq_planner.config import (check_setting, describe, IkConfig, NodeConfig, PlannerConfig,
-                               TimingConfig)
+from dq_planner.config import (check_setting, CollisionConfig, describe, IkConfig, NodeConfig,
+                               PlannerConfig, TimingConfig)
 from dq_planner.errors import ConfigError
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterValueException
@@ -30,6 +30,7 @@ GROUPS: dict[str, type] = {
     'planner': PlannerConfig,
     'ik': IkConfig,
     'timing': TimingConfig,
+    'collision': CollisionConfig,
     'node': NodeConfig,
 }
 
@@ -46,6 +47,9 @@ ROBOT_PARAMETERS = (
      'the dq_planner share directory'),
     ('base_link', 'the chain base; poses and the trajectory are in its frame'),
     ('tip_link', 'the chain tip (the end effector or TCP)'),
+    ('robot_description_semantic', 'the SRDF XML: its disable_collisions pairs are not '
+     'checked for self-collision'),
+    ('srdf_path', 'an SRDF file, resolved like urdf_path (robot_description_semantic wins)'),
 )
 
 
@@ -123,6 +127,7 @@ class Settings:
     planner: PlannerConfig
     ik: IkConfig
     timing: TimingConfig
+    collision: CollisionConfig
     node: NodeConfig
 
 

@@ -18,8 +18,9 @@ import traceback
 
 from dq_planner.cartesian import CartesianResult
 from dq_planner.config import TimingConfig
-from dq_planner.core_process import InternalError
-from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError, JointLimitError
+from dq_planner.core_process import InternalError, Obstacles
+from dq_planner.errors import (ConfigError, DqPlannerError, GoalInCollisionError,
+                               InvalidInputError, JointLimitError, StartStateInCollisionError)
 from dq_planner.ik import IkResult
 from dq_planner.planner import PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
@@ -28,6 +29,7 @@ from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.parameters import Settings
 from dq_planner.ros.request_queue import QueueFullError, RequestQueue
 from dq_planner.ros.robot_runtime import CORE_OF_ROLE, RobotRuntime
+from dq_planner.scene import PlanningScene
 from dq_planner.timing import TimedTrajectory, TimingError
 from dq_planner.trajectory_contract import check_trajectory, Limits, UnsafeTrajectoryError
 from dq_planner_interfaces.msg import PlannerErrorCode
@@ -59,7 +61,9 @@ class CheckedPlan:
     result: PlanResult
     trajectory: JointTrajectory
     path: PathMsg
-    limits: Limits  # what it was checked against, and is checked against again to publish
+    # What it was checked against, and is checked against again to publish.
+    limits: Limits
+    scene: PlanningScene
 
 
 class RequestPipeline:
@@ -76,19 +80,20 @@ class RequestPipeline:
         return {name: queue.dropped for name, queue in self._queues.items() if queue.dropped}
 
     # -- the services -----------------------------------------------------------------
-    def plan_to_pose(self, runtime: RobotRuntime, settings: Settings, role: str,
-                     goal: PoseStamped, start: JointState | None, timeout: float,
+    def plan_to_pose(self, runtime: RobotRuntime, settings: Settings, scene: PlanningScene,
+                     role: str, goal: PoseStamped, start: JointState | None, timeout: float,
                      velocity: float, acceleration: float,
                      superseded: Callable[[], bool]) -> tuple[CheckedPlan, str]:
-        """Return a checked plan to ``goal`` and a note for the response (caps applied)."""
+        """Return a checked plan to ``goal`` clear of ``scene``, and a note for the response."""
         chain, core = runtime.chain, runtime.core(role)
         timing = self._timing(settings, velocity, acceleration)
         q0 = self._start_state(chain, settings, start, 'start_state')
-        target = self._pose_in_base(chain, goal, 'goal', start, 'start_state')
+        target = self.pose_in_base(chain, goal, 'goal', start, 'start_state')
         budget, note = self._budget(settings, timeout, settings.node.planning_timeout)
         with self._turn(role):
             planned = core.plan_to_pose(q0, target, settings.planner, budget, timing,
-                                        runtime.accelerations, superseded)
+                                        runtime.accelerations, superseded,
+                                        Obstacles(scene, settings.collision))
         result = planned.result
         if result.status is PlanStatus.CANCELLED:
             if superseded():
@@ -98,12 +103,15 @@ class RequestPipeline:
                                f'{result.message}')
         if not result.success:
             raise RequestError(PlannerErrorCode.PLANNING_FAILED, result.message)
-        return self._checked_plan(runtime, settings, timing, result, planned.trajectory), note
+        return self._checked_plan(runtime, settings, scene, timing, result,
+                                  planned.trajectory), note
 
     def plan_cartesian_path(self, runtime: RobotRuntime, settings: Settings,
-                            request: PlanCartesianPath.Request
+                            scene: PlanningScene, request: PlanCartesianPath.Request
                             ) -> tuple[CartesianResult, CheckedPlan | None, str]:
-        """Return the followed part of the path, its checked plan (if any) and a note."""
+        """Return the followed part of the path (it stops before a collision with ``scene``),
+        its checked plan (if any) and a note.
+        """
         chain, node = runtime.chain, settings.node
         if not request.waypoints:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST, 'waypoints: the list is empty')
@@ -113,7 +121,7 @@ class RequestPipeline:
                                f'node.max_waypoints = {node.max_waypoints}')
         timing = self._timing(settings, request.velocity_scaling, request.acceleration_scaling)
         q0 = self._start_state(chain, settings, request.start_state, 'start_state')
-        poses = [self._pose_in_base(chain, w, f'waypoints[{i}]', request.start_state,
+        poses = [self.pose_in_base(chain, w, f'waypoints[{i}]', request.start_state,
                                     'start_state') for i, w in enumerate(request.waypoints)]
         length = _path_length(chain.forward_kinematics(q0), poses)
         if length > node.max_path_length:
@@ -129,18 +137,23 @@ class RequestPipeline:
         budget, note = self._budget(settings, request.timeout, node.planning_timeout)
         with self._turn('cartesian'):
             planned = runtime.core('cartesian').plan_cartesian_path(
-                q0, poses, planner, budget, timing, runtime.accelerations)
+                q0, poses, planner, budget, timing, runtime.accelerations,
+                Obstacles(scene, settings.collision))
         plan = None
         if planned.trajectory is not None:
-            plan = self._checked_plan(runtime, settings, timing, planned.result.plan,
+            plan = self._checked_plan(runtime, settings, scene, timing, planned.result.plan,
                                       planned.trajectory)
         return planned.result, plan, note
 
-    def solve_ik(self, runtime: RobotRuntime, settings: Settings,
+    def solve_ik(self, runtime: RobotRuntime, settings: Settings, scene: PlanningScene,
                  request: ComputeIK.Request) -> tuple[IkResult, str]:
-        """Return the IK answer and a note for the response (caps applied)."""
+        """Return the IK answer and a note for the response (caps applied).
+
+        With ``request.avoid_collisions``, solutions in collision with ``scene`` or the
+        robot itself are rejected (``result.contact`` names the pair when all were).
+        """
         chain = runtime.chain
-        target = self._pose_in_base(chain, request.target, 'target', request.seed, 'seed')
+        target = self.pose_in_base(chain, request.target, 'target', request.seed, 'seed')
         if request.seed.name:
             seed = self._start_state(chain, settings, request.seed, 'seed')
         else:
@@ -158,17 +171,24 @@ class RequestPipeline:
                 if value > cap:
                     note += f' (requested {name} {value:.3g} capped to node.max_{name} {cap:.3g})'
         with self._turn('ik'):
-            result = runtime.core('ik').solve_ik(target, seed, replace(settings.ik, **overrides))
+            avoid = Obstacles(scene, settings.collision) if request.avoid_collisions else None
+            result = runtime.core('ik').solve_ik(target, seed, replace(settings.ik, **overrides),
+                                                 avoid)
         return result, note
 
-    def check(self, chain: RobotChain, plan: CheckedPlan) -> None:
-        """Raise UNSAFE_TRAJECTORY unless the message itself meets the trajectory contract."""
+    def check(self, runtime: RobotRuntime, plan: CheckedPlan) -> None:
+        """Raise UNSAFE_TRAJECTORY unless the message itself meets the trajectory contract.
+
+        Collisions included: against the scene the plan was made in.
+        """
         msg = plan.trajectory
+        chain = runtime.chain
         try:
             if tuple(msg.joint_names) != chain.joint_names:
                 raise UnsafeTrajectoryError(f'joint_names {list(msg.joint_names)} are not the '
                                             f'chain joints {list(chain.joint_names)}')
-            check_trajectory(chain.joint_names, *conv.trajectory_arrays(msg), plan.limits)
+            check_trajectory(chain.joint_names, *conv.trajectory_arrays(msg), plan.limits,
+                             runtime.collision_scene(plan.scene))
         except UnsafeTrajectoryError as error:
             self._log.error(str(error))
             raise RequestError(PlannerErrorCode.UNSAFE_TRAJECTORY, str(error)) from None
@@ -216,7 +236,7 @@ class RequestPipeline:
         except (InvalidInputError, JointLimitError) as error:
             raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
 
-    def _pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str,
+    def pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str,
                       state: JointState | None, state_field: str) -> np.ndarray:
         """Return a PoseStamped as a 4x4 pose in the base frame.
 
@@ -251,6 +271,19 @@ class RequestPipeline:
                                f'or a start state, or give the pose in {chain.base_link!r}')
         return chain.link_pose(frame, positions) @ pose
 
+    def link_pose_now(self, chain: RobotChain, link: str, field: str) -> np.ndarray:
+        """Return a link's 4x4 pose in the base frame at the latest joint state.
+
+        Refused with INVALID_START_STATE when a joint it moves with has no state.
+        """
+        positions, _ = self._joint_states.positions()
+        missing = [name for name in chain.joints_to_link(link) if name not in positions]
+        if missing:
+            raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                               f'{field}: {link!r} moves with joints of which no state is known '
+                               f'({", ".join(missing)}): send joint_states first')
+        return chain.link_pose(link, positions)
+
     @contextmanager
     def _turn(self, role: str) -> Iterator[None]:
         """Hold the turn of ``role``'s core process; a full queue drops the request.
@@ -269,8 +302,9 @@ class RequestPipeline:
                                f'busy: {error} (the most is {queue.capacity}); request dropped '
                                f'({queue.dropped} since start), try again later') from None
 
-    def _checked_plan(self, runtime: RobotRuntime, settings: Settings, timing: TimingConfig,
-                      result: PlanResult, trajectory: TimedTrajectory) -> CheckedPlan:
+    def _checked_plan(self, runtime: RobotRuntime, settings: Settings, scene: PlanningScene,
+                      timing: TimingConfig, result: PlanResult,
+                      trajectory: TimedTrajectory) -> CheckedPlan:
         """Return the plan's messages once its size and its message pass the contract check."""
         chain = runtime.chain
         cap = settings.node.max_trajectory_points
@@ -283,8 +317,8 @@ class RequestPipeline:
                         settings.node.max_joint_jump)
         plan = CheckedPlan(result, conv.trajectory_message(chain.joint_names, trajectory),
                            conv.path_message(result.poses, chain.base_link, self._stamp()),
-                           limits)
-        self.check(chain, plan)
+                           limits, scene)
+        self.check(runtime, plan)
         return plan
 
 
@@ -297,6 +331,10 @@ def failure_of(error: Exception) -> tuple[int, str, str | None]:
     """
     if isinstance(error, RequestError):
         return error.code, error.message, None
+    if isinstance(error, StartStateInCollisionError):
+        return PlannerErrorCode.START_STATE_IN_COLLISION, str(error), None
+    if isinstance(error, GoalInCollisionError):
+        return PlannerErrorCode.GOAL_IN_COLLISION, str(error), None
     if isinstance(error, (InvalidInputError, ConfigError)):
         return PlannerErrorCode.INVALID_REQUEST, str(error), None
     if isinstance(error, UnsafeTrajectoryError):

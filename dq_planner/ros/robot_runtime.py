@@ -1,6 +1,6 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The loaded robot: its chain, acceleration limits and core processes.
+"""The loaded robot: its chain, collision geometry, acceleration limits and core processes.
 
 The core runs in child processes (:mod:`dq_planner.core_process`): one plans goal_pose,
 one serves compute_ik, one serves plan_to_pose and plan_cartesian_path, so that planning
@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import threading
 
+from dq_planner.collision import CollisionScene, RobotGeometry
 from dq_planner.core_process import CoreProcess, CoreProcessError
 from dq_planner.robot import RobotChain
+from dq_planner.scene import PlanningScene
 import numpy as np
 
 
@@ -25,15 +27,16 @@ CORE_OF_ROLE = {'goal': 'goal', 'ik': 'ik', 'plan': 'plan', 'cartesian': 'plan'}
 class RobotRuntime:
     """A robot with its core processes running; fixed once built."""
 
-    def __init__(self, chain: RobotChain, accelerations: np.ndarray) -> None:
+    def __init__(self, chain: RobotChain, accelerations: np.ndarray,
+                 geometry: RobotGeometry) -> None:
         """Start the core processes and wait until they are ready.
 
         Raises CoreProcessError (every child stopped again) when one cannot start.
         ``accelerations`` are the per-joint acceleration limits [rad/s^2 or m/s^2].
         """
-        self._chain, self.accelerations = chain, accelerations
+        self._chain, self.accelerations, self.geometry = chain, accelerations, geometry
         self._local = threading.local()
-        cores = {name: CoreProcess(chain, name, plans=name != 'ik')
+        cores = {name: CoreProcess(chain, name, plans=name != 'ik', geometry=geometry)
                  for name in set(CORE_OF_ROLE.values())}
         try:
             for core in cores.values():
@@ -51,6 +54,13 @@ class RobotRuntime:
         if local is None:
             local = self._local.chain = self._chain.clone()
         return local
+
+    def collision_scene(self, scene: PlanningScene) -> CollisionScene:
+        """Return this thread's collision queries in ``scene`` (rebuilt when it changes)."""
+        cached = getattr(self._local, 'scene', None)
+        if cached is None or cached[0] != scene:
+            cached = self._local.scene = scene, self.geometry.scene(scene)
+        return cached[1]
 
     def core(self, role: str) -> CoreProcess:
         """Return the core process serving ``role`` (goal, ik, plan or cartesian)."""

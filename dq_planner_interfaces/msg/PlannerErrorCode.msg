@@ -21,5 +21,9 @@ int32 ROBOT_NOT_READY = -7
 int32 PARTIAL_PATH = -8
 # The request was superseded by a newer one or the node is shutting down.
 int32 PREEMPTED = -7000
+# The start state is closer to a collision than collision.safety_distance (MoveIt's value).
+int32 START_STATE_IN_COLLISION = -10
+# Every IK solution found for the goal is in collision (MoveIt's value).
+int32 GOAL_IN_COLLISION = -12
 # The service's request queue was full: the request was dropped (and logged); try later.
 int32 BUSY = -9

@@ -1,0 +1,90 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The tests' own collision model: coal shapes from the URDF, placed by yourdfpy's FK.
+
+Independent of dq_planner's geometry (Pinocchio's GeometryModel, its reduction, pairs and
+padding): the URDF's ``<collision>`` elements are read here with yourdfpy and lxml
+(a cylinder named in ``<collision_checking><capsule>`` is a capsule, as the URDF says),
+every link is placed by yourdfpy's forward kinematics, and each clearance is one
+``coal.distance`` between two shapes the test built.
+"""
+
+from __future__ import annotations
+
+import coal
+from lxml import etree
+import numpy as np
+import yourdfpy
+
+
+def _transform(matrix: np.ndarray) -> coal.Transform3s:
+    return coal.Transform3s(np.asarray(matrix[:3, :3]), np.asarray(matrix[:3, 3]))
+
+
+class ArmGeometry:
+    """The arm's collision shapes by link, placed at joint positions by yourdfpy."""
+
+    def __init__(self, urdf_path, base_link: str) -> None:
+        """Read the URDF's collision shapes (boxes, spheres, cylinders, capsules)."""
+        self.robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False,
+                                        build_collision_scene_graph=False)
+        self.base_link = base_link
+        root = etree.parse(str(urdf_path)).getroot()
+        capsules = {c.get('name') for c in root.iterfind('link/collision_checking/capsule')}
+        self.shapes = []  # (link, shape, 4x4 origin in the link frame)
+        for link in self.robot.robot.links:
+            for collision in link.collisions:
+                geometry = collision.geometry
+                origin = np.eye(4) if collision.origin is None else collision.origin
+                if geometry.box is not None:
+                    shape = coal.Box(*geometry.box.size)
+                elif geometry.sphere is not None:
+                    shape = coal.Sphere(geometry.sphere.radius)
+                elif geometry.cylinder is not None:
+                    kind = coal.Capsule if collision.name in capsules else coal.Cylinder
+                    shape = kind(geometry.cylinder.radius, geometry.cylinder.length)
+                else:
+                    raise AssertionError(f'{link.name}: only primitives are modelled here')
+                self.shapes.append((link.name, shape, origin))
+
+    def placed(self, joint_names, q) -> list[tuple[str, coal.CollisionGeometry, np.ndarray]]:
+        """Return (link, shape, 4x4 pose in the base frame) of every shape at q."""
+        cfg = dict(zip(joint_names, q))
+        self.robot.update_cfg({n: cfg.get(n, 0.0) for n in self.robot.actuated_joint_names})
+        return [(link, shape, np.array(self.robot.get_transform(link, self.base_link)) @ origin)
+                for link, shape, origin in self.shapes]
+
+    def clearance(self, joint_names, q, obstacles) -> float:
+        """Return the smallest distance [m] of any robot shape to any obstacle at q.
+
+        ``obstacles``: (coal shape, 4x4 pose in the base frame) pairs.
+        """
+        request, best = coal.DistanceRequest(), np.inf
+        for _, shape, pose in self.placed(joint_names, q):
+            for obstacle, where in obstacles:
+                result = coal.DistanceResult()
+                coal.distance(shape, _transform(pose), obstacle, _transform(where), request,
+                              result)
+                best = min(best, result.min_distance)
+        return best
+
+    def self_clearance(self, joint_names, q, pairs) -> float:
+        """Return the smallest distance [m] between the shapes of the link pairs at q."""
+        placed = self.placed(joint_names, q)
+        request, best = coal.DistanceRequest(), np.inf
+        for a, b in pairs:
+            for link_a, shape_a, pose_a in placed:
+                for link_b, shape_b, pose_b in placed:
+                    if (link_a, link_b) == (a, b):
+                        result = coal.DistanceResult()
+                        coal.distance(shape_a, _transform(pose_a), shape_b, _transform(pose_b),
+                                      request, result)
+                        best = min(best, result.min_distance)
+        return best
+
+
+def box(size, position) -> tuple[coal.Box, np.ndarray]:
+    """Return an obstacle box of full side lengths ``size`` centred at ``position`` (base)."""
+    pose = np.eye(4)
+    pose[:3, 3] = position
+    return coal.Box(*size), pose

@@ -1,0 +1,234 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Collision avoidance through the node over real DDS, judged by the tests' own coal model.
+
+Each clearance asserted here is computed by :mod:`scene_geometry` from the URDF and
+yourdfpy's FK, along the trajectory as joint_trajectory_controller replays it.
+"""
+
+import math
+import time
+
+from conftest import URDF_DIR
+from controller_replay import replay
+from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
+from dq_planner_interfaces.srv import (ApplyPlanningScene, GetPlanningScene, PlanCartesianPath,
+                                       PlanToPose)
+from geometry_msgs.msg import Pose
+import numpy as np
+import pytest
+from ros_harness import stamped
+from scene_geometry import ArmGeometry, box
+from shape_msgs.msg import SolidPrimitive
+from test_node import (assert_controller_contract, ik_request, PANDA_HOME, PANDA_JOINTS,
+                       tcp_pose)
+from visualization_msgs.msg import Marker
+
+
+# The box of these tests: across the straight path of the TCP from home to 40 cm along +y.
+BOX_SIZE = (0.1, 0.05, 0.1)
+GOAL_OFFSET = np.array([0.0, 0.4, 0.0])
+BOX_OFFSET = np.array([0.0, 0.2, 0.03])
+
+
+@pytest.fixture(scope='module')
+def arm():
+    """The tests' own model of the shipped Panda's collision geometry."""
+    return ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+
+
+@pytest.fixture
+def panda(shipped_panda):
+    """The shared Panda node's client, its scene emptied before and after the test."""
+    clear(shipped_panda)
+    yield shipped_panda
+    clear(shipped_panda)
+
+
+def clear(client):
+    response = client.call('apply_planning_scene', ApplyPlanningScene.Request(replace=True))
+    assert response.success and list(response.object_ids) == [], response.message
+
+
+def box_object(object_id, size, position, frame='panda_link0', **fields):
+    """A CollisionObject holding one box of full side lengths ``size`` at ``position``."""
+    obj = CollisionObject(id=object_id, primitives=[SolidPrimitive(
+        type=SolidPrimitive.BOX, dimensions=list(size))], primitive_poses=[Pose()], **fields)
+    obj.header.frame_id = frame
+    obj.pose.position.x, obj.pose.position.y, obj.pose.position.z = (float(v) for v in position)
+    obj.pose.orientation.w = 1.0
+    return obj
+
+
+def apply(client, *objects, replace=False):
+    return client.call('apply_planning_scene', ApplyPlanningScene.Request(
+        collision_objects=list(objects), replace=replace))
+
+
+def replayed_clearance(arm, msg, obstacles):
+    """Smallest clearance [m] along the trajectory as the controller interpolates it."""
+    run = replay(msg, samples_per_segment=8)
+    return min(arm.clearance(PANDA_JOINTS, q, obstacles) for q in run.q)
+
+
+def home_tcp():
+    return tcp_pose(PANDA_HOME)
+
+
+def test_a_goal_behind_a_box_is_reached_around_it(panda, arm):
+    start = home_tcp()
+    centre = start[:3, 3] + BOX_OFFSET
+    response = apply(panda, box_object('shelf', BOX_SIZE, centre))
+    assert response.success and list(response.object_ids) == ['shelf'], response.message
+    obstacle = [box(BOX_SIZE, centre)]
+    goal = start.copy()
+    goal[:3, 3] += GOAL_OFFSET
+    # The straight screw of the TCP runs through the box: the test's own geometry says so.
+    assert any(np.all(np.abs(start[:3, 3] + s * GOAL_OFFSET - centre) < np.array(BOX_SIZE) / 2)
+               for s in np.linspace(0.0, 1.0, 50))
+    before = len(panda.trajectories)
+    panda.goal_pub.publish(stamped(goal, 'panda_link0'))
+    msg = panda.wait_trajectory(before + 1)
+    assert_controller_contract(msg, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
+    end = tcp_pose(np.array(msg.points[-1].positions))
+    assert np.linalg.norm(end[:3, 3] - goal[:3, 3]) < 1e-4
+    assert replayed_clearance(arm, msg, obstacle) > 0.0
+    planned = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, 'panda_link0'),
+                                                            timeout=2.0))
+    assert planned.success, planned.message
+    assert replayed_clearance(arm, planned.trajectory, obstacle) > 0.0
+    assert planned.screw_deviation > 0.05  # it bent around the box, and says so
+
+
+def test_the_scene_is_read_back_and_shown_in_rviz(panda):
+    centre = (0.5, -0.3, 0.2)
+    assert apply(panda, box_object('crate', (0.2, 0.3, 0.4), centre)).success
+    scene = panda.call('get_planning_scene', GetPlanningScene.Request())
+    [crate] = scene.collision_objects
+    assert crate.id == 'crate' and crate.header.frame_id == 'panda_link0'
+    assert np.allclose([crate.pose.position.x, crate.pose.position.y, crate.pose.position.z],
+                       centre)
+    assert list(crate.primitives[0].dimensions) == pytest.approx([0.2, 0.3, 0.4])
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        shown = [m for a in panda.markers for m in a.markers if m.action == Marker.ADD]
+        if any(m.text == 'crate' for m in shown[-1:]):
+            break
+        time.sleep(0.05)
+    marker = shown[-1]
+    assert marker.type == Marker.CUBE and marker.header.frame_id == 'panda_link0'
+    assert (marker.scale.x, marker.scale.y, marker.scale.z) == pytest.approx((0.2, 0.3, 0.4))
+
+
+def test_the_collision_object_topic_applies_like_the_service(panda):
+    panda.object_pub.publish(box_object('bin', (0.1, 0.1, 0.1), (0.4, 0.4, 0.1)))
+    deadline = time.monotonic() + 5.0
+    ids = []
+    while time.monotonic() < deadline and ids != ['bin']:
+        ids = [o.id for o in panda.call('get_planning_scene',
+                                        GetPlanningScene.Request()).collision_objects]
+        time.sleep(0.05)
+    assert ids == ['bin']
+    remove = CollisionObject(id='', operation=CollisionObject.REMOVE)
+    panda.object_pub.publish(remove)
+    while time.monotonic() < deadline + 5.0 and ids:
+        ids = [o.id for o in panda.call('get_planning_scene',
+                                        GetPlanningScene.Request()).collision_objects]
+        time.sleep(0.05)
+    assert ids == []
+
+
+@pytest.mark.parametrize('change, field', [
+    (lambda o: o.primitives[0].dimensions.__setitem__(0, math.nan), 'dimensions'),
+    (lambda o: o.primitives[0].dimensions.__setitem__(1, -0.1), 'dimensions'),
+    (lambda o: setattr(o.primitives[0], 'type', SolidPrimitive.CONE), 'CONE is not supported'),
+    (lambda o: o.primitive_poses.clear(), 'primitive_poses'),
+    (lambda o: setattr(o.header, 'frame_id', 'no_such_link'), 'no_such_link'),
+    (lambda o: setattr(o.pose.orientation, 'w', 0.0), 'quaternion'),
+    (lambda o: setattr(o, 'operation', bytes([7])), 'operation'),
+])
+def test_a_bad_object_is_refused_and_nothing_of_the_request_applied(panda, change, field):
+    assert apply(panda, box_object('kept', (0.1, 0.1, 0.1), (0.5, 0.5, 0.5))).success
+    bad = box_object('bad', (0.1, 0.1, 0.1), (0.5, -0.5, 0.5))
+    change(bad)
+    response = apply(panda, box_object('good', (0.1, 0.1, 0.1), (0.6, 0.0, 0.5)), bad,
+                     replace=True)
+    assert not response.success and field in response.message, response.message
+    assert response.error_code.val in (PlannerErrorCode.INVALID_REQUEST,
+                                       PlannerErrorCode.FRAME_TRANSFORM_FAILURE)
+    assert list(response.object_ids) == ['kept']
+
+
+def test_more_objects_than_the_cap_are_refused(panda):
+    objects = [box_object(f'b{i}', (0.01, 0.01, 0.01), (1.0, 0.0, 0.02 * i)) for i in range(65)]
+    response = apply(panda, *objects)
+    assert not response.success and 'node.max_collision_objects' in response.message
+    assert list(response.object_ids) == []
+
+
+def test_a_start_in_collision_is_refused(panda):
+    assert apply(panda, box_object('wall', (0.05, 0.05, 0.05), home_tcp()[:3, 3])).success
+    goal = home_tcp()
+    goal[0, 3] += 0.05
+    response = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, '')))
+    assert response.error_code.val == PlannerErrorCode.START_STATE_IN_COLLISION
+    assert "'wall'" in response.message, response.message
+
+
+def test_ik_rejects_colliding_solutions_and_names_the_pair(panda, arm):
+    target = home_tcp()
+    target[:3, 3] += [0.1, 0.0, -0.1]
+    # A ball round the target's TCP: every solution puts the fingers in it.
+    ball = CollisionObject(id='ball', primitives=[SolidPrimitive(
+        type=SolidPrimitive.SPHERE, dimensions=[0.03])], primitive_poses=[Pose()])
+    ball.header.frame_id = 'panda_link0'
+    ball.pose.position.x, ball.pose.position.y, ball.pose.position.z = target[:3, 3]
+    ball.pose.orientation.w = 1.0
+    assert apply(panda, ball).success
+    response = panda.call('compute_ik', ik_request(target))
+    assert response.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, response.message
+    assert "'ball'" in response.message
+    blind = panda.call('compute_ik', ik_request(target, avoid_collisions=False))
+    assert blind.success, blind.message
+    # A box beside the arm at home leaves solutions that clear it: the one returned does.
+    clear(panda)
+    centre = target[:3, 3] + [0.0, 0.25, 0.0]
+    assert apply(panda, box_object('post', (0.1, 0.1, 0.6), centre)).success
+    response = panda.call('compute_ik', ik_request(target))
+    assert response.success, response.message
+    q = np.array(response.solution.position)
+    assert arm.clearance(PANDA_JOINTS, q, [box((0.1, 0.1, 0.6), centre)]) > 0.0
+
+
+def test_a_cartesian_path_stops_before_a_collision(panda, arm):
+    start = home_tcp()
+    centre = start[:3, 3] + BOX_OFFSET
+    assert apply(panda, box_object('shelf', BOX_SIZE, centre)).success
+    goal = start.copy()
+    goal[:3, 3] += GOAL_OFFSET
+    response = panda.call('plan_cartesian_path', PlanCartesianPath.Request(
+        waypoints=[stamped(goal, 'panda_link0')], timeout=2.0))
+    assert response.error_code.val == PlannerErrorCode.PARTIAL_PATH, response.message
+    assert 0.0 < response.fraction < 0.5 and 'collision' in response.message
+    assert "'shelf'" in response.message
+    assert replayed_clearance(arm, response.trajectory, [box(BOX_SIZE, centre)]) > 0.0
+
+
+def test_an_attached_object_moves_with_the_hand_and_is_kept_clear(panda, arm):
+    start = home_tcp()
+    # A 10 cm bar held below the hand, touching the fingers.
+    bar = box_object('bar', (0.02, 0.02, 0.1), (0.0, 0.0, 0.05), frame='panda_hand_tcp',
+                     attach_link='panda_hand', touch_links=['panda_hand'])
+    table_centre = start[:3, 3] + [0.0, 0.0, -0.17]
+    table = box_object('table', (0.6, 0.6, 0.04), table_centre)
+    response = apply(panda, bar, table)
+    assert response.success, response.message
+    [held] = [o for o in panda.call('get_planning_scene', GetPlanningScene.Request())
+              .collision_objects if o.id == 'bar']
+    assert held.header.frame_id == 'panda_hand' and held.attach_link == 'panda_hand'
+    # Down 10 cm: the bar would go 2 cm into the table, so the hand stops short of the goal.
+    goal = start.copy()
+    goal[2, 3] -= 0.1
+    response = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, ''),
+                                                             timeout=1.0))
+    assert not response.success and "'bar'" in response.message, response.message
