@@ -246,7 +246,7 @@ class CollisionScene:
                 joint, placement = 0, world_from_base
             base = placement @ obj.pose.matrix()
             for i, primitive in enumerate(obj.primitives):
-                name = f"'{obj.id}'" if len(obj.primitives) == 1 else f"'{obj.id}'[{i}]"
+                name = f"'{obj.name}'" if len(obj.primitives) == 1 else f"'{obj.name}'[{i}]"
                 index = geometry.addGeometryObject(pin.GeometryObject(
                     name, joint, pin.SE3(base @ primitive.pose.matrix()), shape_of(primitive)))
                 names.append(name)

@@ -77,7 +77,7 @@ class SceneObject:
     """A collision object.
 
     Attributes:
-        id: unique name in the scene.
+        name: the object's id, unique in the scene.
         pose: the object's frame, in the base frame, or in ``attach_link``'s frame.
         primitives: its shapes, placed relative to ``pose``.
         attach_link: '' for an object fixed in the world; a link name for one that moves
@@ -85,7 +85,7 @@ class SceneObject:
         touch_links: links an attached object may touch (besides ``attach_link``).
     """
 
-    id: str
+    name: str
     pose: Pose = Pose()
     primitives: tuple[Primitive, ...] = ()
     attach_link: str = ''
@@ -97,7 +97,7 @@ class ObjectChange:
     """One change to the scene: an operation and the object it carries."""
 
     operation: Operation
-    object: SceneObject
+    item: SceneObject
 
 
 @dataclass(frozen=True)
@@ -117,11 +117,11 @@ class PlanningScene:
     @property
     def ids(self) -> tuple[str, ...]:
         """The ids of the objects."""
-        return tuple(o.id for o in self.objects)
+        return tuple(o.name for o in self.objects)
 
     def get(self, object_id: str) -> SceneObject | None:
         """Return the object with this id, or None."""
-        return next((o for o in self.objects if o.id == object_id), None)
+        return next((o for o in self.objects if o.name == object_id), None)
 
     def apply(self, changes: list[ObjectChange], replace: bool = False,
               limits: SceneLimits = SceneLimits(), field_name: str = 'collision_objects'
@@ -131,7 +131,7 @@ class PlanningScene:
         ``replace`` removes every object first. The error's field names the change, e.g.
         ``collision_objects[2].primitives[0].dimensions``.
         """
-        objects = {} if replace else {o.id: o for o in self.objects}
+        objects = {} if replace else {o.name: o for o in self.objects}
         for index, change in enumerate(changes):
             where = f'{field_name}[{index}]'
             _apply_one(objects, change, where)
@@ -148,29 +148,29 @@ class PlanningScene:
 
 def _apply_one(objects: dict[str, SceneObject], change: ObjectChange, where: str) -> None:
     """Apply one checked change to ``objects`` (id -> object) in place."""
-    obj = change.object
+    obj = change.item
     try:
         operation = Operation(change.operation)
     except ValueError:
         raise InvalidInputError(f'{where}.operation', f'{change.operation} is not ADD (0), REMOVE '
                                 f'(1), APPEND (2) or MOVE (3)') from None
     if operation is Operation.REMOVE:
-        if not obj.id:
+        if not obj.name:
             objects.clear()
-        elif objects.pop(obj.id, None) is None:
-            raise InvalidInputError(f'{where}.id', f'no object {obj.id!r} to remove')
+        elif objects.pop(obj.name, None) is None:
+            raise InvalidInputError(f'{where}.id', f'no object {obj.name!r} to remove')
         return
-    if not obj.id:
+    if not obj.name:
         raise InvalidInputError(f'{where}.id', 'is empty (only REMOVE takes an empty id)')
     check_pose(obj.pose, f'{where}.pose')
-    existing = objects.get(obj.id)
+    existing = objects.get(obj.name)
     if operation is Operation.MOVE:
         if existing is None:
-            raise InvalidInputError(f'{where}.id', f'no object {obj.id!r} to move')
+            raise InvalidInputError(f'{where}.id', f'no object {obj.name!r} to move')
         if existing.attach_link or obj.attach_link:
             raise InvalidInputError(f'{where}.attach_link', 'MOVE applies to world objects; '
                                     'REMOVE an attached object and ADD it again')
-        objects[obj.id] = SceneObject(obj.id, obj.pose, existing.primitives)
+        objects[obj.name] = SceneObject(obj.name, obj.pose, existing.primitives)
         return
     if not obj.primitives:
         raise InvalidInputError(f'{where}.primitives', 'the list is empty')
@@ -179,15 +179,15 @@ def _apply_one(objects: dict[str, SceneObject], change: ObjectChange, where: str
     if operation is Operation.APPEND and existing is not None:
         if existing.attach_link != obj.attach_link:
             raise InvalidInputError(f'{where}.attach_link', f'{obj.attach_link!r} is not the '
-                                    f'attach_link of {obj.id!r} ({existing.attach_link!r})')
+                                    f'attach_link of {obj.name!r} ({existing.attach_link!r})')
         relative = np.linalg.inv(existing.pose.matrix()) @ obj.pose.matrix()
         added = tuple(Primitive(p.shape, p.dimensions,
                                 Pose.from_matrix(relative @ p.pose.matrix()))
                       for p in obj.primitives)
-        objects[obj.id] = SceneObject(obj.id, existing.pose, existing.primitives + added,
-                                      existing.attach_link, existing.touch_links)
+        objects[obj.name] = SceneObject(obj.name, existing.pose, existing.primitives + added,
+                                        existing.attach_link, existing.touch_links)
         return
-    objects[obj.id] = obj
+    objects[obj.name] = obj
 
 
 def check_pose(pose: Pose, where: str) -> None:

@@ -49,18 +49,21 @@ class ArmGeometry:
 
     def placed(self, joint_names, q) -> list[tuple[str, coal.CollisionGeometry, np.ndarray]]:
         """Return (link, shape, 4x4 pose in the base frame) of every shape at q."""
-        cfg = dict(zip(joint_names, q))
+        cfg = dict(zip(joint_names, np.asarray(q, dtype=float)))
         self.robot.update_cfg({n: cfg.get(n, 0.0) for n in self.robot.actuated_joint_names})
         return [(link, shape, np.array(self.robot.get_transform(link, self.base_link)) @ origin)
                 for link, shape, origin in self.shapes]
 
-    def clearance(self, joint_names, q, obstacles) -> float:
+    def clearance(self, joint_names, q, obstacles, exclude=()) -> float:
         """Return the smallest distance [m] of any robot shape to any obstacle at q.
 
-        ``obstacles``: (coal shape, 4x4 pose in the base frame) pairs.
+        ``obstacles``: (coal shape, 4x4 pose in the base frame) pairs; links in
+        ``exclude`` are left out.
         """
         request, best = coal.DistanceRequest(), np.inf
-        for _, shape, pose in self.placed(joint_names, q):
+        for link, shape, pose in self.placed(joint_names, q):
+            if link in exclude:
+                continue
             for obstacle, where in obstacles:
                 result = coal.DistanceResult()
                 coal.distance(shape, _transform(pose), obstacle, _transform(where), request,

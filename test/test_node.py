@@ -132,7 +132,8 @@ def test_compute_ik_solutions_are_checked_by_forward_kinematics(panda):
     lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf')
     for _ in range(5):
         target = tcp_pose(rng.uniform(lower, upper))
-        response = panda.call('compute_ik', ik_request(target))
+        # Random configurations self-collide at times: this test is about FK accuracy.
+        response = panda.call('compute_ik', ik_request(target, avoid_collisions=False))
         assert response.success and response.error_code.val == PlannerErrorCode.SUCCESS
         assert tuple(response.solution.name) == PANDA_JOINTS
         q = np.array(response.solution.position)

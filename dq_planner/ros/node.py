@@ -34,10 +34,10 @@ import sys
 import threading
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+from dq_planner.collision import RobotGeometry
 from dq_planner.config import TimingConfig
 from dq_planner.core_process import CoreProcessError
 from dq_planner.errors import ConfigError, DqPlannerError, InvalidInputError
-from dq_planner.collision import RobotGeometry
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
 from dq_planner.ros import scene_messages

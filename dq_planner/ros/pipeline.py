@@ -109,8 +109,9 @@ class RequestPipeline:
     def plan_cartesian_path(self, runtime: RobotRuntime, settings: Settings,
                             scene: PlanningScene, request: PlanCartesianPath.Request
                             ) -> tuple[CartesianResult, CheckedPlan | None, str]:
-        """Return the followed part of the path (it stops before a collision with ``scene``),
-        its checked plan (if any) and a note.
+        """Return the followed part of the path, its checked plan (if any) and a note.
+
+        The path stops before its first collision with ``scene``.
         """
         chain, node = runtime.chain, settings.node
         if not request.waypoints:
@@ -122,7 +123,7 @@ class RequestPipeline:
         timing = self._timing(settings, request.velocity_scaling, request.acceleration_scaling)
         q0 = self._start_state(chain, settings, request.start_state, 'start_state')
         poses = [self.pose_in_base(chain, w, f'waypoints[{i}]', request.start_state,
-                                    'start_state') for i, w in enumerate(request.waypoints)]
+                                   'start_state') for i, w in enumerate(request.waypoints)]
         length = _path_length(chain.forward_kinematics(q0), poses)
         if length > node.max_path_length:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST,
@@ -237,7 +238,7 @@ class RequestPipeline:
             raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
 
     def pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str,
-                      state: JointState | None, state_field: str) -> np.ndarray:
+                     state: JointState | None, state_field: str) -> np.ndarray:
         """Return a PoseStamped as a 4x4 pose in the base frame.
 
         A link frame other than the base is converted with ``state`` (the request's own

@@ -102,7 +102,7 @@ def messages_of_scene(scene: PlanningScene, base_link: str) -> list[CollisionObj
     """Return the scene's objects as CollisionObject messages (operation ADD)."""
     out = []
     for obj in scene.objects:
-        msg = CollisionObject(id=obj.id, pose=pose_message(obj.pose),
+        msg = CollisionObject(id=obj.name, pose=pose_message(obj.pose),
                               attach_link=obj.attach_link, touch_links=list(obj.touch_links))
         msg.header.frame_id = obj.attach_link or base_link
         msg.operation = CollisionObject.ADD
@@ -136,7 +136,7 @@ def scene_markers(scene: PlanningScene, base_link: str, stamp) -> MarkerArray:
         colour = ATTACHED_COLOUR if obj.attach_link else WORLD_COLOUR
         for i, primitive in enumerate(obj.primitives):
             marker = Marker(ns='planning_scene', id=len(markers), action=Marker.ADD,
-                            type=_MARKER_OF_SHAPE[primitive.shape], text=obj.id)
+                            type=_MARKER_OF_SHAPE[primitive.shape], text=obj.name)
             marker.header.frame_id, marker.header.stamp = frame, stamp
             marker.pose = pose_message(Pose.from_matrix(obj.pose.matrix()
                                                         @ primitive.pose.matrix()))

@@ -1,0 +1,341 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Collision geometry, distances, damper rows and the avoiding loop, checked independently.
+
+Clearances are compared with :mod:`scene_geometry` (coal shapes from the URDF placed by
+yourdfpy); damper rows with finite differences of those distances; the QP step with
+quadprog; the contract's sampling with the motion of the shapes themselves.
+"""
+
+import pickle
+
+from conftest import ARMS, ERD, URDF_DIR
+import daqp  # noqa: F401 (the step's solver must be installed)
+from dq_planner import load_chain
+from dq_planner.cartesian import plan_cartesian_path
+from dq_planner.collision import check_meshes, package_directories, RobotGeometry
+from dq_planner.config import CollisionConfig
+from dq_planner.errors import StartStateInCollisionError, UrdfError
+from dq_planner.ik import solve_ik
+from dq_planner.planner import Avoidance, plan_to_pose
+from dq_planner.scene import ObjectChange, Operation, PlanningScene, Pose, Primitive, SceneObject
+from dq_planner.step import constrained_step
+from dq_planner.timing import time_parametrize
+from dq_planner.trajectory_contract import (check_trajectory, COLLISION_SAMPLE_MOTION,
+                                            collision_samples, Limits, UnsafeTrajectoryError)
+import numpy as np
+import pytest
+import quadprog
+from scene_geometry import ArmGeometry, box
+
+
+PANDA_JOINTS = tuple(f'panda_joint{i}' for i in range(1, 8))
+UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+               'wrist_2_joint', 'wrist_3_joint')
+PANDA_READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+SHIPPED = {
+    'panda': (PANDA_JOINTS, [PANDA_READY, np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])],
+              # elbow folded shut: the hand meets the upper arm
+              np.array([0.0, 0.3, 0.0, -3.0, 0.0, 0.3, 0.0])),
+    'ur5e': (UR5E_JOINTS, [np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0]), np.zeros(6)],
+             # elbow folded shut: the wrist meets the upper arm
+             np.array([0.0, -1.57, 3.0, 0.0, 0.0, 0.0])),
+}
+
+
+def srdf_pairs(name):
+    """The link pairs the shipped SRDF disables, read here with a regular expression."""
+    import re
+    text = (URDF_DIR / f'{name}.srdf').read_text()
+    return {frozenset(m) for m in re.findall(r'link1="([^"]+)" link2="([^"]+)"', text)}
+
+
+@pytest.fixture(scope='module')
+def geometries(chains):
+    """The shipped robots' collision geometry, with their SRDFs."""
+    return {name: RobotGeometry(chains[name], srdf_xml=(URDF_DIR / f'{name}.srdf').read_text())
+            for name in SHIPPED}
+
+
+def adjacent_links(urdf_path):
+    """Link pairs joined by a movable joint (after merging links joined by fixed joints)."""
+    import yourdfpy
+    robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_scene_graph=False)
+    body = {link.name: link.name for link in robot.robot.links}
+    parent = {j.child: j for j in robot.robot.joints}
+
+    def root(link):
+        while link in parent and parent[link].type == 'fixed':
+            link = parent[link].parent
+        return link
+
+    bodies = {link: root(link) for link in body}
+    pairs = set()
+    for joint in robot.robot.joints:
+        if joint.type != 'fixed':
+            pairs.add(frozenset((bodies[joint.parent], bodies[joint.child])))
+    return bodies, pairs
+
+
+def checked_pairs(name):
+    """The link pairs that should be checked: not the same body, not adjacent, not in SRDF."""
+    path = ARMS[name][0]
+    bodies, adjacent = adjacent_links(path)
+    arm = ArmGeometry(path, ARMS[name][1])
+    links = sorted({link for link, _, _ in arm.shapes})
+    disabled = srdf_pairs(name)
+    return arm, [(a, b) for i, a in enumerate(links) for b in links[i + 1:]
+                 if bodies[a] != bodies[b]
+                 and frozenset((bodies[a], bodies[b])) not in adjacent
+                 and frozenset((a, b)) not in disabled]
+
+
+@pytest.mark.parametrize('name', list(SHIPPED))
+def test_home_poses_are_clear_and_a_folded_elbow_collides(geometries, name):
+    joints, homes, folded = SHIPPED[name]
+    scene = geometries[name].scene(PlanningScene())
+    arm, pairs = checked_pairs(name)
+    for q in homes:
+        assert scene.clearance(q) > 0.02
+        assert arm.self_clearance(joints, q, pairs) > 0.02
+    assert scene.closest(folded, within=0.0) is not None
+    assert arm.self_clearance(joints, folded, pairs) < 0.0
+
+
+@pytest.mark.parametrize('name', list(SHIPPED))
+def test_self_clearance_agrees_with_an_independent_coal_model(geometries, name):
+    joints = SHIPPED[name][0]
+    scene = geometries[name].scene(PlanningScene())
+    arm, pairs = checked_pairs(name)
+    rng = np.random.default_rng(3)
+    for q in geometries[name].chain.random_configuration(rng, 150):
+        ours = scene.clearance(q)
+        theirs = arm.self_clearance(joints, q, pairs)
+        assert ours == pytest.approx(theirs, abs=1e-6)
+
+
+def test_clearance_to_a_box_agrees_with_an_independent_coal_model(geometries):
+    scene_objects = PlanningScene().apply([ObjectChange(Operation.ADD, SceneObject(
+        'box', Pose((0.4, 0.1, 0.3), (np.cos(0.3), 0.0, 0.0, np.sin(0.3))),
+        (Primitive('box', (0.2, 0.1, 0.3)),)))])
+    rotated = np.eye(4)
+    rotated[:3, :3] = [[np.cos(0.6), -np.sin(0.6), 0], [np.sin(0.6), np.cos(0.6), 0], [0, 0, 1]]
+    rotated[:3, 3] = (0.4, 0.1, 0.3)
+    obstacle = [(box((0.2, 0.1, 0.3), (0, 0, 0))[0], rotated)]
+    geometry = RobotGeometry(geometries['panda'].chain, CollisionConfig(self_collision=False))
+    scene = geometry.scene(scene_objects)
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    rng = np.random.default_rng(4)
+    for q in geometry.chain.random_configuration(rng, 100):
+        # the base link does not move: it is not checked against the scene
+        expected = arm.clearance(PANDA_JOINTS, q, obstacle, exclude=('panda_link0',))
+        assert scene.clearance(q) == pytest.approx(expected, abs=1e-6)
+
+
+def test_padding_takes_from_every_clearance(geometries):
+    chain = geometries['panda'].chain
+    srdf = (URDF_DIR / 'panda.srdf').read_text()
+    padded = RobotGeometry(chain, CollisionConfig(padding=0.01), srdf).scene(PlanningScene())
+    plain = geometries['panda'].scene(PlanningScene())
+    for q in chain.random_configuration(np.random.default_rng(5), 20):
+        assert padded.clearance(q) == pytest.approx(plain.clearance(q) - 0.02, abs=1e-9)
+
+
+def test_sampled_pairs_disable_only_pairs_never_or_always_in_collision(chains):
+    chain = chains['panda']
+    everything = RobotGeometry(chain)  # no SRDF: every non-adjacent pair
+    sampled = RobotGeometry(chain, CollisionConfig(sampled_pairs=500))
+    assert len(sampled.self_pairs) < len(everything.self_pairs)
+    scene = everything.scene(PlanningScene())
+    rng = np.random.default_rng(0)
+    hits = np.zeros(len(everything.self_pairs), dtype=int)
+    for q in chain.random_configuration(rng, 500):
+        hits += scene.self_distances(q) < 0.0
+    kept = {frozenset((everything.names[a], everything.names[b])) for a, b in sampled.self_pairs}
+    for (a, b), n in zip(everything.self_pairs, hits):
+        pair = frozenset((everything.names[a], everything.names[b]))
+        assert (pair in kept) == (0 < n < 500)
+
+
+def test_the_geometry_survives_pickling_with_its_pairs(geometries):
+    geometry = geometries['panda']
+    copy = pickle.loads(pickle.dumps(geometry))
+    assert copy.self_pairs == geometry.self_pairs and copy.names == geometry.names
+    q = PANDA_READY
+    assert copy.scene(PlanningScene()).clearance(q) == geometry.scene(PlanningScene()).clearance(q)
+
+
+def test_meshes_resolve_through_the_ament_index_and_a_missing_one_is_named(tmp_path):
+    urdf = (ERD / 'robots/ur_description/urdf/ur5_robot.urdf').read_text()
+    prefix = ERD.parent.parent  # .../cmeel.prefix, which holds share/example-robot-data
+    dirs = package_directories({'AMENT_PREFIX_PATH': str(prefix)})
+    check_meshes(urdf, dirs)
+    chain = load_chain(urdf, 'base_link', 'tool0')
+    geometry = RobotGeometry(chain, package_dirs=dirs)
+    assert len(geometry.names) >= 6
+    with pytest.raises(UrdfError, match="package 'example-robot-data' is not found"):
+        check_meshes(urdf, [str(tmp_path)])
+    broken = urdf.replace('collision/shoulder.stl', 'collision/no_such_mesh.stl')
+    with pytest.raises(UrdfError, match='no_such_mesh.stl'):
+        RobotGeometry(load_chain(broken, 'base_link', 'tool0'), package_dirs=dirs)
+
+
+def _distance(arm, q, obstacle):
+    return arm.clearance(PANDA_JOINTS, q, obstacle)
+
+
+def test_damper_rows_are_the_distance_gradient(geometries):
+    """Each row is -d(distance)/dq: checked by central differences of the coal model."""
+    centre = (0.35, 0.0, 0.35)
+    scene = RobotGeometry(geometries['panda'].chain, CollisionConfig(self_collision=False)) \
+        .scene(PlanningScene((SceneObject('ball', Pose(centre),
+                                          (Primitive('sphere', (0.05,)),)),)))
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    import coal
+    ball = [(coal.Sphere(0.05), box((1, 1, 1), centre)[1])]
+    config = CollisionConfig(influence_distance=0.5)
+    rng = np.random.default_rng(6)
+    checked = 0
+    for q in geometries['panda'].chain.random_configuration(rng, 60):
+        rows, bounds, closest = scene.damper_rows(q, config)
+        order = np.argsort(bounds)  # the bound grows with the distance: closest pair first
+        if (closest is None or closest.clearance < 0.01
+                or (len(rows) > 1 and bounds[order[1]] - bounds[order[0]] < 0.01)):
+            continue  # the closest body must be clear of the next one for a gradient
+        gradient = np.array([(_distance(arm, q + e, ball) - _distance(arm, q - e, ball)) / 2e-6
+                             for e in np.eye(7) * 1e-6])
+        assert np.allclose(rows[order[0]], -gradient, atol=2e-4)
+        assert bounds[order[0]] == pytest.approx(config.damper_gain
+                                                 * (closest.clearance - config.safety_distance))
+        checked += 1
+    assert checked >= 5
+
+
+def test_the_constrained_step_is_the_qp_optimum(panda):
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q = panda.random_configuration(rng)
+        _, _, jacobian = panda.pose_and_jacobian(q)
+        twist = rng.normal(size=6) * 0.02
+        rows = rng.normal(size=(3, 7))
+        bounds = np.abs(rng.normal(size=3)) * 1e-3
+        lower, upper = np.full(7, -0.1), np.full(7, 0.1)
+        step = constrained_step(jacobian, twist, lower, upper, 1e-4, rows, bounds)
+        hessian = jacobian.T @ jacobian + 1e-4 * np.eye(7)
+        constraints = np.vstack((-rows, np.eye(7), -np.eye(7))).T
+        expected = quadprog.solve_qp(hessian, jacobian.T @ twist, constraints,
+                                     np.concatenate((-bounds, lower, -upper)))[0]
+        assert np.allclose(step, expected, atol=1e-8)
+        assert np.all(rows @ step <= bounds + 1e-9)
+
+
+def box_scene(centre, size=(0.1, 0.05, 0.1)):
+    return PlanningScene((SceneObject('shelf', Pose(tuple(centre)),
+                                      (Primitive('box', tuple(size)),)),))
+
+
+def test_the_loop_goes_around_a_box_on_the_screw(geometries):
+    chain = geometries['panda'].chain
+    start = chain.forward_kinematics(PANDA_READY)
+    goal = start.copy()
+    goal[1, 3] += 0.4
+    centre = start[:3, 3] + (0.0, 0.2, 0.03)
+    scene = geometries['panda'].scene(box_scene(centre))
+    avoidance = Avoidance(scene, CollisionConfig())
+    result = plan_to_pose(chain, PANDA_READY, goal, avoidance=avoidance)
+    assert result.success, result.message
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    obstacle = [box((0.1, 0.05, 0.1), centre)]
+    assert min(arm.clearance(PANDA_JOINTS, q, obstacle) for q in result.path) > 0.003
+    assert result.screw_deviation > 0.05
+    blind = plan_to_pose(chain, PANDA_READY, goal)
+    assert blind.success and blind.screw_deviation < 0.002
+    assert min(arm.clearance(PANDA_JOINTS, q, obstacle) for q in blind.path) < 0.0
+    # The contract refuses the blind plan as the controller would run it, not the other.
+    accelerations = np.full(7, 5.0)
+    limits = Limits(chain.lower, chain.upper, chain.velocity_limits * 0.1, accelerations * 0.1)
+    for plan, safe in ((result, True), (blind, False)):
+        timed = time_parametrize(plan.path, chain.velocity_limits, accelerations, None,
+                                 (chain.lower, chain.upper))
+        args = (chain.joint_names, timed.times, timed.positions, timed.velocities,
+                np.zeros((0,)), limits, scene)
+        if safe:
+            check_trajectory(*args)
+        else:
+            with pytest.raises(UnsafeTrajectoryError, match="in collision .*'shelf'"):
+                check_trajectory(*args)
+
+
+def test_collision_samples_keep_every_shape_within_a_centimetre(geometries):
+    chain = geometries['panda'].chain
+    goal = chain.forward_kinematics(PANDA_READY)
+    goal[:3, 3] += (0.2, 0.2, -0.2)
+    plan = plan_to_pose(chain, PANDA_READY, goal)
+    timed = time_parametrize(plan.path, chain.velocity_limits, np.full(7, 5.0), None,
+                             (chain.lower, chain.upper))
+    times, samples = collision_samples(timed.times, timed.positions, timed.velocities,
+                                       geometries['panda'].motion_rates)
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    previous = None
+    for q in samples:
+        placed = arm.placed(PANDA_JOINTS, q)
+        corners = [pose @ np.array([x, y, z, 1.0]) for _, shape, pose in placed
+                   for x, y, z in _extreme_points(shape)]
+        if previous is not None:
+            moved = max(np.linalg.norm(a[:3] - b[:3]) for a, b in zip(corners, previous))
+            assert moved <= COLLISION_SAMPLE_MOTION + 1e-9
+        previous = corners
+    assert np.all(np.diff(times) > 0.0) and times[-1] == timed.times[-1]
+
+
+def _extreme_points(shape):
+    """Points on the surface of a shape that move farthest: its ends and rim."""
+    import coal
+    if isinstance(shape, coal.Capsule):
+        h, r = shape.halfLength, shape.radius
+        return [(sx * r, sy * r, sz * (h + r)) for sx in (-1, 0, 1) for sy in (-1, 0, 1)
+                for sz in (-1, 1)]
+    if isinstance(shape, coal.Box):
+        x, y, z = shape.halfSide
+        return [(a * x, b * y, c * z) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)]
+    return [(0.0, 0.0, 0.0)]
+
+
+def test_a_start_in_collision_is_refused(geometries):
+    chain = geometries['panda'].chain
+    tcp = chain.forward_kinematics(PANDA_READY)[:3, 3]
+    avoidance = Avoidance(geometries['panda'].scene(box_scene(tcp)), CollisionConfig())
+    with pytest.raises(StartStateInCollisionError, match="'shelf'"):
+        plan_to_pose(chain, PANDA_READY, chain.forward_kinematics(PANDA_READY),
+                     avoidance=avoidance)
+
+
+def test_ik_keeps_searching_past_colliding_solutions(geometries):
+    chain = geometries['panda'].chain
+    target = chain.forward_kinematics(PANDA_READY)
+    target[:3, 3] += (0.15, 0.0, -0.1)
+    # a post where the seed's solution has its elbow
+    elbow = chain.link_pose('panda_link4', dict(zip(PANDA_JOINTS, PANDA_READY)))[:3, 3]
+    scene = geometries['panda'].scene(box_scene(elbow, (0.1, 0.1, 0.1)))
+    avoidance = Avoidance(scene, CollisionConfig())
+    blind = solve_ik(chain, target, PANDA_READY, timeout=0.2)
+    assert blind.success
+    result = solve_ik(chain, target, PANDA_READY, timeout=0.2, avoidance=avoidance)
+    assert result.success, result.message
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    assert arm.clearance(PANDA_JOINTS, result.q, [box((0.1, 0.1, 0.1), elbow)]) >= 0.005 - 1e-6
+
+
+def test_a_cartesian_line_through_a_box_stops_before_it(geometries):
+    chain = geometries['panda'].chain
+    start = chain.forward_kinematics(PANDA_READY)
+    goal = start.copy()
+    goal[1, 3] += 0.4
+    centre = start[:3, 3] + (0.0, 0.2, 0.03)
+    avoidance = Avoidance(geometries['panda'].scene(box_scene(centre)), CollisionConfig())
+    result = plan_cartesian_path(chain, PANDA_READY, [goal], avoidance=avoidance)
+    assert 0.05 < result.fraction < 0.5, result.message  # the wide hand meets it early
+    assert 'collision ahead: ' in result.message and "'shelf'" in result.message
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    obstacle = [box((0.1, 0.05, 0.1), centre)]
+    assert min(arm.clearance(PANDA_JOINTS, q, obstacle) for q in result.plan.path) > 0.0
