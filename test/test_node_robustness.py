@@ -6,7 +6,7 @@ import math
 import signal
 import time
 
-from conftest import URDF_DIR
+from conftest import ERD, URDF_DIR
 from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
@@ -338,6 +338,12 @@ def test_goal_before_any_joint_state_and_bad_goals_are_logged(tmp_path, ros, cli
     ({'planner.beta': -1.0}, 'planner.beta = -1.0: must be > 0'),
     ({'planner.beta': 1}, 'expected a floating-point number'),
     ({'ik.mode': 'quick'}, 'ik.mode'),
+    ({'urdf_path': '', 'robot_description': (URDF_DIR / 'panda.urdf').read_text().replace(
+        '<cylinder length="0.03" radius="0.06"/>',
+        '<mesh filename="package://no_such_pkg/meshes/link0.stl"/>')},
+     "collision mesh package://no_such_pkg/meshes/link0.stl: package 'no_such_pkg' is not found"),
+    ({'srdf_path': 'missing/robot.srdf'}, 'srdf_path: file not found: missing/robot.srdf'),
+    ({'collision.influence_distance': 0.004}, 'must be above safety_distance'),
 ])
 def test_startup_errors_log_one_clear_line_and_exit_non_zero(tmp_path, overrides, text):
     process = NodeProcess(tmp_path, PANDA_PARAMS, overrides)
@@ -442,5 +448,19 @@ def test_a_plan_that_breaks_the_contract_is_never_published(tmp_path, ros, clien
         assert process.wait_for_log('goal_pose not executed: unsafe trajectory, not published')
         time.sleep(0.5)
         assert client.trajectories == []
+    finally:
+        assert process.stop() == 0
+
+
+def test_collision_meshes_resolve_through_ros_package_path(tmp_path, monkeypatch):
+    """example-robot-data's UR5 names its meshes package://example-robot-data/...: found."""
+    monkeypatch.setenv('ROS_PACKAGE_PATH', str(ERD))
+    process = NodeProcess(tmp_path, None, {
+        'urdf_path': str(ERD / 'robots/ur_description/urdf/ur5_robot.urdf'),
+        'base_link': 'base_link', 'tip_link': 'tool0'})
+    try:
+        assert process.wait_for_log('collision bodies'), process.output()
+        bodies = int(process.output().split(' collision bodies')[0].rsplit(' ', 1)[-1])
+        assert bodies >= 6
     finally:
         assert process.stop() == 0
