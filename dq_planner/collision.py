@@ -272,7 +272,8 @@ class CollisionScene:
         for a, b, _ in pairs:
             geometry.addCollisionPair(pin.CollisionPair(a, b))
         spheres = [_bounding_sphere(o.geometry) for o in geometry.geometryObjects]
-        self._centres = [pin.SE3(np.eye(3), c) for c, _ in spheres]
+        self._centres = [c for c, _ in spheres]
+        self._offset_centres = [i for i, c in enumerate(self._centres) if np.any(c)]
         radii = np.array([r for _, r in spheres])
         self._radius_sum = (radii[self._pair_first] + radii[self._pair_second]
                             if pairs else np.zeros(0))
@@ -291,8 +292,10 @@ class CollisionScene:
 
     def _gaps(self, pairs: np.ndarray | slice = slice(None)) -> np.ndarray:
         """Return lower bounds of the pairs' clearances from bounding spheres (placed)."""
-        centres = np.array([(m * c).translation for m, c in
-                            zip(self.geometry_data.oMg, self._centres)])
+        placements = self.geometry_data.oMg
+        centres = np.array([m.translation for m in placements])
+        for i in self._offset_centres:
+            centres[i] = placements[i].act(self._centres[i])
         first, second = self._pair_first[pairs], self._pair_second[pairs]
         return (np.linalg.norm(centres[first] - centres[second], axis=1)
                 - self._radius_sum[pairs] - self._pad[pairs])
@@ -371,9 +374,11 @@ class CollisionScene:
                     jacobians[joint] = pin.getJointJacobian(self.model, self.data, joint,
                                                             pin.LOCAL_WORLD_ALIGNED)
                 jacobian = jacobians[joint]
-                offset = np.asarray(point) - self.data.oMi[joint].translation
+                (x, y, z), (a, b, c) = np.asarray(point) - self.data.oMi[joint].translation, normal
                 # n . (v + w x r) = n . v + (r x n) . w
-                row += sign * (normal @ jacobian[:3] + np.cross(offset, normal) @ jacobian[3:])
+                row += sign * (normal @ jacobian[:3]
+                               + np.array((y * c - z * b, z * a - x * c, x * b - y * a))
+                               @ jacobian[3:])
             rows.append(row)
             bounds.append(config.damper_gain * (d - config.safety_distance))
         if not rows:
@@ -384,7 +389,7 @@ class CollisionScene:
                 normal: np.ndarray) -> tuple[float, float, float]:
         """Return the unit escape direction of pair k (see :class:`Contact`)."""
         second = int(self._pair_second[k])
-        centre = (self.geometry_data.oMg[second] * self._centres[second]).translation
+        centre = self.geometry_data.oMg[second].act(self._centres[second])
         for direction in (np.asarray(result.getNearestPoint2()) - centre, np.array((0, 0, 1.0)),
                           np.array((1.0, 0, 0))):
             tangent = direction - (direction @ normal) * normal

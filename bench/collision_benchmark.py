@@ -1,0 +1,337 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Collision avoidance: the damped screw loop against OMPL's RRTConnect, same scenes, same run.
+
+Seeded random scenes on the shipped robots: a start and a goal configuration clear of
+themselves and of 1, 3 or 8 boxes placed across the straight line of the tip from the
+start to the goal. Each planner gets the same budget and must produce a trajectory that
+passes the trajectory contract, collision check included (what the node publishes):
+
+- dq_planner: the screw loop with velocity dampers, timed, checked.
+- collision-blind: the same loop without dampers; the share of scenes where it would have
+  published a trajectory in collision (the contract now refuses them).
+- IK + RRTConnect: a collision-free IK solution closest to the start (dq_planner's IK,
+  distance mode), then OMPL's RRTConnect in joint space with the same coal checks for
+  states and motions, its path simplification, then the same timing and check: what
+  MoveIt users run.
+
+Also: the cost of one damper query (distances, witness points, rows) per step and of the
+contract's collision check, as shares of planning time, and the step's QP solved by DAQP
+against quadprog and proxsuite on the QPs of these plans.
+Usage: python bench/collision_benchmark.py [--scenes N] [--seed S] [--budget SECONDS]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+from common import ROOT, stats_ms, write_table
+from dq_planner import planner as planner_module
+from dq_planner.config import CollisionConfig, TimingConfig
+from dq_planner.ik import solve_ik
+from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
+from dq_planner.planner import Avoidance, plan_to_pose
+from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
+from dq_planner.step import constrained_step
+from dq_planner.timing import time_parametrize
+from dq_planner.trajectory_contract import (check_trajectory, collision_samples, Limits,
+                                            UnsafeTrajectoryError)
+import numpy as np
+
+
+PARAMS = {'panda': ROOT / 'config/panda.yaml', 'ur5e': ROOT / 'config/ur5e.yaml'}
+BOX_COUNTS = (1, 3, 8)
+COLLISION = CollisionConfig()
+TIMING = TimingConfig(velocity_scaling=1.0, acceleration_scaling=1.0)
+# Largest joint change between the points of an OMPL path handed to the timing [rad].
+JOINT_STEP = 0.05
+# OMPL's motion-check resolution, a fraction of the joint space's extent (MoveIt's
+# longest_valid_segment_fraction is 0.005; finer is kinder to RRTConnect's paths).
+MOTION_RESOLUTION = 0.002
+
+
+class Robot:
+    """A shipped robot with its geometry and limits."""
+
+    def __init__(self, name: str) -> None:
+        """Load the robot of the shipped params file."""
+        self.name = name
+        self.chain, self.accelerations = chain_from_params_file(PARAMS[name])
+        self.geometry = geometry_from_params_file(PARAMS[name], self.chain)
+        self.limits = Limits(self.chain.lower, self.chain.upper, self.chain.velocity_limits,
+                             self.accelerations)
+        self.free = self.geometry.scene(PlanningScene())
+
+
+def random_scene(robot: Robot, boxes: int, rng: np.random.Generator):
+    """Return (q_start, q_goal, goal pose, scene, queries) with start and goal clear."""
+    chain = robot.chain
+    margin = COLLISION.safety_distance + 0.01
+    for _ in range(1000):
+        q0, qg = chain.random_configuration(rng, 2)
+        if robot.free.clearance(q0) < margin or robot.free.clearance(qg) < margin:
+            continue
+        p0, pg = chain.forward_kinematics(q0)[:3, 3], chain.forward_kinematics(qg)[:3, 3]
+        if np.linalg.norm(pg - p0) < 0.3:
+            continue
+        objects = []
+        for k in range(boxes):
+            s = rng.uniform(0.3, 0.7) if boxes > 1 else rng.uniform(0.4, 0.6)
+            centre = p0 + s * (pg - p0) + rng.normal(0.0, 0.02, 3)
+            size = tuple(rng.uniform(0.04, 0.12, 3))
+            objects.append(SceneObject(f'box{k}', Pose(tuple(centre)),
+                                       (Primitive('box', size),)))
+        scene = PlanningScene(tuple(objects))
+        queries = robot.geometry.scene(scene)
+        if queries.clearance(q0) > margin and queries.clearance(qg) > margin:
+            return q0, qg, chain.forward_kinematics(qg), scene, queries
+    raise RuntimeError('no scene found')
+
+
+def deadline_after(budget: float):
+    """Return a should_stop for a budget [s] from now."""
+    end = time.perf_counter() + budget
+    return lambda: time.perf_counter() > end
+
+
+def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float]:
+    """Time a path, check it with the contract; return (passed, check time [s], clearance [m])."""
+    timed = time_parametrize(path, robot.chain.velocity_limits, robot.accelerations, TIMING,
+                             (robot.chain.lower, robot.chain.upper))
+    started = time.perf_counter()
+    try:
+        check_trajectory(robot.chain.joint_names, timed.times, timed.positions,
+                         timed.velocities, np.zeros((0,)), robot.limits, queries)
+        passed = True
+    except UnsafeTrajectoryError:
+        passed = False
+    elapsed = time.perf_counter() - started
+    _, samples = collision_samples(timed.times, timed.positions, timed.velocities,
+                                   robot.geometry.motion_rates)
+    return passed, elapsed, min(queries.clearance(q) for q in samples)
+
+
+class DamperClock:
+    """Wraps a scene's damper query to time it."""
+
+    def __init__(self, queries) -> None:
+        """Replace ``queries.damper_rows`` by a timed call of it."""
+        self.calls, self.seconds = 0, 0.0
+        self._inner = queries.damper_rows
+        queries.damper_rows = self
+
+    def __call__(self, *args):
+        """Run and time the query."""
+        started = time.perf_counter()
+        out = self._inner(*args)
+        self.seconds += time.perf_counter() - started
+        self.calls += 1
+        return out
+
+
+def run_dq(robot, q0, goal, queries, budget):
+    """Return (success, seconds, clearance, deviation, damper s, damper calls, check s)."""
+    clock = DamperClock(queries)
+    started = time.perf_counter()
+    plan = plan_to_pose(robot.chain, q0, goal, should_stop=deadline_after(budget),
+                        avoidance=Avoidance(queries, COLLISION))
+    del queries.damper_rows
+    if not plan.success:
+        return False, time.perf_counter() - started, np.nan, np.nan, clock.seconds, \
+            clock.calls, 0.0
+    passed, check, clearance = checked(robot, plan.path, queries)
+    return (passed, time.perf_counter() - started - 0.0, clearance, plan.screw_deviation,
+            clock.seconds, clock.calls, check)
+
+
+def run_blind(robot, q0, goal, queries, budget) -> bool:
+    """Return whether the collision-blind loop's plan would have been in collision."""
+    plan = plan_to_pose(robot.chain, q0, goal, should_stop=deadline_after(budget))
+    if not plan.success:
+        return False
+    passed, _, _ = checked(robot, plan.path, queries)
+    return not passed
+
+
+def run_ompl(robot, q0, goal, queries, budget):
+    """Return (success, seconds, clearance) of IK + RRTConnect + simplification."""
+    from ompl import base as ob, geometric as og
+    chain = robot.chain
+    started = time.perf_counter()
+    avoidance = Avoidance(queries, COLLISION)
+    ik = solve_ik(chain, goal, q0, timeout=min(0.05, budget), mode='distance',
+                  avoidance=avoidance)
+    if not ik.success:
+        return False, time.perf_counter() - started, np.nan
+    space = ob.RealVectorStateSpace(chain.dof)
+    bounds = ob.RealVectorBounds(chain.dof)
+    for i in range(chain.dof):
+        bounds.setLow(i, float(chain.lower[i]))
+        bounds.setHigh(i, float(chain.upper[i]))
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+    dof = chain.dof
+    setup.setStateValidityChecker(lambda s: queries.closest(
+        np.array([s[i] for i in range(dof)]), within=COLLISION.safety_distance) is None)
+    start, target = space.allocState(), space.allocState()
+    for i in range(dof):
+        start[i], target[i] = float(q0[i]), float(ik.q[i])
+    setup.setStartAndGoalStates(start, target)
+    information = setup.getSpaceInformation()
+    information.setStateValidityCheckingResolution(MOTION_RESOLUTION)
+    setup.setPlanner(og.RRTConnect(information))
+    remaining = budget - (time.perf_counter() - started)
+    if remaining <= 0.0 or not setup.solve(remaining) or not setup.haveExactSolutionPath():
+        return False, time.perf_counter() - started, np.nan
+    setup.simplifySolution()
+    solution = setup.getSolutionPath()
+    states = np.array([[solution.getState(k)[i] for i in range(dof)]
+                       for k in range(solution.getStateCount())])
+    passed, _, clearance = checked(robot, densified(states), queries)
+    return passed, time.perf_counter() - started, clearance
+
+
+def densified(states: np.ndarray) -> np.ndarray:
+    """Return the polyline through ``states`` with joint steps of at most JOINT_STEP."""
+    out = [states[0]]
+    for a, b in zip(states[:-1], states[1:]):
+        n = max(1, int(np.ceil(np.abs(b - a).max() / JOINT_STEP)))
+        out += [a + (b - a) * k / n for k in range(1, n + 1)]
+    return np.array(out)
+
+
+def qp_table(problems) -> list[list]:
+    """Rows comparing the step's QP solvers on recorded damper-step problems."""
+    import proxsuite
+    import quadprog
+    rows = []
+    reference = []
+    started = time.perf_counter()
+    for jacobian, twist, lower, upper, damping, a, b in problems:
+        hessian = jacobian.T @ jacobian + damping * np.eye(jacobian.shape[1])
+        constraints = np.vstack((-a, np.eye(len(lower)), -np.eye(len(lower)))).T
+        reference.append(quadprog.solve_qp(hessian, jacobian.T @ twist, constraints,
+                                           np.concatenate((-b, lower, -upper)))[0])
+    quad = (time.perf_counter() - started) / len(problems)
+    started = time.perf_counter()
+    ours = [constrained_step(*p) for p in problems]
+    daqp_time = (time.perf_counter() - started) / len(problems)
+    started = time.perf_counter()
+    prox = []
+    for jacobian, twist, lower, upper, damping, a, b in problems:
+        n = jacobian.shape[1]
+        qp = proxsuite.proxqp.dense.QP(n, 0, len(b), True)
+        qp.init(jacobian.T @ jacobian + damping * np.eye(n), -jacobian.T @ twist, None, None,
+                a, np.full(len(b), -1e20), b, lower, upper)
+        qp.solve()
+        prox.append(qp.results.x.copy())
+    prox_time = (time.perf_counter() - started) / len(problems)
+    for name, seconds, solutions in (('DAQP (used)', daqp_time, ours),
+                                     ('quadprog', quad, reference),
+                                     ('proxsuite dense', prox_time, prox)):
+        gap = max(float(np.abs(x - r).max()) for x, r in zip(solutions, reference))
+        rows.append([name, 1e6 * seconds, seconds / daqp_time, gap])
+    return rows
+
+
+def record_problems(robot, scenes, limit=3000):
+    """Return damper-step QPs (those with rows) met while planning ``scenes``."""
+    problems = []
+    original = planner_module.constrained_step
+
+    def recording(jacobian, twist, lower, upper, damping, rows, bounds, posture=None):
+        if len(rows) and len(problems) < limit:
+            problems.append((jacobian.copy(), twist.copy(), lower.copy(), upper.copy(),
+                             damping, rows.copy(), bounds.copy()))
+        return original(jacobian, twist, lower, upper, damping, rows, bounds, posture)
+
+    planner_module.constrained_step = recording
+    try:
+        for q0, _, goal, _, queries in scenes:
+            plan_to_pose(robot.chain, q0, goal, avoidance=Avoidance(queries, COLLISION))
+    finally:
+        planner_module.constrained_step = original
+    return problems
+
+
+def main() -> None:
+    """Run every robot and box count; write bench/results/collision.md."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--scenes', type=int, default=25, help='scenes per robot and count')
+    parser.add_argument('--seed', type=int, default=13)
+    parser.add_argument('--budget', type=float, default=1.0, help='planning budget [s]')
+    args = parser.parse_args()
+    from ompl import util as ou
+    ou.setLogLevel(ou.LOG_NONE)
+    rows, cost_rows, problems = [], [], []
+    for name in PARAMS:
+        robot = Robot(name)
+        for boxes in BOX_COUNTS:
+            rng = np.random.default_rng(args.seed + boxes)
+            scenes = [random_scene(robot, boxes, rng) for _ in range(args.scenes)]
+            dq = [run_dq(robot, s[0], s[2], s[4], args.budget) for s in scenes]
+            free = [run_dq(robot, s[0], s[2], robot.free, args.budget)[0] for s in scenes]
+            blind = [run_blind(robot, s[0], s[2], s[4], args.budget) for s in scenes]
+            ompl = [run_ompl(robot, s[0], s[2], s[4], args.budget) for s in scenes]
+            for label, runs in (('dq_planner', dq), ('IK + RRTConnect', ompl)):
+                ok = [r for r in runs if r[0]]
+                times = [r[1] for r in ok] or [np.nan]
+                _, median, p95 = stats_ms(times)
+                clearance = min((r[2] for r in ok), default=np.nan)
+                deviation = (np.median([r[3] for r in ok]) if label == 'dq_planner' and ok
+                             else np.nan)
+                screw = label == 'dq_planner'
+                rows.append([name, boxes, label, f'{100 * len(ok) / len(runs):.0f} %',
+                             f'{100 * np.mean(free):.0f} %' if screw else '', median, p95,
+                             1e3 * clearance, 1e3 * deviation,
+                             f'{100 * np.mean(blind):.0f} %' if screw else ''])
+            damper_s = sum(r[4] for r in dq)
+            calls = sum(r[5] for r in dq)
+            plan_s = sum(r[1] for r in dq)
+            check_s = sum(r[6] for r in dq)
+            cost_rows.append([name, boxes, 1e6 * damper_s / max(calls, 1),
+                              f'{100 * damper_s / plan_s:.0f} %',
+                              f'{100 * check_s / plan_s:.0f} %'])
+            if boxes == 3:
+                problems += record_problems(robot, scenes)
+    notes = f'''
+{args.scenes} seeded scenes per robot and box count (seed {args.seed}); each planner has a
+budget of {args.budget:g} s and succeeds only with a trajectory that passes the trajectory
+contract, collision check included (timed at full scaling). Times include timing and the
+check. Clearance: the smallest distance between any pair, over the trajectory replayed as
+the controller's cubic, sampled so that no link point moves more than 1 cm between samples
+(safety distance {1e3 * COLLISION.safety_distance:g} mm; dq_planner's IK and OMPL's state
+checks reject configurations closer than it). Deviation: the median over successful plans
+of the largest distance of the tip from the straight screw. Without the boxes: the same start
+and goal with self-collision only, the share the screw loop reaches (its failures there
+are the loop's own: joint limits, singularities, self-collision; the planning-pipeline
+issue adds a joint-space fallback for them). Blind in collision: scenes where the
+collision-blind loop reaches the goal through a box (the contract refuses those now).
+OMPL: RRTConnect with the motion-check resolution {MOTION_RESOLUTION} of the joint space's
+extent, then simplifySolution, to dq_planner's collision-free IK solution closest to the
+start (distance mode, 50 ms).'''
+    write_table('collision', 'Collision avoidance: damped screw loop against IK + RRTConnect',
+                ['robot', 'boxes', 'planner', 'success', 'without the boxes', 'median [ms]',
+                 'p95 [ms]',
+                 'min clearance [mm]', 'deviation [mm]', 'blind in collision'], rows, notes)
+    write_table('collision_cost', 'Collision avoidance: what the checks cost (dq_planner)',
+                ['robot', 'boxes', 'damper query per step [us]', 'share of planning time',
+                 'contract collision check, share'], cost_rows,
+                'Damper query: distances of the pairs whose bounding spheres are within the '
+                'influence distance, witness points, normals and Jacobian rows. Shares are of '
+                'the total time of the successful and failed plans of the row.')
+    write_table('collision_qp', "Collision avoidance: the step's QP solvers",
+                ['solver', 'per step [us]', 'time / DAQP', 'largest difference from quadprog'],
+                qp_table(problems),
+                f'{len(problems)} damper-step QPs recorded from the 3-box scenes of both robots '
+                '(box and damper rows), each solved through Python by each solver.')
+    sys.stdout.flush()
+    # OMPL's nanobind bindings report "leaked" objects at interpreter exit: skip the report.
+    os._exit(0)
+
+
+if __name__ == '__main__':
+    main()
