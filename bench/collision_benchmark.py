@@ -297,7 +297,7 @@ def main() -> None:
                               f'{100 * check_s / plan_s:.0f} %'])
             if boxes == 3:
                 problems += record_problems(robot, scenes)
-    notes = f'''
+    notes = f"""
 {args.scenes} seeded scenes per robot and box count (seed {args.seed}); each planner has a
 budget of {args.budget:g} s and succeeds only with a trajectory that passes the trajectory
 contract, collision check included (timed at full scaling). Times include timing and the
@@ -312,7 +312,7 @@ issue adds a joint-space fallback for them). Blind in collision: scenes where th
 collision-blind loop reaches the goal through a box (the contract refuses those now).
 OMPL: RRTConnect with the motion-check resolution {MOTION_RESOLUTION} of the joint space's
 extent, then simplifySolution, to dq_planner's collision-free IK solution closest to the
-start (distance mode, 50 ms).'''
+start (distance mode, 50 ms)."""
     write_table('collision', 'Collision avoidance: damped screw loop against IK + RRTConnect',
                 ['robot', 'boxes', 'planner', 'success', 'without the boxes', 'median [ms]',
                  'p95 [ms]',

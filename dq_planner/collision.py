@@ -147,9 +147,12 @@ class RobotGeometry:
         except ValueError as error:
             raise UrdfError(f'cannot build the collision geometry: {error}') from error
         self.model, self.geometry = chain.reduce_geometry(full)
-        self.names = [o.name for o in self.geometry.geometryObjects]
         self.links = [self.model.frames[o.parentFrame].name
                       for o in self.geometry.geometryObjects]
+        # A body is named by its link, with its index when the link has several.
+        self.names = [link if self.links.count(link) == 1
+                      else f'{link}[{self.links[:i].count(link)}]'
+                      for i, link in enumerate(self.links)]
         sample = disabled is None and config.self_collision and config.sampled_pairs > 0
         if disabled is None:
             link_pairs = disabled_pairs_of_srdf(srdf_xml) if srdf_xml else set()

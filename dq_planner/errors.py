@@ -84,12 +84,3 @@ class StartStateInCollisionError(DqPlannerError):
         self.field, self.pair = field, pair
         super().__init__(f'{field} is in collision: {pair} (closer than '
                          f'collision.safety_distance)')
-
-
-class GoalInCollisionError(DqPlannerError):
-    """Every solution found for the goal is in collision."""
-
-    def __init__(self, field: str, pair: str) -> None:
-        self.field, self.pair = field, pair
-        super().__init__(f'{field}: every solution found is in collision; the closest pair of '
-                         f'the best one: {pair}')

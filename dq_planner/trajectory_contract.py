@@ -111,7 +111,8 @@ def segment_extremes(segments: Segments) -> tuple[np.ndarray, np.ndarray, np.nda
     lowest, highest = np.minimum(p0, p_end), np.maximum(p0, p_end)
     for tau in _velocity_roots(v0, c2, c3):
         inside = (tau > 0.0) & (tau < h)
-        q = np.where(inside, p0 + tau * (v0 + tau * (c2 + tau * c3)), p0)
+        with np.errstate(invalid='ignore'):  # NaN where there is no root: not inside
+            q = np.where(inside, p0 + tau * (v0 + tau * (c2 + tau * c3)), p0)
         lowest, highest = np.minimum(lowest, q), np.maximum(highest, q)
     speed = np.maximum(np.maximum(np.abs(v0), np.abs(v_end)), np.abs(v_vertex))
     return lowest, highest, speed, np.maximum(np.abs(a_start), np.abs(a_end))

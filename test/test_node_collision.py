@@ -11,6 +11,7 @@ import time
 
 from conftest import URDF_DIR
 from controller_replay import replay
+from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
 from dq_planner_interfaces.srv import (ApplyPlanningScene, GetPlanningScene, PlanCartesianPath,
                                        PlanToPose)
@@ -65,10 +66,10 @@ def apply(client, *objects, replace=False):
         collision_objects=list(objects), replace=replace))
 
 
-def replayed_clearance(arm, msg, obstacles):
+def replayed_clearance(arm, msg, obstacles, joints=PANDA_JOINTS):
     """Smallest clearance [m] along the trajectory as the controller interpolates it."""
     run = replay(msg, samples_per_segment=8)
-    return min(arm.clearance(PANDA_JOINTS, q, obstacles) for q in run.q)
+    return min(arm.clearance(joints, q, obstacles) for q in run.q)
 
 
 def home_tcp():
@@ -173,6 +174,15 @@ def test_a_start_in_collision_is_refused(panda):
     response = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, '')))
     assert response.error_code.val == PlannerErrorCode.START_STATE_IN_COLLISION
     assert "'wall'" in response.message, response.message
+
+
+def test_a_start_in_self_collision_is_refused_naming_the_links(panda):
+    folded = np.array([0.0, 0.3, 0.0, -3.0, 0.0, 0.3, 0.0])  # elbow shut: hand on upper arm
+    start = conv.joint_state(PANDA_JOINTS, folded)
+    response = panda.call('plan_to_pose', PlanToPose.Request(
+        goal=stamped(home_tcp(), ''), start_state=start))
+    assert response.error_code.val == PlannerErrorCode.START_STATE_IN_COLLISION
+    assert 'start_state is in collision: panda_' in response.message, response.message
 
 
 def test_ik_rejects_colliding_solutions_and_names_the_pair(panda, arm):

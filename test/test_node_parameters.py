@@ -65,6 +65,31 @@ def test_a_shipped_params_file_works_in_a_namespace(ur5e_in_a_namespace, client_
     assert np.allclose(reached[:3, :3], target[:3, :3], atol=2e-3)
 
 
+def test_the_namespaced_ur5e_plans_around_a_box(ur5e_in_a_namespace, client_factory):
+    from scene_geometry import ArmGeometry, box
+    from test_node_collision import apply, box_object, clear, replayed_clearance
+    client = client_factory('/right_arm')
+    client.wait_ready()
+    client.play_state(UR5E_JOINTS, UR5E_HOME)
+    chain = load_chain(ROOT / 'urdf/ur5e.urdf', 'base_link', 'tool0')
+    start = chain.forward_kinematics(UR5E_HOME)
+    goal = start.copy()
+    goal[1, 3] += 0.3
+    centre = start[:3, 3] + (0.0, 0.15, 0.0)
+    response = apply(client, box_object('post', (0.05, 0.05, 0.05), centre, 'base_link'))
+    try:
+        assert response.success, response.message
+        plan = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, 'base_link')))
+        assert plan.success, plan.message
+        assert_controller_contract(plan.trajectory, UR5E_JOINTS, ROOT / 'urdf/ur5e.urdf')
+        arm = ArmGeometry(ROOT / 'urdf/ur5e.urdf', 'base_link')
+        obstacle = [box((0.05, 0.05, 0.05), centre)]
+        clearance = replayed_clearance(arm, plan.trajectory, obstacle, UR5E_JOINTS)
+        assert clearance > 0.0 and plan.screw_deviation > 0.03
+    finally:
+        clear(client)
+
+
 def test_a_params_file_for_another_node_name_fails_naming_the_node(tmp_path):
     params = write_params(tmp_path / 'root_only.yaml', 'dq_planner',
                           yaml.safe_load(UR5E_PARAMS.read_text())['/**']['ros__parameters'])

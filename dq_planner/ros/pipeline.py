@@ -19,8 +19,8 @@ import traceback
 from dq_planner.cartesian import CartesianResult
 from dq_planner.config import TimingConfig
 from dq_planner.core_process import InternalError, Obstacles
-from dq_planner.errors import (ConfigError, DqPlannerError, GoalInCollisionError,
-                               InvalidInputError, JointLimitError, StartStateInCollisionError)
+from dq_planner.errors import (ConfigError, DqPlannerError, InvalidInputError, JointLimitError,
+                               StartStateInCollisionError)
 from dq_planner.ik import IkResult
 from dq_planner.planner import PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
@@ -90,7 +90,7 @@ class RequestPipeline:
         q0 = self._start_state(chain, settings, start, 'start_state')
         target = self.pose_in_base(chain, goal, 'goal', start, 'start_state')
         budget, note = self._budget(settings, timeout, settings.node.planning_timeout)
-        with self._turn(role):
+        with self._turn(role), _start_named('start_state'):
             planned = core.plan_to_pose(q0, target, settings.planner, budget, timing,
                                         runtime.accelerations, superseded,
                                         Obstacles(scene, settings.collision))
@@ -136,7 +136,7 @@ class RequestPipeline:
         except ConfigError as error:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
         budget, note = self._budget(settings, request.timeout, node.planning_timeout)
-        with self._turn('cartesian'):
+        with self._turn('cartesian'), _start_named('start_state'):
             planned = runtime.core('cartesian').plan_cartesian_path(
                 q0, poses, planner, budget, timing, runtime.accelerations,
                 Obstacles(scene, settings.collision))
@@ -323,6 +323,16 @@ class RequestPipeline:
         return plan
 
 
+@contextmanager
+def _start_named(field: str) -> Iterator[None]:
+    """Turn the core's start-in-collision error into the request's, naming ``field``."""
+    try:
+        yield
+    except StartStateInCollisionError as error:
+        raise RequestError(PlannerErrorCode.START_STATE_IN_COLLISION,
+                           str(StartStateInCollisionError(field, error.pair))) from None
+
+
 def failure_of(error: Exception) -> tuple[int, str, str | None]:
     """Return (PlannerErrorCode, message for the client, details for the log or None).
 
@@ -334,8 +344,6 @@ def failure_of(error: Exception) -> tuple[int, str, str | None]:
         return error.code, error.message, None
     if isinstance(error, StartStateInCollisionError):
         return PlannerErrorCode.START_STATE_IN_COLLISION, str(error), None
-    if isinstance(error, GoalInCollisionError):
-        return PlannerErrorCode.GOAL_IN_COLLISION, str(error), None
     if isinstance(error, (InvalidInputError, ConfigError)):
         return PlannerErrorCode.INVALID_REQUEST, str(error), None
     if isinstance(error, UnsafeTrajectoryError):
