@@ -297,7 +297,7 @@ def serve(connection: Connection) -> None:
     try:
         chain, plans, geometry = connection.recv()
         robot = _Robot(chain, geometry)
-        _warm_up(chain, plans)
+        _warm_up(robot, plans)
     except (EOFError, OSError):
         return
     except Exception as error:  # reported to the parent, which raises it
@@ -370,14 +370,27 @@ def _cartesian(robot: _Robot, stopped: Callable[[], bool], q_start: np.ndarray,
 _FUNCTIONS = {'ik': _ik, 'plan': _plan, 'cartesian': _cartesian}
 
 
-def _warm_up(chain: RobotChain, plans: bool) -> None:
-    """Run IK (and a plan and its timing) once, so that the first call meets its budget."""
+def _warm_up(robot: _Robot, plans: bool) -> None:
+    """Run IK (and a plan and its timing) once, so that the first call meets its budget.
+
+    With collision geometry, in the empty scene and with its queries, and through the IK's
+    random restarts: the first call of each in a process costs milliseconds (seen as a
+    first compute_ik out of time).
+    """
+    chain = robot.chain
     q = chain.center
     goal = chain.forward_kinematics(q)
     goal[:3, 3] += 0.01
-    solve_ik(chain, goal, q, timeout=0.05)
+    avoidance = robot.avoidance(Obstacles(PlanningScene(), CollisionConfig()))
+    if avoidance is not None:
+        avoidance.scene.closest(q)
+        avoidance.scene.damper_rows(q, CollisionConfig(influence_distance=1.0))
+    solve_ik(chain, goal, q, timeout=0.05, avoidance=avoidance)
+    far = goal.copy()
+    far[:3, 3] += 100.0  # out of reach: runs the random restarts (their first costs ms)
+    solve_ik(chain, far, q, timeout=0.02, avoidance=avoidance)
     if plans:
-        plan = plan_to_pose(chain, q, goal)
+        plan = plan_to_pose(chain, q, goal, avoidance=avoidance)
         time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
 
 

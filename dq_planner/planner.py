@@ -204,6 +204,7 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     start, screw, dtau = _anchor(start, goal, config)
     tau = 0.0
     lagging = reanchors = detours = 0
+    escape = None
     path = [q.copy()]
     poses = []
     progress = []
@@ -253,7 +254,12 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         target = _on_screw(start, screw, tau) if tau < 1.0 else goal
         twist = config.beta * tip_twist(a, gamma_step(p, a, target))
         if contact is not None and lagging:
-            twist = _detour(twist, contact, avoidance.scene.chain)
+            if escape is None:  # kept until the way is clear: turning back and forth stalls
+                escape = _escape(twist, contact, avoidance.scene.chain)
+            twist = twist.copy()
+            twist[:3] += float(np.linalg.norm(twist[:3])) * escape
+        elif contact is None:
+            escape = None
         lower = np.maximum(chain.lower - q, -MAX_JOINT_STEP)
         upper = np.minimum(chain.upper - q, MAX_JOINT_STEP)
         dq = constrained_step(jacobian, twist, lower, upper, config.damping, rows, bounds,
@@ -283,27 +289,23 @@ def _anchor(start: DualQuaternion, goal: DualQuaternion,
     return start, screw, screw_fraction(travel, angle, config)
 
 
-def _detour(twist: np.ndarray, contact: Contact, chain: RobotChain) -> np.ndarray:
-    """Return the tip twist with a sideways part that takes it around a blocking body.
+def _escape(twist: np.ndarray, contact: Contact, chain: RobotChain) -> np.ndarray:
+    """Return the unit direction (base frame) that takes the tip around a blocking body.
 
     A tip held back by a damper slides only along the tangent part of its twist; aimed
-    straight at an obstacle it has none and stalls. The part added is across the travel
-    direction, towards the blocking body's nearest edge (the contact's escape, base frame),
-    with the magnitude of the linear part of the twist.
+    straight at an obstacle it has none and stalls. The direction is across the travel,
+    towards the blocking body's nearest edge (the contact's escape); its part added to the
+    twist has the magnitude of the twist's linear part.
     """
     speed = float(np.linalg.norm(twist[:3]))
-    if speed == 0.0:
-        return twist
-    travel = twist[:3] / speed
+    travel = twist[:3] / speed if speed > 0.0 else np.zeros(3)
     for direction in (chain.base_from_world[:3, :3] @ np.asarray(contact.escape),
                       np.array((0.0, 0.0, 1.0)), np.array((0.0, 1.0, 0.0))):
         across = direction - (direction @ travel) * travel
         norm = float(np.linalg.norm(across))
         if norm > 0.1:
-            out = twist.copy()
-            out[:3] += speed * across / norm
-            return out
-    return twist
+            return across / norm
+    return np.zeros(3)
 
 
 def _on_screw(start: DualQuaternion, screw: np.ndarray, tau: float) -> DualQuaternion:

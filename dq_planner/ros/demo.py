@@ -5,8 +5,8 @@
 It reads the node's params file to know the robot, publishes the robot's state on
 joint_states (at rest at a home pose), sends one goal on goal_pose and checks the
 trajectory that comes back, then calls compute_ik and plan_to_pose (once at higher speed,
-as a user raises the default 10 % scaling), and prints a summary of each answer. It exits
-1 if any answer is missing or wrong.
+as a user raises the default 10 % scaling, once around a box added to the planning scene),
+and prints a summary of each answer. It exits 1 if any answer is missing or wrong.
 """
 
 from __future__ import annotations
@@ -19,20 +19,24 @@ import time
 from dq_planner import quaternion as quat
 from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.params_file import chain_from_params_file
+from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
-from dq_planner_interfaces.msg import PlannerErrorCode
-from dq_planner_interfaces.srv import ComputeIK, PlanToPose
-from geometry_msgs.msg import PoseStamped
+from dq_planner.scene import PlanningScene, Primitive, SceneObject
+from dq_planner.scene import Pose as ScenePose
+from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
+from dq_planner_interfaces.srv import ApplyPlanningScene, ComputeIK, PlanToPose
+from geometry_msgs.msg import Pose, PoseStamped
 import numpy as np
 import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from shape_msgs.msg import SolidPrimitive
 from trajectory_msgs.msg import JointTrajectory
 
 
 WAIT = 30.0  # [s] for the node's services and each answer
+BOX = (0.04, 0.04, 0.04)  # [m] the box of step 5
 
 
 def _home(chain: RobotChain) -> np.ndarray:
@@ -56,6 +60,7 @@ class DemoClient(Node):
         self.create_subscription(JointTrajectory, 'joint_trajectory', self.trajectories.append, 10)
         self.ik = self.create_client(ComputeIK, 'compute_ik')
         self.plan = self.create_client(PlanToPose, 'plan_to_pose')
+        self.scene = self.create_client(ApplyPlanningScene, 'apply_planning_scene')
         self.create_timer(0.02, self._publish_state)
 
     def _publish_state(self) -> None:
@@ -130,8 +135,13 @@ def run(params_file: Path) -> bool:
         ok = False
 
     rng = np.random.default_rng(7)
-    target = chain.forward_kinematics(chain.random_configuration(rng))
-    print('2. compute_ik: a random reachable target, seeded at the current state')
+    clear = geometry_from_params_file(params_file, chain).scene(PlanningScene())
+    q_target = chain.random_configuration(rng)
+    while clear.clearance(q_target) < 0.01:  # the node rejects solutions in self-collision
+        q_target = chain.random_configuration(rng)
+    target = chain.forward_kinematics(q_target)
+    print('2. compute_ik: a random reachable target (of a configuration clear of itself), seeded '
+          'at the current state')
     request = ComputeIK.Request(target=client.stamped(target))
     started = time.perf_counter()
     response = client.call(client.ik, request)
@@ -166,8 +176,51 @@ def run(params_file: Path) -> bool:
     response = client.call(client.plan, PlanToPose.Request(goal=client.stamped(far)))
     print(f'  success {response.success}, code {response.error_code.val}: {response.message}')
     ok &= (not response.success) and response.error_code.val == PlannerErrorCode.PLANNING_FAILED
+
+    ok &= _around_a_box(client, params_file)
     client.destroy_node()
     return bool(ok)
+
+
+def _around_a_box(client: DemoClient, params_file: Path) -> bool:
+    """Add a box halfway on a straight 30 cm move of the tip, plan around it, remove it.
+
+    The move is the first of a few directions in which the box leaves the robot at home
+    clear (by the robot's own collision geometry, read from the params file).
+    """
+    chain = client.chain
+    start = chain.forward_kinematics(client.q)
+    free = geometry_from_params_file(params_file, chain)
+    for direction in ((0.0, 0.3, 0.0), (0.0, 0.0, 0.3), (0.0, -0.3, 0.0), (0.3, 0.0, 0.0)):
+        centre = start[:3, 3] + 0.5 * np.array(direction)
+        scene = PlanningScene((SceneObject('demo_box', ScenePose(tuple(centre)),
+                                           (Primitive('box', BOX),)),))
+        if free.scene(scene).clearance(client.q) > 0.02:
+            break
+    goal = start.copy()
+    goal[:3, 3] += direction
+    print(f'5. apply_planning_scene: a 4 cm box at {np.round(centre, 3).tolist()}, halfway on '
+          f'the straight way\n   to the tip moved by {list(direction)} m; plan_to_pose (not '
+          f'executed) goes around it')
+    box = CollisionObject(id='demo_box', primitives=[SolidPrimitive(
+        type=SolidPrimitive.BOX, dimensions=list(BOX))], primitive_poses=[Pose()])
+    box.header.frame_id = chain.base_link
+    box.pose.position.x, box.pose.position.y, box.pose.position.z = (float(v) for v in centre)
+    box.pose.orientation.w = 1.0
+    added = client.call(client.scene, ApplyPlanningScene.Request(collision_objects=[box]))
+    if added is None or not added.success:
+        print(f'  the box was not added: {None if added is None else added.message}')
+        return False
+    response = client.call(client.plan, PlanToPose.Request(goal=client.stamped(goal)))
+    ok = response is not None and response.success
+    if ok:
+        ok = _summarise_trajectory(chain, response.trajectory, goal)
+        print(f'  the tip left the straight screw by up to {response.screw_deviation * 1e3:.0f} mm'
+              f' to go around the box')
+    else:
+        print(f'  no plan: {None if response is None else response.message}')
+    removed = client.call(client.scene, ApplyPlanningScene.Request(replace=True))
+    return bool(ok and removed is not None and removed.success)
 
 
 def main(args: list[str] | None = None) -> int:
