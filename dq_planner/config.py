@@ -103,6 +103,10 @@ class PlannerConfig(_Validated):
     jump_threshold: float = setting(10.0, 'Cartesian paths: a joint step this many times the mean '
                                     'step so far is a configuration flip and ends the path', '',
                                     1.0)
+    fallback: str = setting('joint', "when the screw cannot be completed: 'joint' reaches the "
+                            'goal in joint space (a collision-free IK solution, then a straight '
+                            "or RRTConnect motion), 'none' fails with the screw's reason",
+                            choices=('joint', 'none'))
 
 
 @dataclass(frozen=True)

@@ -36,10 +36,12 @@ import traceback
 from typing import Any
 
 from dq_planner.cartesian import CartesianResult, plan_cartesian_path
-from dq_planner.collision import CollisionScene, RobotGeometry
+from dq_planner.collision import CollisionScene, Contact, RobotGeometry
 from dq_planner.config import CollisionConfig, IkConfig, PlannerConfig, TimingConfig
 from dq_planner.errors import DqPlannerError
 from dq_planner.ik import IkResult, solve_ik
+from dq_planner.joint_space import rrt_connect
+from dq_planner.motion import Motion, plan_motion
 from dq_planner.planner import Avoidance, plan_to_pose, PlanResult
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene
@@ -51,6 +53,8 @@ import numpy as np
 POLL_PERIOD = 0.005
 # How often a planning child looks for a cancel message [s].
 CANCEL_CHECK_PERIOD = 0.005
+# How often a planning child reports its progress at most [s].
+PROGRESS_PERIOD = 0.05
 # Time for a child to import the core and load the robot [s].
 STARTUP_TIMEOUT = 60.0
 # Time a call may take beyond its budget (timing, pickling, a loaded machine) [s].
@@ -81,10 +85,15 @@ class Obstacles:
 
 @dataclass
 class TimedPlan:
-    """A plan and, when it succeeded, its time parametrization."""
+    """A plan, the motion it is (:mod:`dq_planner.motion`) and its time parametrization.
+
+    ``trajectory`` is None when planning failed.
+    """
 
     result: PlanResult
     trajectory: TimedTrajectory | None
+    motion: Motion = Motion.SCREW
+    goal_contact: Contact | None = None
 
 
 @dataclass
@@ -131,15 +140,19 @@ class CoreProcess:
     def plan_to_pose(self, q_start: np.ndarray, goal: np.ndarray, config: PlannerConfig,
                      budget: float, timing: TimingConfig, accelerations: np.ndarray,
                      should_stop: Callable[[], bool] | None = None,
-                     avoid: Obstacles | None = None) -> TimedPlan:
+                     avoid: Obstacles | None = None, ik: IkConfig | None = None,
+                     on_progress: Callable[[float], None] | None = None) -> TimedPlan:
         """Plan to ``goal`` within ``budget`` [s]; time the path when planning succeeds.
 
-        ``should_stop`` is polled by the calling thread; once it returns True the plan is
-        cancelled (status CANCELLED), as when the budget runs out. ``avoid``: keep clear
-        of this scene.
+        The plan is :func:`dq_planner.motion.plan_motion`'s. ``should_stop`` is polled by
+        the calling thread; once it returns True the plan is cancelled (status CANCELLED),
+        as when the budget runs out. ``avoid``: keep clear
+        of this scene. ``ik``: the IK settings of the joint-space fallback.
+        ``on_progress`` is called by the calling thread with the screw loop's progress, at
+        most every PROGRESS_PERIOD.
         """
-        args = (q_start, goal, config, budget, timing, accelerations, avoid)
-        return self._call('plan', args, budget, should_stop)
+        args = (q_start, goal, config, budget, timing, accelerations, avoid, ik or IkConfig())
+        return self._call('plan', args, budget, should_stop, on_progress)
 
     def plan_cartesian_path(self, q_start: np.ndarray, waypoints: list[np.ndarray],
                             config: PlannerConfig, budget: float, timing: TimingConfig,
@@ -194,7 +207,8 @@ class CoreProcess:
         self._ready = True
 
     def _call(self, function: str, args: tuple, budget: float,
-              should_stop: Callable[[], bool] | None = None) -> Any:
+              should_stop: Callable[[], bool] | None = None,
+              on_progress: Callable[[float], None] | None = None) -> Any:
         with self._lock:
             if self._process is not None and self._process.poll() is not None:
                 self._stop_child()  # died since the last call: start afresh
@@ -205,19 +219,24 @@ class CoreProcess:
             except OSError as error:
                 self._stop_child()
                 raise CoreProcessError(f'{self.name} process is gone: {error}') from None
-            ok, payload = self._receive(number, time.monotonic() + budget + GRACE, should_stop)
+            ok, payload = self._receive(number, time.monotonic() + budget + GRACE, should_stop,
+                                        on_progress)
         if not ok:
             raise payload  # the child's error, with its type and fields
         return payload
 
-    def _receive(self, number: int, deadline: float,
-                 should_stop: Callable[[], bool] | None) -> tuple[bool, Any]:
+    def _receive(self, number: int, deadline: float, should_stop: Callable[[], bool] | None,
+                 on_progress: Callable[[float], None] | None = None) -> tuple[bool, Any]:
         """Wait for the answer to call ``number``; stop the child if it never comes."""
         cancelled = False
         while True:
             try:
                 if self._connection.poll(POLL_PERIOD):
                     answered, ok, payload = self._connection.recv()
+                    if answered == 'progress':
+                        if ok == number and on_progress is not None:
+                            on_progress(payload)
+                        continue
                     if answered == number:
                         return ok, payload
                     continue  # the late answer to a call that was given up on
@@ -261,6 +280,14 @@ class _Inbox:
         self.cancelled = False
         self.closing = False
         self._next_check = 0.0
+        self._next_report = 0.0
+
+    def report(self, value: float) -> None:
+        """Send the progress of the call being served, at most every PROGRESS_PERIOD."""
+        now = time.monotonic()
+        if now >= self._next_report:
+            self._next_report = now + PROGRESS_PERIOD
+            self.connection.send(('progress', self.current, float(value)))
 
     def should_stop(self) -> bool:
         """Return whether the call being served was cancelled (polled by the loops)."""
@@ -317,7 +344,7 @@ def serve(connection: Connection) -> None:
         inbox.current, function, args = message
         inbox.cancelled = False
         try:
-            answer = (True, _FUNCTIONS[function](robot, inbox.should_stop, *args))
+            answer = (True, _FUNCTIONS[function](robot, inbox, *args))
         except DqPlannerError as error:
             answer = (False, error)
         except Exception as error:  # a bug: report it with its traceback, keep serving
@@ -334,31 +361,32 @@ def _or_after(stopped: Callable[[], bool], budget: float) -> Callable[[], bool]:
     return lambda: stopped() or time.monotonic() > deadline
 
 
-def _ik(robot: _Robot, stopped: Callable[[], bool], target: np.ndarray, seed: np.ndarray,
+def _ik(robot: _Robot, inbox: _Inbox, target: np.ndarray, seed: np.ndarray,
         config: IkConfig, avoid: Obstacles | None) -> IkResult:
     return solve_ik(robot.chain, target, seed, config=config, avoidance=robot.avoidance(avoid))
 
 
-def _plan(robot: _Robot, stopped: Callable[[], bool], q_start: np.ndarray,
+def _plan(robot: _Robot, inbox: _Inbox, q_start: np.ndarray,
           goal: np.ndarray, config: PlannerConfig, budget: float, timing: TimingConfig,
-          accelerations: np.ndarray, avoid: Obstacles | None) -> TimedPlan:
+          accelerations: np.ndarray, avoid: Obstacles | None, ik: IkConfig) -> TimedPlan:
     chain = robot.chain
-    result = plan_to_pose(chain, q_start, goal, config, should_stop=_or_after(stopped, budget),
-                          avoidance=robot.avoidance(avoid))
+    planned = plan_motion(chain, q_start, goal, config, _or_after(inbox.should_stop, budget),
+                          robot.avoidance(avoid), ik, time.perf_counter() + budget, inbox.report)
+    result = planned.result
     trajectory = None
     if result.success:
         trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing,
                                       (chain.lower, chain.upper))
-    return TimedPlan(result, trajectory)
+    return TimedPlan(result, trajectory, planned.motion, planned.goal_contact)
 
 
-def _cartesian(robot: _Robot, stopped: Callable[[], bool], q_start: np.ndarray,
+def _cartesian(robot: _Robot, inbox: _Inbox, q_start: np.ndarray,
                waypoints: list[np.ndarray], config: PlannerConfig, budget: float,
                timing: TimingConfig, accelerations: np.ndarray,
                avoid: Obstacles | None) -> TimedCartesianPath:
     chain = robot.chain
     result = plan_cartesian_path(chain, q_start, waypoints, config,
-                                 should_stop=_or_after(stopped, budget),
+                                 should_stop=_or_after(inbox.should_stop, budget),
                                  avoidance=robot.avoidance(avoid))
     trajectory = None
     if len(result.plan.path) > 1:
@@ -391,6 +419,8 @@ def _warm_up(robot: _Robot, plans: bool) -> None:
     solve_ik(chain, far, q, timeout=0.02, avoidance=avoidance)
     if plans:
         plan = plan_to_pose(chain, q, goal, avoidance=avoidance)
+        if avoidance is not None:  # OMPL's import and first plan cost a large part of a second
+            rrt_connect(chain, q, chain.clip(q + 0.1), avoidance, 1.0, None)
         time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
 
 
@@ -398,6 +428,12 @@ def main() -> None:
     """Serve the socket whose file descriptor is the only argument."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     serve(Connection(int(sys.argv[1])))
+    if 'ompl' in sys.modules:
+        # OMPL's nanobind bindings report "leaked" objects when the interpreter finalizes,
+        # into the node's log: nothing is left to finalize here, so skip it.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
 
 
 if __name__ == '__main__':

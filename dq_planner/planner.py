@@ -89,6 +89,8 @@ class PlanResult:
             start pose to the goal (bends around obstacles and re-anchoring show here).
         contact: the closest pair within the influence distance at the last point (None
             without collision checking or when every pair is farther).
+        detours: iterations in which the tip was steered around an obstacle (0: the path
+            is the screw as tracked, bent by no obstacle).
     """
 
     success: bool
@@ -103,6 +105,7 @@ class PlanResult:
     progress: np.ndarray
     screw_deviation: float = 0.0
     contact: Contact | None = None
+    detours: int = 0
 
 
 def as_goal(goal: np.ndarray | DualQuaternion, field: str = 'goal') -> DualQuaternion:
@@ -166,7 +169,8 @@ class Avoidance:
 def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQuaternion,
                  config: PlannerConfig | None = None,
                  should_stop: Callable[[], bool] | None = None,
-                 avoidance: Avoidance | None = None) -> PlanResult:
+                 avoidance: Avoidance | None = None,
+                 on_progress: Callable[[float], None] | None = None) -> PlanResult:
     """Plan a joint path from ``q_start`` that moves the tip to ``goal`` along a screw.
 
     Args:
@@ -177,13 +181,16 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
         should_stop: polled every iteration; returning True cancels the plan.
         avoidance: the collision scene to keep clear of (velocity dampers on each step);
             a start within its safety distance raises StartStateInCollisionError.
+        on_progress: called every iteration with the screw parameter tau in [0, 1] of the
+            target (of the screw in use: it restarts at 0 when re-anchored).
     """
     q = chain.check_configuration(q_start, field='q_start')
     if avoidance is not None:
         avoidance.check_start(q)
     start = chain.tip_pose(q)
     result = track_screw(chain, q, start, as_goal(goal), config or PlannerConfig(),
-                         should_stop, reanchor=True, avoidance=avoidance)
+                         should_stop, reanchor=True, avoidance=avoidance,
+                         on_progress=on_progress)
     distances, _ = screw_deviation(result.poses, start, as_goal(goal), DEVIATION_RESOLUTION)
     result.screw_deviation = float(distances.max())
     return result
@@ -191,7 +198,8 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
 
 def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: DualQuaternion,
                 config: PlannerConfig, should_stop: Callable[[], bool] | None,
-                reanchor: bool, avoidance: Avoidance | None = None) -> PlanResult:
+                reanchor: bool, avoidance: Avoidance | None = None,
+                on_progress: Callable[[float], None] | None = None) -> PlanResult:
     """Run the loop from configuration q along the screw from pose ``start`` to ``goal``.
 
     ``start`` is where the ideal screw begins (the tip pose at q, or the previous waypoint
@@ -240,6 +248,8 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         if should_stop is not None and should_stop():
             status = PlanStatus.CANCELLED
             break
+        if on_progress is not None:
+            on_progress(tau)
         if iteration == config.max_iterations:
             break
         if tau < 1.0:
@@ -276,7 +286,7 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
                     f'{reanchors} times, so the path leaves the straight screw')
     return PlanResult(status is PlanStatus.CONVERGED, status, message,
                       np.array(path), poses, position_error, orientation_error, iteration,
-                      reanchors, np.array(progress), contact=contact)
+                      reanchors, np.array(progress), contact=contact, detours=detours)
 
 
 def _anchor(start: DualQuaternion, goal: DualQuaternion,

@@ -5,6 +5,7 @@ project(dq_planner_interfaces)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(action_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(sensor_msgs REQUIRED)
@@ -13,14 +14,16 @@ find_package(std_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "action/MoveToPose.action"
   "msg/CollisionObject.msg"
+  "msg/Motion.msg"
   "msg/PlannerErrorCode.msg"
   "srv/ApplyPlanningScene.srv"
   "srv/GetPlanningScene.srv"
   "srv/ComputeIK.srv"
   "srv/PlanToPose.srv"
   "srv/PlanCartesianPath.srv"
-  DEPENDENCIES geometry_msgs nav_msgs sensor_msgs shape_msgs std_msgs trajectory_msgs
+  DEPENDENCIES action_msgs geometry_msgs nav_msgs sensor_msgs shape_msgs std_msgs trajectory_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

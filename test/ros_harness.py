@@ -153,9 +153,15 @@ class Client:
         time.sleep(0.3)
 
     def wait_ready(self, timeout: float = WAIT) -> None:
-        """Wait until the node offers its services."""
+        """Wait until the node offers its services, and a moment for discovery to settle.
+
+        A service found is not yet a path back: a response sent before the node has
+        matched this client's response reader is dropped ("failed to send response
+        (timeout)" in the node's log, seen under load right after discovery).
+        """
         for name in ('compute_ik', 'plan_to_pose', 'plan_cartesian_path'):
             assert self.services[name].wait_for_service(timeout_sec=timeout), f'no {name}'
+        time.sleep(0.5)
 
     def call(self, name: str, request, timeout: float = WAIT):
         """Call a service and return the response; fail on timeout."""

@@ -12,7 +12,7 @@ import time
 from conftest import URDF_DIR
 from controller_replay import replay
 from dq_planner.ros import conversions as conv
-from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
+from dq_planner_interfaces.msg import CollisionObject, Motion, PlannerErrorCode
 from dq_planner_interfaces.srv import (ApplyPlanningScene, GetPlanningScene, PlanCartesianPath,
                                        PlanToPose)
 from geometry_msgs.msg import Pose
@@ -99,6 +99,7 @@ def test_a_goal_behind_a_box_is_reached_around_it(panda, arm):
     assert planned.success, planned.message
     assert replayed_clearance(arm, planned.trajectory, obstacle) > 0.0
     assert planned.screw_deviation > 0.05  # it bent around the box, and says so
+    assert planned.motion.val == Motion.SCREW_DETOUR
 
 
 def test_the_scene_is_read_back_and_shown_in_rviz(panda):

@@ -14,7 +14,7 @@ Topics (relative names, so namespaces and remaps move them):
         apply_planning_scene takes it, for fire-and-forget clients (refusals are logged).
     scene_markers (visualization_msgs/MarkerArray, out, transient local): the scene, for RViz.
 Services: compute_ik, plan_to_pose, plan_cartesian_path, apply_planning_scene,
-get_planning_scene (dq_planner_interfaces).
+get_planning_scene; action: move_to_pose (dq_planner_interfaces).
 
 This module is the wiring: parameters, publishers, subscriptions, services, and handlers
 that turn messages into calls of the request pipeline (:mod:`dq_planner.ros.pipeline`) and
@@ -50,6 +50,7 @@ from dq_planner.ros.pipeline import (CheckedPlan, failure_of, REQUEST_QUEUE, Req
 from dq_planner.ros.robot_runtime import RobotRuntime
 from dq_planner.scene import PlanningScene, SceneLimits
 from dq_planner.timing import acceleration_limits
+from dq_planner_interfaces.action import MoveToPose
 from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
 from dq_planner_interfaces.srv import (ApplyPlanningScene, ComputeIK, GetPlanningScene,
                                        PlanCartesianPath, PlanToPose)
@@ -59,6 +60,7 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -150,6 +152,11 @@ class PlannerNode(Node):
         for kind, name, handler in services:
             self.create_service(kind, name, handler, qos_profile=_request_qos(),
                                 callback_group=services_group)
+        self._move_server = ActionServer(
+            self, MoveToPose, 'move_to_pose', self._on_move_to_pose,
+            goal_callback=lambda goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda handle: CancelResponse.ACCEPT,
+            callback_group=services_group)
         self._worker = threading.Thread(target=self._goal_worker, name='goal_worker', daemon=True)
         self._worker.start()
 
@@ -307,8 +314,8 @@ class PlannerNode(Node):
                 if self._publish(runtime, plan):
                     duration = conv.duration_to_seconds(plan.trajectory.points[-1].time_from_start)
                     self.get_logger().info(f'goal_pose: published {len(plan.trajectory.points)}'
-                                           f' points over {duration:.2f} s; '
-                                           f'{plan.result.message}')
+                                           f' points over {duration:.2f} s, motion '
+                                           f'{plan.motion.name}; {plan.result.message}')
             except RequestError as error:
                 log = self.get_logger().info if error.code == PlannerErrorCode.PREEMPTED else \
                     self.get_logger().error
@@ -357,6 +364,7 @@ class PlannerNode(Node):
             self._publish(runtime, plan)
         response.trajectory, response.planned_path = plan.trajectory, plan.path
         response.screw_deviation = plan.result.screw_deviation
+        response.motion.val = plan.motion.value
         response.position_error = plan.result.position_error
         response.orientation_error = plan.result.orientation_error
         response.success = True
@@ -383,6 +391,54 @@ class PlannerNode(Node):
                                    else PlannerErrorCode.PARTIAL_PATH)
         response.message = result.message + note
         return response
+
+    # -- move_to_pose ---------------------------------------------------------------------
+    def _on_move_to_pose(self, handle) -> MoveToPose.Result:
+        """Plan (feedback: PLANNING and the screw's progress), publish, answer the result.
+
+        A cancel while planning stops the plan; the goal then ends cancelled.
+        """
+        goal, result = handle.request, MoveToPose.Result()
+        feedback = MoveToPose.Feedback(phase=MoveToPose.Feedback.PLANNING, progress=0.0)
+        handle.publish_feedback(feedback)
+
+        def report(tau: float) -> None:
+            handle.publish_feedback(MoveToPose.Feedback(phase=MoveToPose.Feedback.PLANNING,
+                                                        progress=tau))
+
+        def cancelled() -> bool:
+            return handle.is_cancel_requested or self._stopping.is_set()
+
+        try:
+            runtime, settings, scene = self._robot()
+            plan, note = self._pipeline.plan_to_pose(
+                runtime, settings, scene, 'plan', goal.goal, goal.start_state, goal.timeout,
+                goal.velocity_scaling, goal.acceleration_scaling, cancelled, report)
+            if handle.is_cancel_requested:
+                raise RequestError(PlannerErrorCode.PREEMPTED, 'cancelled')
+            self._publish(runtime, plan)
+        except Exception as error:
+            code, message = self._failure('move_to_pose', error)
+            result.success, result.error_code.val, result.message = False, code, message
+            if handle.is_cancel_requested:
+                handle.canceled()
+            else:
+                self.get_logger().warning(f'move_to_pose failed: {message}')
+                handle.abort()
+            return result
+        handle.publish_feedback(MoveToPose.Feedback(phase=MoveToPose.Feedback.PUBLISHED,
+                                                    progress=1.0))
+        result.success, result.error_code.val = True, PlannerErrorCode.SUCCESS
+        result.message = plan.result.message + note
+        result.trajectory, result.planned_path = plan.trajectory, plan.path
+        result.position_error = plan.result.position_error
+        result.orientation_error = plan.result.orientation_error
+        result.screw_deviation = plan.result.screw_deviation
+        result.motion.val = plan.motion.value
+        handle.succeed()
+        self.get_logger().info(f'move_to_pose: published {len(plan.trajectory.points)} points, '
+                               f'motion {plan.motion.name}')
+        return result
 
     # -- planning scene -----------------------------------------------------------------
     @_served('apply_planning_scene')
@@ -458,7 +514,8 @@ class PlannerNode(Node):
                                       f'process: {dropped}')
 
     def destroy_node(self) -> None:
-        """Destroy the joint-state helper node too."""
+        """Destroy the action server and the joint-state helper node too."""
+        self._move_server.destroy()
         self._joint_states.destroy()
         super().destroy_node()
 

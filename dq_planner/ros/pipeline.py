@@ -22,6 +22,7 @@ from dq_planner.core_process import InternalError, Obstacles
 from dq_planner.errors import (ConfigError, DqPlannerError, InvalidInputError, JointLimitError,
                                StartStateInCollisionError)
 from dq_planner.ik import IkResult
+from dq_planner.motion import Motion
 from dq_planner.planner import PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
@@ -64,6 +65,7 @@ class CheckedPlan:
     # What it was checked against, and is checked against again to publish.
     limits: Limits
     scene: PlanningScene
+    motion: Motion = Motion.SCREW
 
 
 class RequestPipeline:
@@ -82,9 +84,13 @@ class RequestPipeline:
     # -- the services -----------------------------------------------------------------
     def plan_to_pose(self, runtime: RobotRuntime, settings: Settings, scene: PlanningScene,
                      role: str, goal: PoseStamped, start: JointState | None, timeout: float,
-                     velocity: float, acceleration: float,
-                     superseded: Callable[[], bool]) -> tuple[CheckedPlan, str]:
-        """Return a checked plan to ``goal`` clear of ``scene``, and a note for the response."""
+                     velocity: float, acceleration: float, superseded: Callable[[], bool],
+                     on_progress: Callable[[float], None] | None = None
+                     ) -> tuple[CheckedPlan, str]:
+        """Return a checked plan to ``goal`` clear of ``scene``, and a note for the response.
+
+        ``on_progress`` gets the screw loop's progress while planning (move_to_pose).
+        """
         chain, core = runtime.chain, runtime.core(role)
         timing = self._timing(settings, velocity, acceleration)
         q0 = self._start_state(chain, settings, start, 'start_state')
@@ -93,7 +99,8 @@ class RequestPipeline:
         with self._turn(role), _start_named('start_state'):
             planned = core.plan_to_pose(q0, target, settings.planner, budget, timing,
                                         runtime.accelerations, superseded,
-                                        Obstacles(scene, settings.collision))
+                                        Obstacles(scene, settings.collision), settings.ik,
+                                        on_progress)
         result = planned.result
         if result.status is PlanStatus.CANCELLED:
             if superseded():
@@ -102,9 +109,12 @@ class RequestPipeline:
                                f'planning timed out after {budget:.3g} s{note}; '
                                f'{result.message}')
         if not result.success:
-            raise RequestError(PlannerErrorCode.PLANNING_FAILED, result.message)
-        return self._checked_plan(runtime, settings, scene, timing, result,
-                                  planned.trajectory), note
+            code = (PlannerErrorCode.GOAL_IN_COLLISION if planned.goal_contact is not None
+                    else PlannerErrorCode.PLANNING_FAILED)
+            raise RequestError(code, result.message)
+        plan = self._checked_plan(runtime, settings, scene, timing, result, planned.trajectory)
+        plan.motion = planned.motion
+        return plan, note
 
     def plan_cartesian_path(self, runtime: RobotRuntime, settings: Settings,
                             scene: PlanningScene, request: PlanCartesianPath.Request

@@ -1,0 +1,119 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""A collision-free joint-space motion between two configurations.
+
+Straight interpolation when it is clear; otherwise OMPL's RRTConnect (PyPI ``ompl``) in the
+joint space within the limits, with states checked by the same coal model as everything
+else (a state is valid when every pair is beyond the safety distance) and motions checked
+at OMPL's resolution, then OMPL's path simplification. The path handed back is
+interpolated so that no joint moves more than ``MAX_JOINT_STEP`` between points, and is
+checked again so that no link point moves more than ``CHECK_MOTION`` between checks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import time
+
+from dq_planner.planner import Avoidance
+from dq_planner.robot import RobotChain
+import numpy as np
+
+
+# Largest joint change between consecutive points of a joint-space path [rad or m].
+MAX_JOINT_STEP = 0.05
+# Farthest any link point moves between two collision checks of a straight segment [m].
+CHECK_MOTION = 0.01
+# Share of the remaining budget OMPL's simplification may take [-].
+SIMPLIFY_SHARE = 0.3
+
+
+def densify(states: np.ndarray, max_step: float = MAX_JOINT_STEP) -> np.ndarray:
+    """Return the polyline through ``states`` (k, dof) with joint steps of at most max_step."""
+    out = [states[0]]
+    for a, b in zip(states[:-1], states[1:]):
+        n = max(1, int(np.ceil(np.abs(b - a).max() / max_step)))
+        out += [a + (b - a) * (k / n) for k in range(1, n + 1)]
+    return np.array(out)
+
+
+def segment_is_clear(avoidance: Avoidance, a: np.ndarray, b: np.ndarray) -> bool:
+    """Return whether the straight segment a -> b keeps every pair beyond the safety distance.
+
+    Checked at points so close that no link point moves more than CHECK_MOTION between them.
+    """
+    reach = float(avoidance.scene.robot.motion_rates @ np.abs(b - a))
+    n = max(1, int(np.ceil(reach / CHECK_MOTION)))
+    within = avoidance.config.safety_distance
+    return all(avoidance.scene.closest(a + (b - a) * (k / n), within=within) is None
+               for k in range(n + 1))
+
+
+def path_is_clear(avoidance: Avoidance, path: np.ndarray) -> bool:
+    """Return whether every straight segment of ``path`` is clear (:func:`segment_is_clear`)."""
+    return all(segment_is_clear(avoidance, a, b) for a, b in zip(path[:-1], path[1:]))
+
+
+def joint_motion(chain: RobotChain, q_start: np.ndarray, q_goal: np.ndarray,
+                 avoidance: Avoidance | None, budget: float,
+                 should_stop: Callable[[], bool] | None = None
+                 ) -> tuple[np.ndarray | None, str]:
+    """Return (path (k, dof) from q_start to q_goal or None, how it was found or why not).
+
+    ``budget`` [s] bounds the sampling planner; ``should_stop`` returning True stops it.
+    """
+    straight = np.array([q_start, q_goal])
+    if avoidance is None or segment_is_clear(avoidance, q_start, q_goal):
+        return densify(straight), 'straight in joint space'
+    started = time.perf_counter()
+    states = rrt_connect(chain, q_start, q_goal, avoidance, budget, should_stop)
+    if states is None:
+        return None, (f'RRTConnect found no collision-free joint path within '
+                      f'{budget:.3g} s')
+    path = densify(states)
+    if not path_is_clear(avoidance, path):
+        return None, 'the joint path failed its collision check after simplification'
+    return path, (f'RRTConnect in joint space, simplified to {len(states)} states in '
+                  f'{time.perf_counter() - started:.3g} s')
+
+
+def rrt_connect(chain: RobotChain, q_start: np.ndarray, q_goal: np.ndarray,
+                avoidance: Avoidance, budget: float,
+                should_stop: Callable[[], bool] | None) -> np.ndarray | None:
+    """Return RRTConnect's simplified states from q_start to q_goal, or None."""
+    from ompl import base as ob, geometric as og, util as ou
+    ou.setLogLevel(ou.LOG_NONE)  # its Info/Debug lines would mix into the node's log
+    dof = chain.dof
+    space = ob.RealVectorStateSpace(dof)
+    bounds = ob.RealVectorBounds(dof)
+    for i in range(dof):
+        low, high = chain.lower[i], chain.upper[i]
+        if not np.isfinite(low):  # a continuous joint: one turn either way of the start
+            low, high = q_start[i] - np.pi, q_start[i] + np.pi
+        bounds.setLow(i, float(low))
+        bounds.setHigh(i, float(high))
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+    scene, within = avoidance.scene, avoidance.config.safety_distance
+    setup.setStateValidityChecker(lambda s: scene.closest(
+        np.array([s[i] for i in range(dof)]), within=within) is None)
+    start, goal = space.allocState(), space.allocState()
+    for i in range(dof):
+        start[i], goal[i] = float(q_start[i]), float(q_goal[i])
+    setup.setStartAndGoalStates(start, goal)
+    information = setup.getSpaceInformation()
+    # OMPL checks motions at this fraction of the space's extent: a joint step whose link
+    # motion, by the geometry's motion rates, is at most a few centimetres.
+    rates = float(np.linalg.norm(scene.robot.motion_rates))
+    information.setStateValidityCheckingResolution(
+        min(0.01, 4.0 * CHECK_MOTION / (rates * space.getMaximumExtent())))
+    setup.setPlanner(og.RRTConnect(information))
+    deadline = time.perf_counter() + budget
+    condition = ob.PlannerTerminationCondition(
+        lambda: time.perf_counter() > deadline or (should_stop is not None and should_stop()))
+    if not setup.solve(condition) or not setup.haveExactSolutionPath():
+        return None
+    setup.simplifySolution(max(0.0, SIMPLIFY_SHARE * (deadline - time.perf_counter())))
+    solution = setup.getSolutionPath()
+    return np.array([[solution.getState(k)[i] for i in range(dof)]
+                     for k in range(solution.getStateCount())])

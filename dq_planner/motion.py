@@ -1,0 +1,113 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The planning pipeline: the screw first, joint space when the screw cannot be completed.
+
+1. The straight screw from the start pose to the goal (:func:`~dq_planner.planner.plan_to_pose`,
+   with the collision dampers): a ``SCREW`` motion, or ``SCREW_DETOUR`` where it was
+   steered around an obstacle.
+2. Otherwise, with ``planner.fallback = 'joint'``: a collision-free IK solution for the goal
+   closest to the start, then a joint-space motion to it (straight when clear, else OMPL's
+   RRTConnect, :mod:`dq_planner.joint_space`): a ``JOINT`` motion. A goal whose every IK
+   solution found collides reports the closest pair.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+import enum
+import time
+
+from dq_planner.collision import Contact
+from dq_planner.config import IkConfig, PlannerConfig
+from dq_planner.dual_quaternion import DualQuaternion
+from dq_planner.ik import solve_ik
+from dq_planner.joint_space import joint_motion
+from dq_planner.planner import (as_goal, Avoidance, DEVIATION_RESOLUTION, plan_to_pose,
+                                PlanResult, PlanStatus)
+from dq_planner.robot import RobotChain
+from dq_planner.sclerp import screw_deviation
+import numpy as np
+
+
+# IK budget of the fallback [s]: the closest of the solutions found in it is the target.
+FALLBACK_IK_TIMEOUT = 0.05
+# Budget of the joint-space planner when the caller gives no deadline [s].
+DEFAULT_BUDGET = 1.0
+
+
+class Motion(enum.Enum):
+    """Which motion a plan is (dq_planner_interfaces/Motion's constants)."""
+
+    SCREW = 0
+    SCREW_DETOUR = 1
+    JOINT = 2
+
+
+@dataclass
+class MotionPlan:
+    """A plan and the motion it is.
+
+    Attributes:
+        result: the path planned, its tip poses, errors and message (the screw's, or the
+            joint motion's when the screw could not be completed).
+        motion: SCREW, SCREW_DETOUR or JOINT.
+        screw: the screw attempt when the result is a joint motion (else None).
+        goal_contact: when every IK solution found for the goal collides, the closest pair
+            of the last one.
+    """
+
+    result: PlanResult
+    motion: Motion
+    screw: PlanResult | None = None
+    goal_contact: Contact | None = None
+
+
+def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQuaternion,
+                config: PlannerConfig | None = None,
+                should_stop: Callable[[], bool] | None = None,
+                avoidance: Avoidance | None = None, ik: IkConfig | None = None,
+                deadline: float | None = None,
+                on_progress: Callable[[float], None] | None = None) -> MotionPlan:
+    """Plan from ``q_start`` to the tip pose ``goal`` (base frame): the screw, else joints.
+
+    Args:
+        chain: the robot.
+        q_start: start joint coordinates (dof,), within the limits.
+        goal: tip goal, a 4x4 pose or a unit dual quaternion.
+        config: the loop's settings; ``config.fallback`` 'none' skips step 2.
+        should_stop: polled throughout; True cancels (no fallback after a cancel).
+        avoidance: the scene to keep clear of.
+        ik: the IK settings of the fallback (its timeout is FALLBACK_IK_TIMEOUT).
+        deadline: ``time.perf_counter()`` by which the joint-space planner must end.
+        on_progress: the screw loop's progress (:func:`~dq_planner.planner.plan_to_pose`).
+    """
+    config = config or PlannerConfig()
+    target = as_goal(goal)
+    screw = plan_to_pose(chain, q_start, target, config, should_stop, avoidance, on_progress)
+    if screw.success:
+        return MotionPlan(screw, Motion.SCREW_DETOUR if screw.detours else Motion.SCREW)
+    if config.fallback == 'none' or screw.status is PlanStatus.CANCELLED:
+        return MotionPlan(screw, Motion.SCREW)
+    settings = replace(ik or IkConfig(), mode='distance', timeout=FALLBACK_IK_TIMEOUT)
+    solution = solve_ik(chain, target, q_start, config=settings, avoidance=avoidance)
+    if not solution.success:
+        screw.message += f'; no joint-space fallback: {solution.message}'
+        return MotionPlan(screw, Motion.SCREW, goal_contact=solution.contact)
+    budget = DEFAULT_BUDGET if deadline is None else deadline - time.perf_counter()
+    path, how = joint_motion(chain, chain.clip(np.asarray(q_start, dtype=float)), solution.q,
+                             avoidance, budget, should_stop)
+    if path is None:
+        screw.message += f'; no joint-space fallback: {how}'
+        return MotionPlan(screw, Motion.SCREW)
+    poses = [chain.tip_pose(q) for q in path]
+    distances, _ = screw_deviation(poses, poses[0], target, DEVIATION_RESOLUTION)
+    result = PlanResult(
+        True, PlanStatus.CONVERGED,
+        f'reached the goal in joint space ({how}): position error '
+        f'{solution.position_error * 1e3:.3g} mm, orientation error '
+        f'{solution.orientation_error * 1e3:.3g} mrad; the screw was not completed: '
+        f'{screw.message}',
+        path, poses, solution.position_error, solution.orientation_error, screw.iterations,
+        screw.reanchors, np.linspace(0.0, 1.0, len(path)), float(distances.max()))
+    return MotionPlan(result, Motion.JOINT, screw=screw)
