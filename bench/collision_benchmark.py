@@ -7,7 +7,9 @@ themselves and of 1, 3 or 8 boxes placed across the straight line of the tip fro
 start to the goal. Each planner gets the same budget and must produce a trajectory that
 passes the trajectory contract, collision check included (what the node publishes):
 
-- dq_planner: the screw loop with velocity dampers, timed, checked.
+- dq_planner screw loop: the screw loop with velocity dampers, timed, checked.
+- dq_planner's pipeline: that loop, then (where it stalls) a collision-free IK solution and
+  a straight or RRTConnect joint motion (:mod:`dq_planner.motion`).
 - collision-blind: the same loop without dampers; the share of scenes where it would have
   published a trajectory in collision (the contract now refuses them).
 - IK + RRTConnect: a collision-free IK solution closest to the start (dq_planner's IK,
@@ -32,6 +34,7 @@ from common import ROOT, stats_ms, write_table
 from dq_planner import planner as planner_module
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
+from dq_planner.motion import plan_motion
 from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
 from dq_planner.planner import Avoidance, plan_to_pose
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
@@ -145,6 +148,18 @@ def run_dq(robot, q0, goal, queries, budget):
     passed, check, clearance = checked(robot, plan.path, queries)
     return (passed, time.perf_counter() - started - 0.0, clearance, plan.screw_deviation,
             clock.seconds, clock.calls, check)
+
+
+def run_pipeline(robot, q0, goal, queries, budget):
+    """Return (success, seconds, clearance) of the planning pipeline (screw, then joints)."""
+    started = time.perf_counter()
+    deadline = started + budget
+    plan = plan_motion(robot.chain, q0, goal, should_stop=lambda: time.perf_counter() > deadline,
+                       avoidance=Avoidance(queries, COLLISION), deadline=deadline)
+    if not plan.result.success:
+        return False, time.perf_counter() - started, np.nan
+    passed, _, clearance = checked(robot, plan.result.path, queries)
+    return passed, time.perf_counter() - started, clearance
 
 
 def run_blind(robot, q0, goal, queries, budget) -> bool:
@@ -276,14 +291,16 @@ def main() -> None:
             free = [run_dq(robot, s[0], s[2], robot.free, args.budget)[0] for s in scenes]
             blind = [run_blind(robot, s[0], s[2], s[4], args.budget) for s in scenes]
             ompl = [run_ompl(robot, s[0], s[2], s[4], args.budget) for s in scenes]
-            for label, runs in (('dq_planner', dq), ('IK + RRTConnect', ompl)):
+            pipeline = [run_pipeline(robot, s[0], s[2], s[4], args.budget) for s in scenes]
+            for label, runs in (('dq_planner screw loop', dq), ('dq_planner pipeline', pipeline),
+                                ('IK + RRTConnect', ompl)):
                 ok = [r for r in runs if r[0]]
                 times = [r[1] for r in ok] or [np.nan]
                 _, median, p95 = stats_ms(times)
                 clearance = min((r[2] for r in ok), default=np.nan)
-                deviation = (np.median([r[3] for r in ok]) if label == 'dq_planner' and ok
+                deviation = (np.median([r[3] for r in ok]) if label.endswith('loop') and ok
                              else np.nan)
-                screw = label == 'dq_planner'
+                screw = label.endswith('loop')
                 rows.append([name, boxes, label, f'{100 * len(ok) / len(runs):.0f} %',
                              f'{100 * np.mean(free):.0f} %' if screw else '', median, p95,
                              1e3 * clearance, 1e3 * deviation,

@@ -32,8 +32,11 @@ def spatial_jacobian(chain: RobotChain, q: np.ndarray) -> np.ndarray:
 
 
 def notes_loop(chain: RobotChain, q: np.ndarray, goal: DualQuaternion,
-               config: PlannerConfig) -> tuple[bool, list[DualQuaternion]]:
-    """The seed's steps 2-5 as written (with the reading notes' corrections)."""
+               config: PlannerConfig) -> tuple[bool, list[DualQuaternion], np.ndarray]:
+    """The seed's steps 2-5 as written (with the reading notes' corrections).
+
+    Returns (converged, the tip poses, the last configuration).
+    """
     poses = []
     for _ in range(config.max_iterations):
         pose = chain.tip_pose(q)
@@ -41,7 +44,7 @@ def notes_loop(chain: RobotChain, q: np.ndarray, goal: DualQuaternion,
         position_error, orientation_error = pose_error(pose, goal)
         if (position_error <= config.position_tolerance
                 and orientation_error <= config.orientation_tolerance):
-            return True, poses
+            return True, poses, q
         tau = min(1.0, config.max_linear_step / max(position_error, 1e-12),
                   config.max_angular_step / max(orientation_error, 1e-12))
         target = sclerp(pose, goal, tau)
@@ -49,7 +52,7 @@ def notes_loop(chain: RobotChain, q: np.ndarray, goal: DualQuaternion,
         j_s = spatial_jacobian(chain, q)
         b = j_s.T @ np.linalg.solve(j_s @ j_s.T + config.damping * np.eye(6), j2(p, a))
         q = chain.clip(q + config.beta * b @ gamma_step(p, a, target))
-    return False, poses
+    return False, poses, q
 
 
 def _home(robot: Robot, chain: RobotChain) -> np.ndarray:
@@ -75,7 +78,7 @@ def plan_rows(robot: Robot, count: int, seed: int) -> list[list]:
                                       np.full(chain.dof, ACCELERATION))
                     durations.append(timing.duration)
             else:
-                (success, poses), seconds = timed(notes_loop, chain, start, goal, config)
+                (success, poses, _), seconds = timed(notes_loop, chain, start, goal, config)
             times.append(seconds)
             if success:
                 solved += 1
