@@ -27,7 +27,7 @@ import os
 import sys
 import time
 
-from common import ERD, FkJudge, ROOT, Robot, stats_ms, write_table
+from common import ERD, FkJudge, Robot, ROOT, stats_ms, write_table
 from dq_planner import DualQuaternion, PlannerConfig
 from dq_planner.config import CollisionConfig, IkConfig
 from dq_planner.ik import solve_ik
@@ -164,14 +164,14 @@ def main() -> None:
                 'motion',
                 ['arm', 'start', 'planner', 'reached', 'by the screw', 'median [ms]', 'p95 [ms]',
                  'joint path [rad]', 'tip path [m]', 'deviation [mm]'], rows,
-                f"""{args.goals} goals per arm and start (seed {args.seed}), the tip poses of random
-configurations; reached: the final configuration within {REACHED[0] * 1e3:g} mm and
+                f"""{args.goals} goals per arm and start (seed {args.seed}), the tip poses of
+random configurations; reached: the final configuration within {REACHED[0] * 1e3:g} mm and
 {REACHED[1] * 1e3:g} mrad of the goal by yourdfpy's FK; budget {BUDGET:g} s per plan. By the
 screw: the share of all goals reached by a SCREW or SCREW_DETOUR motion (the screw alone, the
 pipeline's first step). Lengths and the deviation (largest tip distance from the straight
 screw between the path's ends) are medians over the reached goals. The notes loop is judged
-by its last configuration (its path is not kept: no lengths). panda and ur5e: self-collision checked
-with the shipped capsules and SRDFs; the other arms: kinematics only.""")
+by its last configuration (its path is not kept: no lengths). panda and ur5e:
+self-collision checked with the shipped capsules and SRDFs; the other arms: kinematics only.""")
     sys.stdout.flush()
     os._exit(0)  # skip OMPL's nanobind leak report at interpreter exit
 
