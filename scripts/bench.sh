@@ -11,5 +11,7 @@ set +u; source env.sh; set -u
 python bench/ik_benchmark.py "$@"
 python bench/plan_benchmark.py
 python bench/timing_benchmark.py
+python bench/collision_benchmark.py
+python bench/pipeline_benchmark.py
 python bench/stress.py
 python bench/joint_state_load.py

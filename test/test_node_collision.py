@@ -211,6 +211,21 @@ def test_ik_rejects_colliding_solutions_and_names_the_pair(panda, arm):
     assert arm.clearance(PANDA_JOINTS, q, [box((0.1, 0.1, 0.6), centre)]) > 0.0
 
 
+def test_a_plan_to_a_goal_inside_an_object_is_goal_in_collision(panda):
+    target = home_tcp()
+    target[:3, 3] += [0.1, 0.0, -0.1]
+    ball = CollisionObject(id='ball', primitives=[SolidPrimitive(
+        type=SolidPrimitive.SPHERE, dimensions=[0.03])], primitive_poses=[Pose()])
+    ball.header.frame_id = 'panda_link0'
+    ball.pose.position.x, ball.pose.position.y, ball.pose.position.z = target[:3, 3]
+    ball.pose.orientation.w = 1.0
+    assert apply(panda, ball).success
+    response = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(target, ''),
+                                                             timeout=2.0))
+    assert response.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, response.message
+    assert "'ball'" in response.message
+
+
 def test_a_cartesian_path_stops_before_a_collision(panda, arm):
     start = home_tcp()
     centre = start[:3, 3] + BOX_OFFSET
