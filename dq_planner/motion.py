@@ -23,10 +23,9 @@ from dq_planner.config import IkConfig, PlannerConfig
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import joint_motion
-from dq_planner.planner import (as_goal, Avoidance, DEVIATION_RESOLUTION, plan_to_pose,
-                                PlanResult, PlanStatus)
+from dq_planner.planner import as_goal, Avoidance, plan_to_pose, PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
-from dq_planner.sclerp import screw_deviation
+from dq_planner.sclerp import distance_from_screw
 import numpy as np
 
 
@@ -101,7 +100,7 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         screw.message += f'; no joint-space fallback: {how}'
         return MotionPlan(screw, Motion.SCREW)
     poses = [chain.tip_pose(q) for q in path]
-    distances, _ = screw_deviation(poses, poses[0], target, DEVIATION_RESOLUTION)
+    deviation = distance_from_screw(np.array([p.position() for p in poses]), poses[0], target)
     result = PlanResult(
         True, PlanStatus.CONVERGED,
         f'reached the goal in joint space ({how}): position error '
@@ -109,5 +108,5 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         f'{solution.orientation_error * 1e3:.3g} mrad; the screw was not completed: '
         f'{screw.message}',
         path, poses, solution.position_error, solution.orientation_error, screw.iterations,
-        screw.reanchors, np.linspace(0.0, 1.0, len(path)), float(distances.max()))
+        screw.reanchors, np.linspace(0.0, 1.0, len(path)), deviation)
     return MotionPlan(result, Motion.JOINT, screw=screw)

@@ -34,7 +34,7 @@ from dq_planner.differential import gamma_step, tip_twist
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.errors import InvalidInputError, StartStateInCollisionError
 from dq_planner.robot import RobotChain
-from dq_planner.sclerp import relative_screw, screw_deviation
+from dq_planner.sclerp import distance_from_screw, relative_screw
 from dq_planner.step import constrained_step, posture_step
 import numpy as np
 
@@ -53,8 +53,6 @@ MAX_JOINT_STEP = 0.1
 REANCHOR_ITERATIONS = 10
 # Iterations a plan may spend going around obstacles before it counts as stalled.
 DETOUR_ITERATIONS = 400
-# Resolution [m, rad] of the screw against which a plan's deviation is measured.
-DEVIATION_RESOLUTION = 1e-3
 _IDENTITY3 = np.eye(3)
 
 
@@ -191,8 +189,8 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
     result = track_screw(chain, q, start, as_goal(goal), config or PlannerConfig(),
                          should_stop, reanchor=True, avoidance=avoidance,
                          on_progress=on_progress)
-    distances, _ = screw_deviation(result.poses, start, as_goal(goal), DEVIATION_RESOLUTION)
-    result.screw_deviation = float(distances.max())
+    result.screw_deviation = distance_from_screw(
+        np.array([pose.position() for pose in result.poses]), start, as_goal(goal))
     return result
 
 
@@ -207,8 +205,7 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     the loop with status OFF_PATH instead of re-anchoring the screw at the tip. With
     ``avoidance``, each step also keeps every pair's velocity damper.
     """
-    no_rows = np.zeros((0, chain.dof)), np.zeros(0), None
-    rows, bounds, contact = no_rows
+    rows, bounds, contact = np.zeros((0, chain.dof)), np.zeros(0), None
     start, screw, dtau = _anchor(start, goal, config)
     tau = 0.0
     lagging = reanchors = detours = 0

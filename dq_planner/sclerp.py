@@ -10,6 +10,12 @@ real scalar) before the power, since ``D`` and ``-D`` are the same relative pose
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
 import numpy as np
+import pinocchio as pin
+
+
+# Screw samples of :func:`distance_from_screw`: the chords of a screw cut in this many
+# pieces stay within 1e-5 of its length's helix for turns up to pi [-].
+DISTANCE_SAMPLES = 200
 
 
 def relative_screw(a: DualQuaternion, b: DualQuaternion) -> DualQuaternion:
@@ -52,3 +58,22 @@ def screw_deviation(poses: list[DualQuaternion], a: DualQuaternion, b: DualQuate
         distances[i] = gaps[nearest]
         angles[i] = quat.angle_between(rotations[nearest], pose.real)
     return distances, angles
+
+
+def distance_from_screw(positions: np.ndarray, a: DualQuaternion, b: DualQuaternion) -> float:
+    """Return the largest distance [m] of the points ``positions`` (k, 3) from the screw a -> b.
+
+    The path of the screw's origin is sampled at DISTANCE_SAMPLES + 1 poses by Pinocchio's
+    SE3 exponential (``a exp(tau log(a^-1 b))``, the same screw as ScLERP's) and each point
+    is measured to the nearest of its chords. Vectorised: this runs after every plan.
+    """
+    start = pin.SE3(a.to_matrix())
+    twist = pin.log6(start.inverse() * pin.SE3(b.to_matrix()))
+    samples = np.array([(start * pin.exp6(tau * twist)).translation
+                        for tau in np.linspace(0.0, 1.0, DISTANCE_SAMPLES + 1)])
+    heads, chords = samples[:-1], np.diff(samples, axis=0)
+    lengths = np.maximum(np.einsum('ij,ij->i', chords, chords), 1e-300)
+    offsets = positions[:, None, :] - heads[None, :, :]
+    along = np.clip(np.einsum('kij,ij->ki', offsets, chords) / lengths, 0.0, 1.0)
+    gaps = offsets - along[:, :, None] * chords[None, :, :]
+    return float(np.sqrt(np.einsum('kij,kij->ki', gaps, gaps).min(axis=1)).max())

@@ -234,14 +234,19 @@ def box_scene(centre, size=(0.1, 0.05, 0.1)):
                                       (Primitive('box', tuple(size)),)),))
 
 
-def test_the_loop_goes_around_a_box_on_the_screw(geometries):
-    chain = geometries['panda'].chain
-    start = chain.forward_kinematics(PANDA_READY)
+def shelf_on_the_way(geometry):
+    """(goal 40 cm along y from the TCP at READY, avoidance of a shelf halfway, its centre)."""
+    start = geometry.chain.forward_kinematics(PANDA_READY)
     goal = start.copy()
     goal[1, 3] += 0.4
     centre = start[:3, 3] + (0.0, 0.2, 0.03)
-    scene = geometries['panda'].scene(box_scene(centre))
-    avoidance = Avoidance(scene, CollisionConfig())
+    return goal, Avoidance(geometry.scene(box_scene(centre)), CollisionConfig()), centre
+
+
+def test_the_loop_goes_around_a_box_on_the_screw(geometries):
+    chain = geometries['panda'].chain
+    goal, avoidance, centre = shelf_on_the_way(geometries['panda'])
+    scene = avoidance.scene
     result = plan_to_pose(chain, PANDA_READY, goal, avoidance=avoidance)
     assert result.success, result.message
     arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
@@ -328,11 +333,7 @@ def test_ik_keeps_searching_past_colliding_solutions(geometries):
 
 def test_a_cartesian_line_through_a_box_stops_before_it(geometries):
     chain = geometries['panda'].chain
-    start = chain.forward_kinematics(PANDA_READY)
-    goal = start.copy()
-    goal[1, 3] += 0.4
-    centre = start[:3, 3] + (0.0, 0.2, 0.03)
-    avoidance = Avoidance(geometries['panda'].scene(box_scene(centre)), CollisionConfig())
+    goal, avoidance, centre = shelf_on_the_way(geometries['panda'])
     result = plan_cartesian_path(chain, PANDA_READY, [goal], avoidance=avoidance)
     assert 0.05 < result.fraction < 0.5, result.message  # the wide hand meets it early
     assert 'collision ahead: ' in result.message and "'shelf'" in result.message

@@ -61,6 +61,16 @@ def box_object(object_id, size, position, frame='panda_link0', **fields):
     return obj
 
 
+def ball_object(object_id, radius, position):
+    """A CollisionObject holding one sphere of ``radius`` at ``position`` (base frame)."""
+    obj = CollisionObject(id=object_id, primitives=[SolidPrimitive(
+        type=SolidPrimitive.SPHERE, dimensions=[radius])], primitive_poses=[Pose()])
+    obj.header.frame_id = 'panda_link0'
+    obj.pose.position.x, obj.pose.position.y, obj.pose.position.z = (float(v) for v in position)
+    obj.pose.orientation.w = 1.0
+    return obj
+
+
 def apply(client, *objects, replace=False):
     return client.call('apply_planning_scene', ApplyPlanningScene.Request(
         collision_objects=list(objects), replace=replace))
@@ -190,12 +200,7 @@ def test_ik_rejects_colliding_solutions_and_names_the_pair(panda, arm):
     target = home_tcp()
     target[:3, 3] += [0.1, 0.0, -0.1]
     # A ball round the target's TCP: every solution puts the fingers in it.
-    ball = CollisionObject(id='ball', primitives=[SolidPrimitive(
-        type=SolidPrimitive.SPHERE, dimensions=[0.03])], primitive_poses=[Pose()])
-    ball.header.frame_id = 'panda_link0'
-    ball.pose.position.x, ball.pose.position.y, ball.pose.position.z = target[:3, 3]
-    ball.pose.orientation.w = 1.0
-    assert apply(panda, ball).success
+    assert apply(panda, ball_object('ball', 0.03, target[:3, 3])).success
     response = panda.call('compute_ik', ik_request(target))
     assert response.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, response.message
     assert "'ball'" in response.message
@@ -214,12 +219,7 @@ def test_ik_rejects_colliding_solutions_and_names_the_pair(panda, arm):
 def test_a_plan_to_a_goal_inside_an_object_is_goal_in_collision(panda):
     target = home_tcp()
     target[:3, 3] += [0.1, 0.0, -0.1]
-    ball = CollisionObject(id='ball', primitives=[SolidPrimitive(
-        type=SolidPrimitive.SPHERE, dimensions=[0.03])], primitive_poses=[Pose()])
-    ball.header.frame_id = 'panda_link0'
-    ball.pose.position.x, ball.pose.position.y, ball.pose.position.z = target[:3, 3]
-    ball.pose.orientation.w = 1.0
-    assert apply(panda, ball).success
+    assert apply(panda, ball_object('ball', 0.03, target[:3, 3])).success
     response = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(target, ''),
                                                              timeout=2.0))
     assert response.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, response.message

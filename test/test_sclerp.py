@@ -4,8 +4,8 @@
 
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.sclerp import relative_screw, sclerp, screw_path
-from hypothesis import given
+from dq_planner.sclerp import distance_from_screw, relative_screw, sclerp, screw_path
+from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pinocchio as pin
@@ -59,3 +59,16 @@ def test_screw_path_has_a_constant_twist(ma, mb):
 def test_screw_path_needs_two_samples():
     with pytest.raises(ValueError, match='2 samples'):
         screw_path(DualQuaternion.identity(), DualQuaternion.identity(), 1)
+
+
+@settings(max_examples=20, deadline=None)
+@given(ma=placements, mb=placements, seed=st.integers(0, 1000))
+def test_distance_from_screw_matches_a_dense_sampling_of_sclerp(ma, mb, seed):
+    a, b = DualQuaternion.from_se3(ma), DualQuaternion.from_se3(mb)
+    rng = np.random.default_rng(seed)
+    dense = np.array([p.position() for p in screw_path(a, b, 4001)])
+    points = dense[rng.integers(0, len(dense), 5)] + rng.normal(0.0, 0.05, (5, 3))
+    expected = np.linalg.norm(points[:, None] - dense[None], axis=2).min(axis=1).max()
+    # The dense samples are at most ~1e-3 m apart: the nearest one is that close to exact.
+    assert distance_from_screw(points, a, b) == pytest.approx(expected, abs=2e-3)
+    assert distance_from_screw(dense[::400], a, b) < 1e-4
