@@ -113,7 +113,7 @@ def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float
         passed = False
     elapsed = time.perf_counter() - started
     _, samples = collision_samples(timed.times, timed.positions, timed.velocities,
-                                   robot.geometry.motion_rates)
+                                   queries.motion_rates)
     return passed, elapsed, min(queries.clearance(q) for q in samples)
 
 

@@ -123,6 +123,27 @@ def shape_of(primitive: Primitive) -> coal.CollisionGeometry:
     return coal.Cylinder(d[1], d[0])  # SolidPrimitive stores (height, radius)
 
 
+def motion_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
+                 padding: float) -> np.ndarray:
+    """Return per chain joint how far [m] any body point moves per unit of that joint.
+
+    A revolute joint moves a point at most its distance from the joint's origin per radian;
+    that distance is bounded by the lengths of the links between them plus the body's
+    bounding sphere (and padding), whatever the configuration. A prismatic joint moves every
+    point beyond it by its own motion. Bodies fixed in the world add nothing.
+    """
+    placements = model.jointPlacements
+    rates = np.zeros(chain.dof)
+    for obj in geometry.geometryObjects:
+        centre, radius = _bounding_sphere(obj.geometry)
+        reach = float(np.linalg.norm(obj.placement.act(centre))) + radius + padding
+        for joint in range(obj.parentJoint, 0, -1):
+            rate = 1.0 if chain.joints[joint - 1].kind == 'prismatic' else reach
+            rates[joint - 1] = max(rates[joint - 1], rate)
+            reach += float(np.linalg.norm(placements[joint].translation))
+    return rates
+
+
 class RobotGeometry:
     """The chain's collision bodies and self-collision pairs, fixed once built.
 
@@ -165,7 +186,6 @@ class RobotGeometry:
             if frozenset((self.names[a], self.names[b])) not in self.disabled]
         if sample:
             self._disable_sampled(config.sampled_pairs)
-        self._motion_rates = self._joint_motion_rates()
 
     def __reduce__(self) -> tuple:
         """Rebuild from the URDF in the receiving process, with the same pairs."""
@@ -192,31 +212,6 @@ class RobotGeometry:
                 self.disabled.add(frozenset((self.names[a], self.names[b])))
         self.self_pairs = [(a, b) for (a, b), n in zip(self.self_pairs, hits)
                            if n not in (0, count)]
-
-    def _joint_motion_rates(self) -> np.ndarray:
-        """Return per chain joint how far [m] any body point moves per unit of that joint.
-
-        A revolute joint moves a point at most its distance from the joint's origin per
-        radian; that distance is bounded by the lengths of the links between them plus
-        the body's bounding sphere, whatever the configuration. A prismatic joint moves
-        every point beyond it by its own motion.
-        """
-        placements = self.model.jointPlacements
-        rates = np.zeros(self.chain.dof)
-        for obj in self.geometry.geometryObjects:
-            centre, radius = _bounding_sphere(obj.geometry)
-            reach = float(np.linalg.norm(obj.placement.act(centre))) + radius
-            for joint in range(obj.parentJoint, 0, -1):
-                kind = self.chain.joints[joint - 1].kind
-                rate = 1.0 if kind == 'prismatic' else reach + 2.0 * self.config.padding
-                rates[joint - 1] = max(rates[joint - 1], rate)
-                reach += float(np.linalg.norm(placements[joint].translation))
-        return rates
-
-    @property
-    def motion_rates(self) -> np.ndarray:
-        """Per chain joint, the farthest any body point moves per unit of the joint [m]."""
-        return self._motion_rates
 
     def scene(self, scene: PlanningScene) -> CollisionScene:
         """Return the collision queries of the robot in ``scene``."""
@@ -283,6 +278,9 @@ class CollisionScene:
         self._self_count = len(robot.self_pairs)
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
+        # Attached objects included: a long part in the hand moves farther than the hand.
+        self.motion_rates = motion_rates(self.model, self.chain, geometry,
+                                         robot.config.padding)
 
     @property
     def pair_count(self) -> int:

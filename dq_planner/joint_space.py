@@ -42,7 +42,7 @@ def segment_is_clear(avoidance: Avoidance, a: np.ndarray, b: np.ndarray) -> bool
 
     Checked at points so close that no link point moves more than CHECK_MOTION between them.
     """
-    reach = float(avoidance.scene.robot.motion_rates @ np.abs(b - a))
+    reach = float(avoidance.scene.motion_rates @ np.abs(b - a))
     n = max(1, int(np.ceil(reach / CHECK_MOTION)))
     within = avoidance.config.safety_distance
     return all(avoidance.scene.closest(a + (b - a) * (k / n), within=within) is None
@@ -104,7 +104,7 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, q_goal: np.ndarray,
     information = setup.getSpaceInformation()
     # OMPL checks motions at this fraction of the space's extent: a joint step whose link
     # motion, by the geometry's motion rates, is at most a few centimetres.
-    rates = float(np.linalg.norm(scene.robot.motion_rates))
+    rates = float(np.linalg.norm(scene.motion_rates))
     information.setStateValidityCheckingResolution(
         min(0.01, 4.0 * CHECK_MOTION / (rates * space.getMaximumExtent())))
     setup.setPlanner(og.RRTConnect(information))

@@ -274,7 +274,7 @@ def _check_collisions(times: np.ndarray, positions: np.ndarray, velocities: np.n
                       scene: CollisionScene) -> None:
     """Raise unless every sample of the interpolated trajectory is clear of collisions."""
     sample_times, samples = collision_samples(times, positions, velocities,
-                                              scene.robot.motion_rates)
+                                              scene.motion_rates)
     for t, q in zip(sample_times, samples):
         contact = scene.closest(q, within=0.0)
         if contact is not None:

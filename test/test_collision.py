@@ -279,7 +279,7 @@ def test_collision_samples_keep_every_shape_within_a_centimetre(geometries):
     timed = time_parametrize(plan.path, chain.velocity_limits, np.full(7, 5.0), None,
                              (chain.lower, chain.upper))
     times, samples = collision_samples(timed.times, timed.positions, timed.velocities,
-                                       geometries['panda'].motion_rates)
+                                       geometries['panda'].scene(PlanningScene()).motion_rates)
     arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
     previous = None
     for q in samples:
@@ -340,3 +340,14 @@ def test_a_cartesian_line_through_a_box_stops_before_it(geometries):
     arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
     obstacle = [box((0.1, 0.05, 0.1), centre)]
     assert min(arm.clearance(PANDA_JOINTS, q, obstacle) for q in result.plan.path) > 0.0
+
+
+def test_an_attached_part_raises_the_motion_rates_by_its_reach(geometries):
+    """The contract's sampling must keep a long part in the hand within 1 cm, too."""
+    bar = SceneObject('bar', Pose((0.0, 0.0, 0.3)), (Primitive('box', (0.02, 0.02, 0.6)),),
+                      attach_link='panda_hand', touch_links=('panda_hand',))
+    free = geometries['panda'].scene(PlanningScene()).motion_rates
+    held = geometries['panda'].scene(PlanningScene((bar,))).motion_rates
+    assert np.all(held >= free)
+    # the bar's far end is 0.6 m beyond the hand, which is 0.107 m past joint 7's origin
+    assert held[-1] >= free[-1] + 0.4

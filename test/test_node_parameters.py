@@ -26,7 +26,11 @@ BOUNDS = {'node.max_joint_jump': 100.0, 'node.max_joint_state_age': 1000.0,
           'node.max_request_timeout': 3600.0, 'node.max_waypoints': 10**6,
           'node.max_path_length': 1e6, 'node.max_trajectory_points': 10**7,
           'node.start_state_tolerance': 10.0, 'node.max_position_tolerance': 1000.0,
-          'node.max_orientation_tolerance': 10.0, 'timing.default_acceleration_limit': 1e4}
+          'node.max_orientation_tolerance': 10.0, 'timing.default_acceleration_limit': 1e4,
+          'node.max_collision_objects': 10**6, 'node.max_primitives': 10**6,
+          # the collision bounds are weakened by lowering them, or turning them off
+          'collision.safety_distance': 0.0, 'collision.padding': 0.05,
+          'collision.self_collision': False, 'collision.sampled_pairs': 10}
 
 
 def write_params(path: Path, key: str, parameters: dict) -> Path:

@@ -204,7 +204,9 @@ def test_bad_parameter_values_are_refused_and_the_old_value_stays(client):
 
 @pytest.mark.parametrize('name, value', [('urdf_path', '/etc/passwd'), ('tip_link', 'panda_link3'),
                                          ('robot_description', '<robot name="x"/>'),
-                                         ('base_link', 'panda_link1')])
+                                         ('base_link', 'panda_link1'),
+                                         ('srdf_path', '/etc/passwd'),
+                                         ('robot_description_semantic', '<robot name="x"/>')])
 def test_robot_parameters_are_read_only(client, name, value):
     result = client.set_parameters(**{name: value})[0]
     assert not result.successful and 'read-only' in result.reason
