@@ -26,6 +26,8 @@ MAX_JOINT_STEP = 0.05
 CHECK_MOTION = 0.01
 # Share of the remaining budget OMPL's simplification may take [-].
 SIMPLIFY_SHARE = 0.3
+# Goal configurations tried with a straight motion before the sampling planner.
+STRAIGHT_TRIES = 2
 
 
 def densify(states: np.ndarray, max_step: float = MAX_JOINT_STEP) -> np.ndarray:
@@ -54,19 +56,23 @@ def path_is_clear(avoidance: Avoidance, path: np.ndarray) -> bool:
     return all(segment_is_clear(avoidance, a, b) for a, b in zip(path[:-1], path[1:]))
 
 
-def joint_motion(chain: RobotChain, q_start: np.ndarray, q_goal: np.ndarray,
+def joint_motion(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
                  avoidance: Avoidance | None, budget: float,
                  should_stop: Callable[[], bool] | None = None
                  ) -> tuple[np.ndarray | None, str]:
-    """Return (path (k, dof) from q_start to q_goal or None, how it was found or why not).
+    """Return (path (k, dof) from q_start to one of ``goals`` or None, how or why not).
 
-    ``budget`` [s] bounds the sampling planner; ``should_stop`` returning True stops it.
+    ``goals`` (n, dof), nearest first: configurations of the same tip pose (the turns of
+    :meth:`RobotChain.equivalent_configurations`). The first STRAIGHT_TRIES are tried
+    straight; then RRTConnect grows towards all of them. ``budget`` [s] bounds the
+    sampling planner; ``should_stop`` returning True stops it.
     """
-    straight = np.array([q_start, q_goal])
-    if avoidance is None or segment_is_clear(avoidance, q_start, q_goal):
-        return densify(straight), 'straight in joint space'
+    goals = np.atleast_2d(goals)
+    for goal in goals[:STRAIGHT_TRIES]:
+        if avoidance is None or segment_is_clear(avoidance, q_start, goal):
+            return densify(np.array([q_start, goal])), 'straight in joint space'
     started = time.perf_counter()
-    states = rrt_connect(chain, q_start, q_goal, avoidance, budget, should_stop)
+    states = rrt_connect(chain, q_start, goals, avoidance, budget, should_stop)
     if states is None:
         return None, (f'RRTConnect found no collision-free joint path within '
                       f'{budget:.3g} s')
@@ -77,10 +83,10 @@ def joint_motion(chain: RobotChain, q_start: np.ndarray, q_goal: np.ndarray,
                   f'{time.perf_counter() - started:.3g} s')
 
 
-def rrt_connect(chain: RobotChain, q_start: np.ndarray, q_goal: np.ndarray,
+def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
                 avoidance: Avoidance, budget: float,
                 should_stop: Callable[[], bool] | None) -> np.ndarray | None:
-    """Return RRTConnect's simplified states from q_start to q_goal, or None."""
+    """Return RRTConnect's simplified states from q_start to any of ``goals``, or None."""
     from ompl import base as ob, geometric as og, util as ou
     ou.setLogLevel(ou.LOG_NONE)  # its Info/Debug lines would mix into the node's log
     dof = chain.dof
@@ -97,11 +103,18 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, q_goal: np.ndarray,
     scene, within = avoidance.scene, avoidance.config.safety_distance
     setup.setStateValidityChecker(lambda s: scene.closest(
         np.array([s[i] for i in range(dof)]), within=within) is None)
-    start, goal = space.allocState(), space.allocState()
-    for i in range(dof):
-        start[i], goal[i] = float(q_start[i]), float(q_goal[i])
-    setup.setStartAndGoalStates(start, goal)
     information = setup.getSpaceInformation()
+    start = space.allocState()
+    for i in range(dof):
+        start[i] = float(q_start[i])
+    setup.setStartState(start)
+    targets = ob.GoalStates(information)
+    for q_goal in np.atleast_2d(goals):
+        goal = space.allocState()
+        for i in range(dof):
+            goal[i] = float(q_goal[i])
+        targets.addState(goal)
+    setup.setGoal(targets)
     # OMPL checks motions at this fraction of the space's extent: a joint step whose link
     # motion, by the geometry's motion rates, is at most a few centimetres.
     rates = float(np.linalg.norm(scene.motion_rates))

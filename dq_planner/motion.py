@@ -33,6 +33,8 @@ import numpy as np
 FALLBACK_IK_TIMEOUT = 0.05
 # Budget of the joint-space planner when the caller gives no deadline [s].
 DEFAULT_BUDGET = 1.0
+# Share of the budget the screw may take when a joint-space fallback may follow [-].
+SCREW_SHARE = 0.5
 
 
 class Motion(enum.Enum):
@@ -83,7 +85,21 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
     """
     config = config or PlannerConfig()
     target = as_goal(goal)
-    screw = plan_to_pose(chain, q_start, target, config, should_stop, avoidance, on_progress)
+    screw_end = None
+    if deadline is not None and config.fallback == 'joint':
+        # A screw that stalls late must leave the joint-space planner its share.
+        screw_end = time.perf_counter() + SCREW_SHARE * (deadline - time.perf_counter())
+
+    def stopped() -> bool:
+        return should_stop is not None and should_stop()
+
+    def screw_stop() -> bool:
+        return (screw_end is not None and time.perf_counter() > screw_end) or stopped()
+
+    screw = plan_to_pose(chain, q_start, target, config, screw_stop, avoidance, on_progress)
+    if screw.status is PlanStatus.CANCELLED and not stopped():
+        screw.status = PlanStatus.STALLED
+        screw.message = screw.message.replace('cancelled', 'out of its share of the budget', 1)
     if screw.success:
         return MotionPlan(screw, Motion.SCREW_DETOUR if screw.detours else Motion.SCREW)
     if config.fallback == 'none' or screw.status is PlanStatus.CANCELLED:
@@ -94,7 +110,8 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         screw.message += f'; no joint-space fallback: {solution.message}'
         return MotionPlan(screw, Motion.SCREW, goal_contact=solution.contact)
     budget = DEFAULT_BUDGET if deadline is None else deadline - time.perf_counter()
-    path, how = joint_motion(chain, chain.clip(np.asarray(q_start, dtype=float)), solution.q,
+    start = chain.clip(np.asarray(q_start, dtype=float))
+    path, how = joint_motion(chain, start, chain.equivalent_configurations(solution.q, start),
                              avoidance, budget, should_stop)
     if path is None:
         screw.message += f'; no joint-space fallback: {how}'

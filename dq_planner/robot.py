@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 import io
+import itertools
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -226,6 +227,21 @@ class RobotChain:
         turned -= FULL_TURN * (turned > self.upper)
         turned += FULL_TURN * (turned < self.lower)
         return turned
+
+    def equivalent_configurations(self, q: np.ndarray, reference: np.ndarray,
+                                  count: int = 16) -> np.ndarray:
+        """Return up to ``count`` configurations (k, dof) with the tip pose and geometry of q.
+
+        Whole turns added to the revolute joints of range >= 2 pi, within the limits, nearest
+        to ``reference`` first. A motion from the reference may reach one turn of a joint and
+        not another (a UR elbow cannot pass its folded position).
+        """
+        options = [[v + FULL_TURN * k for k in (-2, -1, 0, 1, 2)
+                    if low <= v + FULL_TURN * k <= high] if turnable else [v]
+                   for v, low, high, turnable in zip(q, self.lower, self.upper, self._turnable)]
+        combos = np.array(list(itertools.product(*options)))
+        order = np.argsort(np.linalg.norm(combos - reference, axis=1), kind='stable')
+        return combos[order[:count]]
 
     def clip(self, q: np.ndarray) -> np.ndarray:
         """Return q clipped into the joint limits."""

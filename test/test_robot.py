@@ -265,3 +265,24 @@ def test_the_joints_a_link_pose_depends_on(chains):
                                                    'panda_joint3')
     assert panda.joints_to_link('panda_leftfinger') == tuple(
         f'panda_joint{i}' for i in range(1, 8)) + ('panda_finger_joint1',)
+
+
+def test_equivalent_configurations_keep_the_pose_within_the_limits(chains):
+    chain = chains['ur5e']
+    rng = np.random.default_rng(8)
+    q = chain.random_configuration(rng)
+    reference = chain.random_configuration(rng)
+    turns = chain.equivalent_configurations(q, reference, count=40)
+    path, base, tip = ARMS['ur5e']
+    expected = yourdfpy_pose(path, chain.joint_names, q, base, tip)
+    distances = np.linalg.norm(turns - reference, axis=1)
+    assert len(turns) == 40 and np.all(np.diff(distances) >= 0.0)
+    for other in turns[:5]:
+        assert np.all((other >= chain.lower) & (other <= chain.upper))
+        assert np.allclose(np.remainder(other - q + np.pi, 2 * np.pi), np.pi)
+        assert np.allclose(yourdfpy_pose(path, chain.joint_names, other, base, tip), expected,
+                           atol=1e-9)
+    # the Panda has no joint of range 2 pi: q is its only configuration
+    panda = chains['panda']
+    assert np.array_equal(panda.equivalent_configurations(panda.center, panda.center),
+                          panda.center[None])
