@@ -226,7 +226,7 @@ class CollisionScene:
 
     def __init__(self, robot: RobotGeometry, scene: PlanningScene) -> None:
         """Add the scene's objects to a copy of the robot's geometry and choose the pairs."""
-        self.robot, self.planning_scene = robot, scene
+        self.robot = robot
         self.chain = robot.chain
         self.model = robot.model
         geometry = robot.geometry.copy()
@@ -291,15 +291,14 @@ class CollisionScene:
         pin.forwardKinematics(self.model, self.data, self.chain.pinocchio_configuration(q))
         pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
 
-    def _gaps(self, pairs: np.ndarray | slice = slice(None)) -> np.ndarray:
+    def _gaps(self) -> np.ndarray:
         """Return lower bounds of the pairs' clearances from bounding spheres (placed)."""
         placements = self.geometry_data.oMg
         centres = np.array([m.translation for m in placements])
         for i in self._offset_centres:
             centres[i] = placements[i].act(self._centres[i])
-        first, second = self._pair_first[pairs], self._pair_second[pairs]
-        return (np.linalg.norm(centres[first] - centres[second], axis=1)
-                - self._radius_sum[pairs] - self._pad[pairs])
+        return (np.linalg.norm(centres[self._pair_first] - centres[self._pair_second], axis=1)
+                - self._radius_sum - self._pad)
 
     def _distance(self, k: int) -> coal.DistanceResult:
         return pin.computeDistance(self.geometry, self.geometry_data, int(k))
