@@ -466,3 +466,13 @@ def test_collision_meshes_resolve_through_ros_package_path(tmp_path, monkeypatch
         assert bodies >= 6
     finally:
         assert process.stop() == 0
+
+
+@pytest.mark.parametrize('delay', [0.0, 0.05, 0.2])
+def test_a_sigint_while_starting_ends_the_node_cleanly(tmp_path, delay):
+    """Ctrl-C as soon as the robot is loaded, while services are still being created."""
+    process = NodeProcess(tmp_path, PANDA_PARAMS)
+    assert process.wait_for_log('robot loaded'), process.output()
+    time.sleep(delay)
+    assert process.stop() == 0, process.output()
+    assert 'Traceback' not in process.output()

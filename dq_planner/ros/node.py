@@ -551,6 +551,9 @@ def main(args: list[str] | None = None) -> int:
     # rclpy's SIGTERM handler shuts the context down, then calls the handler it replaced;
     # a no-op there (instead of the default, terminate) lets the node exit cleanly with 0.
     signal.signal(signal.SIGTERM, lambda signum, frame: None)
+    # SIGINT likewise: a KeyboardInterrupt could fire anywhere, also in the clean-up after a
+    # Ctrl-C that came while the node was still starting (the process then died by SIGINT).
+    signal.signal(signal.SIGINT, lambda signum, frame: None)
     # SIGUSR1 prints every thread's stack to stderr (for a node that seems stuck).
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args)
@@ -560,22 +563,21 @@ def main(args: list[str] | None = None) -> int:
         node = PlannerNode()
         executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
-        try:
-            # Not executor.spin(): under load a SIGTERM was seen to leave it waiting for
-            # ever (the wake-up lost before the context was shut down), so the loop looks
-            # at the context again every SPIN_PERIOD.
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=SPIN_PERIOD)
-        except RCLError:
-            # A signal can shut the context down between the executor's own checks; it then
-            # fails to build its next wait set instead of raising ExternalShutdownException.
-            if rclpy.ok():
-                raise
+        # Not executor.spin(): under load a SIGTERM was seen to leave it waiting for ever
+        # (the wake-up lost before the context was shut down), so the loop looks at the
+        # context again every SPIN_PERIOD.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD)
     except StartupError as error:
         rclpy.logging.get_logger(NODE_NAME).fatal(str(error))
         code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
+    except RCLError:
+        # A signal shut the context down between the executor's own checks (it then fails
+        # to build its next wait set), or under the constructor while the node was starting.
+        if rclpy.ok():
+            raise
     finally:
         # Stopping takes a moment (the core processes end), and a second signal is usual
         # then: Ctrl-C under ros2 launch reaches the node from the terminal and from launch.
