@@ -274,13 +274,9 @@ class RequestPipeline:
                 raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
         else:
             positions, _ = self._joint_states.positions()
-        missing = [name for name in chain.joints_to_link(frame) if name not in positions]
-        if missing:
-            raise RequestError(PlannerErrorCode.INVALID_START_STATE,
-                               f'{field}.header.frame_id: {frame!r} moves with joints of which '
-                               f'no state is known ({", ".join(missing)}): send joint_states '
-                               f'or a start state, or give the pose in {chain.base_link!r}')
-        return chain.link_pose(frame, positions) @ pose
+        return _link_pose(chain, frame, positions, f'{field}.header.frame_id',
+                          f'send joint_states or a start state, or give the pose in '
+                          f'{chain.base_link!r}') @ pose
 
     def link_pose_now(self, chain: RobotChain, link: str, field: str) -> np.ndarray:
         """Return a link's 4x4 pose in the base frame at the latest joint state.
@@ -288,12 +284,7 @@ class RequestPipeline:
         Refused with INVALID_START_STATE when a joint it moves with has no state.
         """
         positions, _ = self._joint_states.positions()
-        missing = [name for name in chain.joints_to_link(link) if name not in positions]
-        if missing:
-            raise RequestError(PlannerErrorCode.INVALID_START_STATE,
-                               f'{field}: {link!r} moves with joints of which no state is known '
-                               f'({", ".join(missing)}): send joint_states first')
-        return chain.link_pose(link, positions)
+        return _link_pose(chain, link, positions, field, 'send joint_states first')
 
     @contextmanager
     def _turn(self, role: str) -> Iterator[None]:
@@ -331,6 +322,21 @@ class RequestPipeline:
                            limits, scene)
         self.check(runtime, plan)
         return plan
+
+
+def _link_pose(chain: RobotChain, link: str, positions: dict[str, float], field: str,
+               advice: str) -> np.ndarray:
+    """Return a link's 4x4 pose in the base frame at ``positions``.
+
+    Refused with INVALID_START_STATE, naming ``field`` and the joints, when a joint the link
+    moves with has no position.
+    """
+    missing = [name for name in chain.joints_to_link(link) if name not in positions]
+    if missing:
+        raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                           f'{field}: {link!r} moves with joints of which no state is known '
+                           f'({", ".join(missing)}): {advice}')
+    return chain.link_pose(link, positions)
 
 
 @contextmanager
