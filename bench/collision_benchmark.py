@@ -34,6 +34,7 @@ from common import ROOT, stats_ms, write_table
 from dq_planner import planner as planner_module
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
+from dq_planner.joint_space import densify, rrt_connect
 from dq_planner.motion import plan_motion
 from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
 from dq_planner.planner import Avoidance, plan_to_pose
@@ -49,11 +50,6 @@ PARAMS = {'panda': ROOT / 'config/panda.yaml', 'ur5e': ROOT / 'config/ur5e.yaml'
 BOX_COUNTS = (1, 3, 8)
 COLLISION = CollisionConfig()
 TIMING = TimingConfig(velocity_scaling=1.0, acceleration_scaling=1.0)
-# Largest joint change between the points of an OMPL path handed to the timing [rad].
-JOINT_STEP = 0.05
-# OMPL's motion-check resolution, a fraction of the joint space's extent (MoveIt's
-# longest_valid_segment_fraction is 0.005; finer is kinder to RRTConnect's paths).
-MOTION_RESOLUTION = 0.002
 
 
 class Robot:
@@ -173,7 +169,6 @@ def run_blind(robot, q0, goal, queries, budget) -> bool:
 
 def run_ompl(robot, q0, goal, queries, budget):
     """Return (success, seconds, clearance) of IK + RRTConnect + simplification."""
-    from ompl import base as ob, geometric as og
     chain = robot.chain
     started = time.perf_counter()
     avoidance = Avoidance(queries, COLLISION)
@@ -181,41 +176,12 @@ def run_ompl(robot, q0, goal, queries, budget):
                   avoidance=avoidance)
     if not ik.success:
         return False, time.perf_counter() - started, np.nan
-    space = ob.RealVectorStateSpace(chain.dof)
-    bounds = ob.RealVectorBounds(chain.dof)
-    for i in range(chain.dof):
-        bounds.setLow(i, float(chain.lower[i]))
-        bounds.setHigh(i, float(chain.upper[i]))
-    space.setBounds(bounds)
-    setup = og.SimpleSetup(space)
-    dof = chain.dof
-    setup.setStateValidityChecker(lambda s: queries.closest(
-        np.array([s[i] for i in range(dof)]), within=COLLISION.safety_distance) is None)
-    start, target = space.allocState(), space.allocState()
-    for i in range(dof):
-        start[i], target[i] = float(q0[i]), float(ik.q[i])
-    setup.setStartAndGoalStates(start, target)
-    information = setup.getSpaceInformation()
-    information.setStateValidityCheckingResolution(MOTION_RESOLUTION)
-    setup.setPlanner(og.RRTConnect(information))
     remaining = budget - (time.perf_counter() - started)
-    if remaining <= 0.0 or not setup.solve(remaining) or not setup.haveExactSolutionPath():
+    states = rrt_connect(chain, q0, ik.q, avoidance, remaining, None) if remaining > 0 else None
+    if states is None:
         return False, time.perf_counter() - started, np.nan
-    setup.simplifySolution()
-    solution = setup.getSolutionPath()
-    states = np.array([[solution.getState(k)[i] for i in range(dof)]
-                       for k in range(solution.getStateCount())])
-    passed, _, clearance = checked(robot, densified(states), queries)
+    passed, _, clearance = checked(robot, densify(states), queries)
     return passed, time.perf_counter() - started, clearance
-
-
-def densified(states: np.ndarray) -> np.ndarray:
-    """Return the polyline through ``states`` with joint steps of at most JOINT_STEP."""
-    out = [states[0]]
-    for a, b in zip(states[:-1], states[1:]):
-        n = max(1, int(np.ceil(np.abs(b - a).max() / JOINT_STEP)))
-        out += [a + (b - a) * k / n for k in range(1, n + 1)]
-    return np.array(out)
 
 
 def qp_table(problems) -> list[list]:
@@ -279,8 +245,6 @@ def main() -> None:
     parser.add_argument('--seed', type=int, default=13)
     parser.add_argument('--budget', type=float, default=1.0, help='planning budget [s]')
     args = parser.parse_args()
-    from ompl import util as ou
-    ou.setLogLevel(ou.LOG_NONE)
     rows, cost_rows, problems = [], [], []
     for name in PARAMS:
         robot = Robot(name)
@@ -327,9 +291,9 @@ and goal with self-collision only, the share the screw loop reaches (its failure
 are the loop's own: joint limits, singularities, self-collision; the planning-pipeline
 issue adds a joint-space fallback for them). Blind in collision: scenes where the
 collision-blind loop reaches the goal through a box (the contract refuses those now).
-OMPL: RRTConnect with the motion-check resolution {MOTION_RESOLUTION} of the joint space's
-extent, then simplifySolution, to dq_planner's collision-free IK solution closest to the
-start (distance mode, 50 ms)."""
+OMPL: RRTConnect (dq_planner.joint_space.rrt_connect: motions checked at a few cm of link
+motion), then simplifySolution, to the one collision-free IK solution closest to the start
+(dq_planner's IK, distance mode, 50 ms)."""
     write_table('collision', 'Collision avoidance: damped screw loop against IK + RRTConnect',
                 ['robot', 'boxes', 'planner', 'success', 'without the boxes', 'median [ms]',
                  'p95 [ms]',

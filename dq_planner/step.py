@@ -14,9 +14,9 @@ of J so that it leaves the tip still, is then added as far as the bounds allow; 
 redundant arm it moves joints towards mid-range.
 
 With collision-avoidance rows ``A dq <= b`` (velocity dampers) the problem is a general
-small QP, solved by DAQP (a dual active-set solver for dense QPs of this size: 23 us per
-step through Python on the QPs of the collision benchmark's plans, 2.9x that for quadprog
-and 3.7x for proxsuite's dense solver, ``bench/results/collision_qp.md``). ``dq = 0``
+small QP, solved by DAQP (a dual active-set solver for dense QPs of this size: 31 us per
+step through Python on the QPs of the collision benchmark's plans, 1.9x that for quadprog
+and 2.9x for proxsuite's dense solver, ``bench/results/collision_qp.md``). ``dq = 0``
 satisfies the rows whenever every pair is beyond its safety distance, so the problem is
 always feasible then.
 """
