@@ -573,9 +573,10 @@ def main(args: list[str] | None = None) -> int:
         code = 1
     except ExternalShutdownException:
         pass
-    except RCLError:
+    except (RCLError, ValueError):
         # A signal shut the context down between the executor's own checks (it then fails
-        # to build its next wait set), or under the constructor while the node was starting.
+        # to build its next wait set), or under the constructor while the node was starting
+        # (rclpy's ActionServer reports that as a ValueError, its services as RCLError).
         if rclpy.ok():
             raise
     finally:
