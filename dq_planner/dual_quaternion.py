@@ -163,3 +163,15 @@ class DualQuaternion:
     def power(self, t: float) -> DualQuaternion:
         """Return ``A^t = exp(t log A)``: the screw of A scaled to ``t`` of its angle and pitch."""
         return DualQuaternion.exp(t * self.log())
+
+
+def poses_from_gammas(gammas: np.ndarray) -> list[DualQuaternion]:
+    """Return the unit dual quaternions of stacked poses ``gamma = [p; a]`` (k, 7).
+
+    p is the position [m], a the unit quaternion (w, x, y, z); the dual part is
+    ``0.5 (0, p) a``, vectorised over the rows (this runs after every plan).
+    """
+    gammas = np.asarray(gammas, dtype=float).reshape(-1, 7)
+    p, w, v = gammas[:, :3], gammas[:, 3:4], gammas[:, 4:]
+    duals = 0.5 * np.hstack((-np.einsum('ij,ij->i', p, v)[:, None], w * p + np.cross(p, v)))
+    return [DualQuaternion(real, dual) for real, dual in zip(gammas[:, 3:], duals)]

@@ -25,17 +25,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 import enum
-import math
 
-from dq_planner import quaternion as quat
 from dq_planner.collision import CollisionScene, Contact
 from dq_planner.config import CollisionConfig, PlannerConfig
-from dq_planner.differential import gamma_step, tip_twist
-from dq_planner.dual_quaternion import DualQuaternion
+from dq_planner.dual_quaternion import DualQuaternion, poses_from_gammas
 from dq_planner.errors import InvalidInputError, StartStateInCollisionError
 from dq_planner.robot import RobotChain
 from dq_planner.sclerp import distance_from_screw, relative_screw
 from dq_planner.step import constrained_step, posture_step
+from dq_planner.step_kernel import ScrewStep
 import numpy as np
 
 
@@ -84,7 +82,8 @@ class PlanResult:
             tip; 0 means the path followed the one screw from start to goal.
         progress: (k,) screw parameter tau in [0, 1] of the target at each path point.
         screw_deviation: largest distance [m] of the tip from the straight screw from the
-            start pose to the goal (bends around obstacles and re-anchoring show here).
+            start pose to the goal, at the path points (bends around obstacles and
+            re-anchoring show here).
         contact: the closest pair within the influence distance at the last point (None
             without collision checking or when every pair is farther).
         detours: iterations in which the tip was steered around an obstacle (0: the path
@@ -141,15 +140,6 @@ def screw_fraction(travel: float, angle: float, config: PlannerConfig) -> float:
     return tau
 
 
-def _rotation_angle(twist: np.ndarray) -> float:
-    """Return the angle [rad] of the rotation step in a tip twist ``[dp; 2 vec(a_n a*)]``.
-
-    ``a_n a*`` is a unit quaternion with w >= 0 (a_n is taken in a's hemisphere).
-    """
-    s = min(1.0, 0.5 * float(np.linalg.norm(twist[3:])))
-    return quat.rotation_angle(math.sqrt(1.0 - s * s), s)
-
-
 @dataclass(frozen=True)
 class Avoidance:
     """What the loop keeps clear of: the robot in a scene, and the damper's settings."""
@@ -186,12 +176,8 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
     if avoidance is not None:
         avoidance.check_start(q)
     start = chain.tip_pose(q)
-    result = track_screw(chain, q, start, as_goal(goal), config or PlannerConfig(),
-                         should_stop, reanchor=True, avoidance=avoidance,
-                         on_progress=on_progress)
-    result.screw_deviation = distance_from_screw(
-        np.array([pose.position() for pose in result.poses]), start, as_goal(goal))
-    return result
+    return track_screw(chain, q, start, as_goal(goal), config or PlannerConfig(), should_stop,
+                       reanchor=True, avoidance=avoidance, on_progress=on_progress)
 
 
 def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: DualQuaternion,
@@ -203,29 +189,30 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     ``start`` is where the ideal screw begins (the tip pose at q, or the previous waypoint
     of a Cartesian path). With ``reanchor`` False, a tip that cannot follow the screw ends
     the loop with status OFF_PATH instead of re-anchoring the screw at the tip. With
-    ``avoidance``, each step also keeps every pair's velocity damper.
+    ``avoidance``, each step also keeps every pair's velocity damper. The arithmetic of an
+    iteration runs in :class:`~dq_planner.step_kernel.ScrewStep`; steps with damper rows
+    are solved by :func:`~dq_planner.step.constrained_step`.
     """
+    kernel = ScrewStep(goal.position(), goal.real, chain.base_from_world, chain.lower,
+                       chain.upper, config.beta, config.damping, config.posture_gain,
+                       MAX_JOINT_STEP, config.max_linear_step, config.max_angular_step)
     rows, bounds, contact = np.zeros((0, chain.dof)), np.zeros(0), None
-    start, screw, dtau = _anchor(start, goal, config)
+    dtau, screw_start = _anchor(kernel, start, goal, config), start
     tau = 0.0
     lagging = reanchors = detours = 0
     escape = None
     path = [q.copy()]
-    poses = []
+    gammas = []
     progress = []
     errors = []
     status = PlanStatus.ITERATION_CAP
     iteration = 0
     for iteration in range(config.max_iterations + 1):
-        p, a, jacobian = chain.pose_and_jacobian(q)
+        position_error, orientation_error = kernel.measure(*chain.world_jacobian_and_tip(q))
         if avoidance is not None:
             rows, bounds, contact = avoidance.scene.damper_rows(q, avoidance.config)
-        pose = DualQuaternion.from_pose(p, a)
-        poses.append(pose)
+        gammas.append(kernel.gamma())
         progress.append(tau)
-        error = tip_twist(a, gamma_step(p, a, goal))
-        position_error = float(np.linalg.norm(error[:3]))
-        orientation_error = _rotation_angle(error)
         if (position_error <= config.position_tolerance
                 and orientation_error <= config.orientation_tolerance):
             status = PlanStatus.CONVERGED
@@ -240,7 +227,7 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
             errors.clear()
             detours += 1
         if len(errors) > window and errors[-1] > (1.0 - PROGRESS_FRACTION) * errors[-1 - window]:
-            status = _stall_reason(chain, q, jacobian)
+            status = _stall_reason(chain, q, kernel.jacobian())
             break
         if should_stop is not None and should_stop():
             status = PlanStatus.CANCELLED
@@ -250,30 +237,29 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         if iteration == config.max_iterations:
             break
         if tau < 1.0:
-            if _keeps_up(a, gamma_step(p, a, _on_screw(start, screw, tau)), config):
+            if kernel.keeps_up(tau):
                 tau, lagging = min(1.0, tau + dtau), 0
             elif (lagging := lagging + 1) >= REANCHOR_ITERATIONS:
                 if not reanchor:
                     status = PlanStatus.OFF_PATH
                     break
-                (start, screw, dtau), tau, lagging = _anchor(pose, goal, config), dtau, 0
+                tip = DualQuaternion.from_pose(gammas[-1][:3], gammas[-1][3:])
+                dtau = _anchor(kernel, tip, goal, config)
+                tau, lagging = dtau, 0
                 reanchors += 1
-        target = _on_screw(start, screw, tau) if tau < 1.0 else goal
-        twist = config.beta * tip_twist(a, gamma_step(p, a, target))
-        if contact is not None and lagging:
-            if escape is None:  # kept until the way is clear: turning back and forth stalls
-                escape = _escape(twist, contact, avoidance.scene.chain)
-            twist = twist.copy()
-            twist[:3] += float(np.linalg.norm(twist[:3])) * escape
-        elif contact is None:
+        if contact is None:
             escape = None
-        lower = np.maximum(chain.lower - q, -MAX_JOINT_STEP)
-        upper = np.minimum(chain.upper - q, MAX_JOINT_STEP)
-        dq = constrained_step(jacobian, twist, lower, upper, config.damping, rows, bounds,
-                              posture_step(q, chain.lower, chain.upper, config.posture_gain))
-        q = chain.clip(q + dq)
-        path.append(q.copy())
-    if len(path) > len(poses):  # the loop stopped before evaluating the last step
+        if not len(rows) and contact is None:
+            q = kernel.step(q, tau)
+        else:
+            twist = kernel.twist(tau)
+            if contact is not None and lagging:
+                if escape is None:  # kept until the way is clear: turning back and forth stalls
+                    escape = _escape(twist, contact, chain)
+                twist[:3] += float(np.linalg.norm(twist[:3])) * escape
+            q = _damped_step(chain, q, kernel.jacobian(), twist, config, rows, bounds)
+        path.append(q)
+    if len(path) > len(gammas):  # the loop stopped before evaluating the last step
         path.pop()
     message = _message(chain, status, q, position_error, orientation_error, iteration)
     if contact is not None and status is not PlanStatus.CONVERGED:
@@ -281,19 +267,32 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     if reanchors:
         message += (f'; the tip could not follow the one screw and it was re-anchored '
                     f'{reanchors} times, so the path leaves the straight screw')
+    gammas = np.array(gammas)
     return PlanResult(status is PlanStatus.CONVERGED, status, message,
-                      np.array(path), poses, position_error, orientation_error, iteration,
-                      reanchors, np.array(progress), contact=contact, detours=detours)
+                      np.array(path), poses_from_gammas(gammas), position_error,
+                      orientation_error, iteration, reanchors, np.array(progress),
+                      distance_from_screw(gammas[:, :3], screw_start, goal), contact, detours)
 
 
-def _anchor(start: DualQuaternion, goal: DualQuaternion,
-            config: PlannerConfig) -> tuple[DualQuaternion, np.ndarray, float]:
-    """Return (start, log of the screw from start to goal, tau per step)."""
+def _anchor(kernel: ScrewStep, start: DualQuaternion, goal: DualQuaternion,
+            config: PlannerConfig) -> float:
+    """Set the kernel on the screw from start to goal; return the tau per step."""
     screw = relative_screw(start, goal).log()
+    kernel.anchor(start.real, start.dual, screw)
     # The tip origin moves with the constant body twist of the screw, so its path length
     # is |rho| of the relative screw's log (expressed in the start tip frame).
     travel, angle = float(np.linalg.norm(screw[3:])), float(np.linalg.norm(screw[:3]))
-    return start, screw, screw_fraction(travel, angle, config)
+    return screw_fraction(travel, angle, config)
+
+
+def _damped_step(chain: RobotChain, q: np.ndarray, jacobian: np.ndarray, twist: np.ndarray,
+                 config: PlannerConfig, rows: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """Return the next q: the step for twist that also keeps ``rows @ dq <= bounds``."""
+    lower = np.maximum(chain.lower - q, -MAX_JOINT_STEP)
+    upper = np.minimum(chain.upper - q, MAX_JOINT_STEP)
+    dq = constrained_step(jacobian, twist, lower, upper, config.damping, rows, bounds,
+                          posture_step(q, chain.lower, chain.upper, config.posture_gain))
+    return chain.clip(q + dq)
 
 
 def _escape(twist: np.ndarray, contact: Contact, chain: RobotChain) -> np.ndarray:
@@ -313,18 +312,6 @@ def _escape(twist: np.ndarray, contact: Contact, chain: RobotChain) -> np.ndarra
         if norm > 0.1:
             return across / norm
     return np.zeros(3)
-
-
-def _on_screw(start: DualQuaternion, screw: np.ndarray, tau: float) -> DualQuaternion:
-    """Return ``A_0 (A_0^-1 A_f)^tau`` from the log of the relative screw."""
-    return start * DualQuaternion.exp(tau * screw)
-
-
-def _keeps_up(a: np.ndarray, dgamma: np.ndarray, config: PlannerConfig) -> bool:
-    """Return whether the tip is within one step of its current target on the screw."""
-    lag = tip_twist(a, dgamma)
-    return (float(np.linalg.norm(lag[:3])) <= config.max_linear_step
-            and _rotation_angle(lag) <= config.max_angular_step)
 
 
 def _stall_reason(chain: RobotChain, q: np.ndarray, jacobian: np.ndarray) -> PlanStatus:

@@ -13,9 +13,13 @@ import numpy as np
 import pinocchio as pin
 
 
+# Below this rotation angle [rad] of the whole screw, screw_origin_path uses its series.
+SERIES_ANGLE = 1e-4
 # Screw samples of :func:`distance_from_screw`: the chords of a screw cut in this many
 # pieces stay within 1e-5 of its length's helix for turns up to pi [-].
 DISTANCE_SAMPLES = 200
+# Points measured at once by :func:`distance_from_screw` [-].
+DISTANCE_BLOCK = 256
 
 
 def relative_screw(a: DualQuaternion, b: DualQuaternion) -> DualQuaternion:
@@ -60,20 +64,44 @@ def screw_deviation(poses: list[DualQuaternion], a: DualQuaternion, b: DualQuate
     return distances, angles
 
 
-def distance_from_screw(positions: np.ndarray, a: DualQuaternion, b: DualQuaternion) -> float:
-    """Return the largest distance [m] of the points ``positions`` (k, 3) from the screw a -> b.
+def screw_origin_path(a: DualQuaternion, b: DualQuaternion, samples: int) -> np.ndarray:
+    """Return (samples, 3) positions [m] of the tip origin at evenly spaced tau on a -> b.
 
-    The path of the screw's origin is sampled at DISTANCE_SAMPLES + 1 poses by Pinocchio's
-    SE3 exponential (``a exp(tau log(a^-1 b))``, the same screw as ScLERP's) and each point
-    is measured to the nearest of its chords. Vectorised: this runs after every plan.
+    The screw is Pinocchio's ``a exp6(tau log6(a^-1 b))`` (the same as ScLERP's); the
+    translation of ``exp6(tau (v, w))`` is written out in closed form and vectorised,
+    ``tau v + (1 - cos tau theta) / theta^2 (w x v) + (tau theta - sin tau theta) / theta^3
+    (w x (w x v))`` with theta = |w|, and its series below SERIES_ANGLE.
     """
     start = pin.SE3(a.to_matrix())
     twist = pin.log6(start.inverse() * pin.SE3(b.to_matrix()))
-    samples = np.array([(start * pin.exp6(tau * twist)).translation
-                        for tau in np.linspace(0.0, 1.0, DISTANCE_SAMPLES + 1)])
+    v, w = twist.linear, twist.angular
+    theta = float(np.linalg.norm(w))
+    tau = np.linspace(0.0, 1.0, samples)
+    if theta < SERIES_ANGLE:
+        c1 = tau ** 2 / 2.0 - tau ** 4 * theta ** 2 / 24.0
+        c2 = tau ** 3 / 6.0 - tau ** 5 * theta ** 2 / 120.0
+    else:
+        c1 = (1.0 - np.cos(tau * theta)) / theta ** 2
+        c2 = (tau * theta - np.sin(tau * theta)) / theta ** 3
+    w_v = np.cross(w, v)
+    local = tau[:, None] * v + c1[:, None] * w_v + c2[:, None] * np.cross(w, w_v)
+    return local @ start.rotation.T + start.translation
+
+
+def distance_from_screw(positions: np.ndarray, a: DualQuaternion, b: DualQuaternion) -> float:
+    """Return the largest distance [m] of the points ``positions`` (k, 3) from the screw a -> b.
+
+    The path of the screw's origin is sampled at DISTANCE_SAMPLES + 1 poses
+    (:func:`screw_origin_path`) and each point is measured to the nearest of its chords.
+    Vectorised: this runs after every plan.
+    """
+    samples = screw_origin_path(a, b, DISTANCE_SAMPLES + 1)
     heads, chords = samples[:-1], np.diff(samples, axis=0)
     lengths = np.maximum(np.einsum('ij,ij->i', chords, chords), 1e-300)
-    offsets = positions[:, None, :] - heads[None, :, :]
-    along = np.clip(np.einsum('kij,ij->ki', offsets, chords) / lengths, 0.0, 1.0)
-    gaps = offsets - along[:, :, None] * chords[None, :, :]
-    return float(np.sqrt(np.einsum('kij,kij->ki', gaps, gaps).min(axis=1)).max())
+    largest = 0.0
+    for block in range(0, len(positions), DISTANCE_BLOCK):  # bounded memory on long paths
+        offsets = positions[block:block + DISTANCE_BLOCK, None, :] - heads[None, :, :]
+        along = np.clip(np.einsum('kij,ij->ki', offsets, chords) / lengths, 0.0, 1.0)
+        gaps = offsets - along[:, :, None] * chords[None, :, :]
+        largest = max(largest, float(np.einsum('kij,kij->ki', gaps, gaps).min(axis=1).max()))
+    return float(np.sqrt(largest))

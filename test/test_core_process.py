@@ -54,8 +54,8 @@ def test_a_plan_is_timed_and_a_stop_request_cancels_a_long_one(core, panda):
     stop = threading.Event()
     threading.Timer(0.2, stop.set).start()
     started = time.monotonic()
-    # about 14 000 steps, far beyond 0.2 s; stall detection off so that only a stop ends it
-    slow = PlannerConfig(max_linear_step=1e-5, max_iterations=10**6, stall_iterations=10**6)
+    # about 1.4 million steps, far beyond 0.2 s; stall detection off so that only a stop ends it
+    slow = PlannerConfig(max_linear_step=1e-7, max_iterations=10**8, stall_iterations=10**8)
     plan = core.plan_to_pose(panda.center, goal, slow, 30.0, TimingConfig(), accelerations,
                              should_stop=stop.is_set)
     assert plan.result.status is PlanStatus.CANCELLED and plan.trajectory is None

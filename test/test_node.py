@@ -188,7 +188,10 @@ def test_cartesian_path_follows_the_waypoints(panda):
 
 
 def test_services_stay_responsive_while_a_plan_runs(panda):
-    assert all(r.successful for r in panda.set_parameters(planner__max_linear_step=2e-4))
+    # about 56 000 tiny steps (stall detection off): the plan runs for over a second
+    assert all(r.successful for r in panda.set_parameters(
+        planner__max_linear_step=5e-6, planner__stall_iterations=10**6,
+        planner__max_iterations=10**6))
     try:
         goal = moved_goal(0.2, -0.2)
         slow = panda.call_async('plan_to_pose', PlanToPose.Request(
@@ -202,7 +205,8 @@ def test_services_stay_responsive_while_a_plan_runs(panda):
         while not slow.done():
             time.sleep(0.01)
     finally:
-        panda.set_parameters(planner__max_linear_step=0.01)
+        panda.set_parameters(planner__max_linear_step=0.01, planner__stall_iterations=40,
+                             planner__max_iterations=3000)
 
 
 def test_a_newer_goal_replaces_the_one_being_planned(panda, panda_node):
@@ -210,7 +214,7 @@ def test_a_newer_goal_replaces_the_one_being_planned(panda, panda_node):
     # running when the second goal comes; the budget is raised so that the answer does not
     # depend on the machine's load (this tests pre-emption). The second goal is near.
     assert all(r.successful for r in panda.set_parameters(
-        planner__max_linear_step=2e-5, planner__stall_iterations=10**6,
+        planner__max_linear_step=2e-6, planner__stall_iterations=10**6,
         planner__max_iterations=10**6, node__planning_timeout=5.0))
     try:
         before = len(panda.trajectories)

@@ -4,7 +4,8 @@
 
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.sclerp import distance_from_screw, relative_screw, sclerp, screw_path
+from dq_planner.sclerp import (distance_from_screw, relative_screw, sclerp, screw_origin_path,
+                               screw_path)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -72,3 +73,16 @@ def test_distance_from_screw_matches_a_dense_sampling_of_sclerp(ma, mb, seed):
     # The dense samples are at most ~1e-3 m apart: the nearest one is that close to exact.
     assert distance_from_screw(points, a, b) == pytest.approx(expected, abs=2e-3)
     assert distance_from_screw(dense[::400], a, b) < 1e-4
+
+
+@settings(max_examples=30, deadline=None)
+@given(ma=placements, mb=placements, turn=st.sampled_from([1.0, 1e-3, 1e-6, 0.0]))
+def test_screw_origin_path_matches_pinocchio_exp6(ma, mb, turn):
+    # turn scales the relative rotation down to the closed form's series range and to none
+    twist = pin.log6(ma.inverse() * mb)
+    twist = pin.Motion(twist.linear, turn * twist.angular)
+    b = DualQuaternion.from_se3(ma * pin.exp6(twist))
+    taus = np.linspace(0.0, 1.0, 11)
+    expected = np.array([(ma * pin.exp6(tau * twist)).translation for tau in taus])
+    got = screw_origin_path(DualQuaternion.from_se3(ma), b, 11)
+    assert np.allclose(got, expected, atol=1e-9)

@@ -1,12 +1,15 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The compiled step against independent oracles: SciPy's BVLS and the Python differential."""
+"""The compiled steps against independent oracles: SciPy's BVLS, Pinocchio, the Python step."""
 
 from conftest import ARMS
-from dq_planner import load_chain
+from dq_planner import DualQuaternion, load_chain
 from dq_planner.differential import gamma_step, pose_error, tip_twist
-from dq_planner.step_kernel import bounded_least_squares, GoalStep
+from dq_planner.sclerp import relative_screw
+from dq_planner.step import bounded_step, posture_step
+from dq_planner.step_kernel import bounded_least_squares, GoalStep, ScrewStep
 import numpy as np
+import pinocchio as pin
 import pytest
 from scipy.optimize import lsq_linear
 
@@ -128,3 +131,76 @@ def test_goal_step_update_converges_quadratically_within_the_limits(spec):
         step.update(jacobian, tip[:3], chain.center)
     with pytest.raises(ValueError, match='4x4'):
         step.distance(tip[:, :3], 0.3)
+
+
+def _screw_step(chain, goal, **overrides):
+    settings = {'beta': 0.7, 'damping': 1e-4, 'posture_gain': 0.1, 'max_joint_step': 0.1,
+                'max_linear_step': 0.01, 'max_angular_step': 0.05} | overrides
+    return ScrewStep(goal.position(), goal.real, chain.base_from_world, chain.lower,
+                     chain.upper, *settings.values())
+
+
+@pytest.mark.parametrize('spec', [ARMS['panda'], ARMS['ur5e'], OFFSET_BASE])
+def test_screw_step_targets_are_pinocchios_exp6_of_the_screw(spec):
+    # the target at tau is start * exp6(tau * log6(start^-1 goal)), by Pinocchio
+    chain = load_chain(*spec)
+    rng = np.random.default_rng(45)
+    for _ in range(20):
+        start = chain.tip_pose(chain.random_configuration(rng))
+        goal = chain.tip_pose(chain.random_configuration(rng))
+        step = _screw_step(chain, goal, beta=1.0)
+        step.anchor(start.real, start.dual, relative_screw(start, goal).log())
+        q = chain.random_configuration(rng)
+        position_error, orientation_error = step.measure(*chain.world_jacobian_and_tip(q))
+        assert np.allclose((position_error, orientation_error),
+                           pose_error(chain.tip_pose(q), goal), atol=1e-12)
+        p, a, jacobian = chain.pose_and_jacobian(q)
+        assert np.allclose(step.gamma(), np.concatenate((p, a)), atol=1e-12)
+        assert np.allclose(step.jacobian(), jacobian, atol=1e-12)
+        screw = pin.log6(start.to_se3().inverse() * goal.to_se3())
+        for tau in (0.0, 0.3, 0.999, 1.0):
+            target = DualQuaternion.from_se3(start.to_se3() * pin.exp6(tau * screw))
+            assert np.allclose(step.twist(tau), tip_twist(a, gamma_step(p, a, target)),
+                               atol=1e-9)
+
+
+@pytest.mark.parametrize('spec', [ARMS['panda'], ARMS['ur5e'], OFFSET_BASE])
+def test_screw_step_is_the_bounded_step_with_posture(spec):
+    # the compiled step against dq_planner.step's Python, whose projection is numpy's lstsq
+    chain = load_chain(*spec)
+    rng = np.random.default_rng(46)
+    for _ in range(50):
+        q = chain.random_configuration(rng)
+        if rng.random() < 0.3:  # joints at their limits
+            q = np.where(rng.random(chain.dof) < 0.3, chain.lower, q)
+            q = np.where(rng.random(chain.dof) < 0.3, chain.upper, q)
+        goal = chain.tip_pose(chain.random_configuration(rng))
+        step = _screw_step(chain, goal)
+        step.measure(*chain.world_jacobian_and_tip(q))
+        p, a, jacobian = chain.pose_and_jacobian(q)
+        twist = 0.7 * tip_twist(a, gamma_step(p, a, goal))
+        lower = np.maximum(chain.lower - q, -0.1)
+        upper = np.minimum(chain.upper - q, 0.1)
+        expected = chain.clip(q + bounded_step(jacobian, twist, lower, upper, 1e-4,
+                                               posture_step(q, chain.lower, chain.upper, 0.1)))
+        got = step.step(q, 1.0)
+        assert np.all(got >= chain.lower) and np.all(got <= chain.upper)
+        assert np.all(np.abs(got - q) <= 0.1 + 1e-12)
+        assert np.allclose(got, expected, atol=1e-9)
+
+
+def test_screw_step_keeps_up_within_one_step_of_its_target():
+    chain = load_chain(*ARMS['panda'])
+    q = chain.center
+    start = chain.tip_pose(q)
+    goal = DualQuaternion.from_matrix(chain.forward_kinematics(q) @ np.array(
+        [[1, 0, 0, 0.2], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]]))  # 0.2 m along x
+    step = _screw_step(chain, goal)
+    step.anchor(start.real, start.dual, relative_screw(start, goal).log())
+    step.measure(*chain.world_jacobian_and_tip(q))
+    assert step.keeps_up(0.0) and step.keeps_up(0.049)  # 9.8 mm ahead
+    assert not step.keeps_up(0.051)  # 10.2 mm ahead
+    with pytest.raises(ValueError, match='does not match'):
+        step.step(q[:-1], 0.5)
+    with pytest.raises(RuntimeError, match='measure'):
+        _screw_step(chain, goal).twist(0.5)
