@@ -12,6 +12,7 @@ the points stays within the position, velocity and acceleration limits.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 import logging
 
@@ -26,6 +27,10 @@ DUPLICATE_DISTANCE = 1e-9
 # Waypoints closer than this [rad or m] to the previous one are dropped (the last is kept):
 # the loop's final convergence steps are micro-radians and would only add microsecond stages.
 MIN_WAYPOINT_SPACING = 1e-4
+# Interpolation error bound [rad or m] of toppra's grid: its default, 1e-4, took twice the
+# time on the planner's paths for durations within 2 % (bench/results/timing.md); the
+# controller's cubic is fitted to the limits afterwards either way.
+GRID_ERROR = 1e-3
 # toppra needs a few grid points even for a short path.
 MIN_GRID_POINTS = 5
 
@@ -106,13 +111,12 @@ def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
     import toppra
     import toppra.algorithm
     import toppra.constraint
-    import toppra.interpolator
     path = _dense_enough(path)
     arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
     geometric = toppra.SplineInterpolator(arc, path)
     # toppra's own grid refines where the path bends; the waypoints are added to it so that
     # the solution can be read off at exactly the planned configurations.
-    grid = np.union1d(arc, toppra.interpolator.propose_gridpoints(geometric))
+    grid = np.union1d(arc, gridpoints(geometric, arc[-1], max_error=GRID_ERROR))
     grid = grid[np.concatenate(([True], np.diff(grid) > DUPLICATE_DISTANCE))]
     at_waypoints = np.searchsorted(grid, arc - 0.5 * DUPLICATE_DISTANCE)
     velocity = velocity_limits * config.velocity_scaling
@@ -134,6 +138,33 @@ def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
     velocities = np.clip(velocities, -velocity, velocity)
     velocities[0] = velocities[-1] = 0.0
     return TimedTrajectory(times, path, velocities)
+
+
+def gridpoints(path: Callable[[np.ndarray, int], np.ndarray], length: float,
+               max_error: float = 1e-4, max_segment: float = 0.05,
+               min_points: int = 100, max_passes: int = 100) -> np.ndarray:
+    """Return toppra's ``propose_gridpoints`` grid on [0, length], computed vectorised.
+
+    The same passes as toppra 0.6's (which evaluates the spline once per segment in Python,
+    about 50 ms for a 100-point plan): each pass halves every segment longer than
+    ``max_segment`` or whose estimated interpolation error
+    ``0.5 max|path''(middle)| length^2`` exceeds ``max_error``; then the grid is halved
+    until it has ``min_points``. ``path(s, 2)`` is the second derivative at s.
+    """
+    grid = np.array([0.0, length])
+    for _ in range(max_passes):
+        segments = np.diff(grid)
+        middles = grid[:-1] + 0.5 * segments
+        error = 0.5 * np.abs(path(middles, 2)).max(axis=1) * segments ** 2
+        split = (segments > max_segment) | (error > max_error)
+        if not split.any():
+            break
+        grid = np.sort(np.concatenate((grid, middles[split])))
+    else:
+        raise TimingError('no toppra grid meets the interpolation error bound')
+    while len(grid) < min_points:
+        grid = np.sort(np.concatenate((grid, grid[:-1] + 0.5 * np.diff(grid))))
+    return grid
 
 
 def _spaced(path: np.ndarray) -> np.ndarray:

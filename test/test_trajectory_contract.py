@@ -6,7 +6,7 @@ from builtin_interfaces.msg import Duration
 from conftest import random_targets
 from controller_replay import replay, replay_arrays, violations
 from dq_planner import InvalidInputError, plan_to_pose, TimingConfig
-from dq_planner.timing import acceleration_limits, time_parametrize
+from dq_planner.timing import acceleration_limits, gridpoints, time_parametrize
 from dq_planner.trajectory_contract import (check_trajectory, cubic_segments, Limits,
                                             segment_extremes, UnsafeTrajectoryError)
 import numpy as np
@@ -73,6 +73,19 @@ def test_single_configuration_and_short_paths(panda):
     short = time_parametrize(np.array([panda.center, nudge]), panda.velocity_limits,
                              ACCELERATION)
     assert short.duration > 0 and np.allclose(short.positions[-1], nudge)
+
+
+def test_the_grid_is_toppras_own_proposal():
+    import toppra
+    import toppra.interpolator
+    rng = np.random.default_rng(17)
+    for points in (2, 5, 40, 200):
+        steps = rng.uniform(0.0, 0.1, (points - 1, 7)) * rng.choice([-1, 1], (points - 1, 7))
+        path = np.vstack((np.zeros(7), np.cumsum(steps, axis=0)))
+        arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(steps, axis=1))))
+        spline = toppra.SplineInterpolator(arc, path)
+        expected = toppra.interpolator.propose_gridpoints(spline)
+        assert np.allclose(gridpoints(spline, arc[-1]), expected, rtol=0.0, atol=1e-12)
 
 
 def test_acceleration_limits_are_validated():
