@@ -108,8 +108,8 @@ def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float
     except UnsafeTrajectoryError:
         passed = False
     elapsed = time.perf_counter() - started
-    _, samples = collision_samples(timed.times, timed.positions, timed.velocities,
-                                   queries.motion_rates)
+    _, samples, _ = collision_samples(timed.times, timed.positions, timed.velocities,
+                                      queries.motion_rates)
     return passed, elapsed, min(queries.clearance(q) for q in samples)
 
 

@@ -34,6 +34,8 @@ import pinocchio as pin
 
 # Random configurations are drawn with this seed when pairs are sampled at load.
 SAMPLE_SEED = 0
+# first_contact computes exact distances for pairs whose bounding spheres are this close [m].
+ADVANCE_EXACT = 0.1
 _PACKAGE_URI = re.compile(r'^package://([^/]+)/(.*)$')
 
 
@@ -123,23 +125,22 @@ def shape_of(primitive: Primitive) -> coal.CollisionGeometry:
     return coal.Cylinder(d[1], d[0])  # SolidPrimitive stores (height, radius)
 
 
-def motion_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
-                 padding: float) -> np.ndarray:
-    """Return per chain joint how far [m] any body point moves per unit of that joint.
+def body_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
+               padding: float) -> np.ndarray:
+    """Return (bodies, dof): how far [m] any point of each body moves per unit of each joint.
 
     A revolute joint moves a point at most its distance from the joint's origin per radian;
     that distance is bounded by the lengths of the links between them plus the body's
     bounding sphere (and padding), whatever the configuration. A prismatic joint moves every
-    point beyond it by its own motion. Bodies fixed in the world add nothing.
+    point beyond it by its own motion. Bodies fixed in the world have zero rates.
     """
     placements = model.jointPlacements
-    rates = np.zeros(chain.dof)
-    for obj in geometry.geometryObjects:
+    rates = np.zeros((len(geometry.geometryObjects), chain.dof))
+    for body, obj in enumerate(geometry.geometryObjects):
         centre, radius = _bounding_sphere(obj.geometry)
         reach = float(np.linalg.norm(obj.placement.act(centre))) + radius + padding
         for joint in range(obj.parentJoint, 0, -1):
-            rate = 1.0 if chain.joints[joint - 1].kind == 'prismatic' else reach
-            rates[joint - 1] = max(rates[joint - 1], rate)
+            rates[body, joint - 1] = 1.0 if chain.joints[joint - 1].kind == 'prismatic' else reach
             reach += float(np.linalg.norm(placements[joint].translation))
     return rates
 
@@ -279,8 +280,14 @@ class CollisionScene:
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
         # Attached objects included: a long part in the hand moves farther than the hand.
-        self.motion_rates = motion_rates(self.model, self.chain, geometry,
-                                         robot.config.padding)
+        rates = body_rates(self.model, self.chain, geometry, robot.config.padding)
+        self.motion_rates = rates.max(axis=0, initial=0.0)
+        # How fast a pair's bodies can close in per unit of each joint: the joints up to the
+        # nearer body's move both rigidly, so only the joints between them count.
+        self._pair_rates = np.zeros((len(pairs), self.chain.dof))
+        for k, (a, b, _) in enumerate(pairs):
+            near, far = sorted((a, b), key=lambda body: joints[body])
+            self._pair_rates[k, joints[near]:] = rates[far, joints[near]:]
 
     @property
     def pair_count(self) -> int:
@@ -329,6 +336,32 @@ class CollisionScene:
             return None
         return Contact(self.names[self._pair_first[best_k]],
                        self.names[self._pair_second[best_k]], float(best))
+
+    def first_contact(self, samples: np.ndarray, joint_steps: np.ndarray,
+                      within: float = 0.0) -> tuple[int, Contact] | None:
+        """Return (index, pair) of the first sample closer than ``within`` [m], or None.
+
+        ``joint_steps`` (dof,) bounds how far each joint moves from one sample to the next
+        [rad or m]. A pair's bodies then close in by at most ``s_k`` per sample (its rates
+        of the joints between them times the steps), so a sample where pair k has clearance
+        at least c_k lets the next ``min_k floor((c_k - within) / s_k)`` samples pass
+        unchecked (conservative advancement): the answer is that of checking every sample,
+        at a fraction of the queries. The clearance bound is exact for pairs within
+        ADVANCE_EXACT of each other and the bounding spheres' gap for the others.
+        """
+        if not self.pair_count:
+            return None
+        closing = np.maximum(self._pair_rates @ np.abs(joint_steps), 1e-12)
+        i = 0
+        while i < len(samples):
+            self._place(samples[i])
+            bounds = self._gaps()
+            for k in np.flatnonzero(bounds < max(within, ADVANCE_EXACT)):
+                bounds[k] = self._distance(k).min_distance - self._pad[k]
+                if bounds[k] < within:
+                    return i, self.closest(samples[i], within)
+            i += 1 + int(min(float(((bounds - within) / closing).min()), len(samples)))
+        return None
 
     def clearance(self, q: np.ndarray) -> float:
         """Return the smallest clearance [m] at q (inf without pairs)."""

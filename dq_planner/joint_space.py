@@ -42,18 +42,29 @@ def densify(states: np.ndarray, max_step: float = MAX_JOINT_STEP) -> np.ndarray:
 def segment_is_clear(avoidance: Avoidance, a: np.ndarray, b: np.ndarray) -> bool:
     """Return whether the straight segment a -> b keeps every pair beyond the safety distance.
 
-    Checked at points so close that no link point moves more than CHECK_MOTION between them.
+    Checked at points so close that no link point moves more than CHECK_MOTION between them
+    (by conservative advancement: :meth:`CollisionScene.first_contact`).
     """
-    reach = float(avoidance.scene.motion_rates @ np.abs(b - a))
-    n = max(1, int(np.ceil(reach / CHECK_MOTION)))
-    within = avoidance.config.safety_distance
-    return all(avoidance.scene.closest(a + (b - a) * (k / n), within=within) is None
-               for k in range(n + 1))
+    return path_is_clear(avoidance, np.array([a, b]))
 
 
-def path_is_clear(avoidance: Avoidance, path: np.ndarray) -> bool:
-    """Return whether every straight segment of ``path`` is clear (:func:`segment_is_clear`)."""
-    return all(segment_is_clear(avoidance, a, b) for a, b in zip(path[:-1], path[1:]))
+def path_is_clear(avoidance: Avoidance, path: np.ndarray, within: float | None = None) -> bool:
+    """Return whether every straight segment of ``path`` keeps every pair ``within`` apart.
+
+    ``within`` [m] defaults to the safety distance; each segment is checked as
+    :func:`segment_is_clear` checks one, all of them in one pass.
+    """
+    safety = avoidance.config.safety_distance if within is None else within
+    if len(path) < 2:
+        return avoidance.scene.first_contact(path, np.zeros(path.shape[1]), safety) is None
+    steps = np.diff(path, axis=0)
+    counts = np.maximum(1, np.ceil(np.abs(steps) @ avoidance.scene.motion_rates
+                                   / CHECK_MOTION)).astype(int)
+    index = np.repeat(np.arange(len(counts)), counts)
+    fraction = np.concatenate([np.arange(n) for n in counts]) / counts[index]
+    samples = np.vstack((path[index] + fraction[:, None] * steps[index], path[-1:]))
+    joint_steps = (np.abs(steps) / counts[:, None]).max(axis=0)
+    return avoidance.scene.first_contact(samples, joint_steps, safety) is None
 
 
 def joint_motion(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,

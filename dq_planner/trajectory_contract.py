@@ -246,17 +246,17 @@ def check_trajectory(joint_names: tuple[str, ...], times: np.ndarray, positions:
 
 
 def collision_samples(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
-                      motion_rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return (times, configurations) of the controller's cubic, dense enough for collisions.
+                      motion_rates: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (times, configurations, joint steps) of the controller's cubic for collisions.
 
     On each segment, samples are at most ``COLLISION_SAMPLE_MOTION / sum_j(r_j |v_j|max)``
     apart, with ``|v_j|max`` the joint's largest speed on the segment (exact) and ``r_j``
     (``motion_rates``) the farthest any link point moves per unit of joint j: so no point
     moves more than COLLISION_SAMPLE_MOTION between samples. The points themselves are
-    samples.
+    samples. The joint steps (dof,) bound how far each joint moves between two samples.
     """
     if len(times) < 2:
-        return times.copy(), positions.copy()
+        return times.copy(), positions.copy(), np.zeros(positions.shape[1])
     segments = cubic_segments(times, positions, velocities)
     _, _, speed, _ = segment_extremes(segments)
     counts = np.maximum(1, np.ceil(segments.h[:, 0] * (speed @ motion_rates)
@@ -266,19 +266,21 @@ def collision_samples(times: np.ndarray, positions: np.ndarray, velocities: np.n
     tau = fraction * segments.h[index]
     q = segments.p0[index] + tau * (segments.v0[index]
                                     + tau * (segments.c2[index] + tau * segments.c3[index]))
+    steps = (speed * (segments.h / counts[:, None])).max(axis=0)
     return (np.append(times[index] + tau[:, 0], times[-1]),
-            np.vstack((q, positions[-1])))
+            np.vstack((q, positions[-1])), steps)
 
 
 def _check_collisions(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
                       scene: CollisionScene) -> None:
     """Raise unless every sample of the interpolated trajectory is clear of collisions."""
-    sample_times, samples = collision_samples(times, positions, velocities,
-                                              scene.motion_rates)
-    for t, q in zip(sample_times, samples):
-        contact = scene.closest(q, within=0.0)
-        if contact is not None:
-            raise UnsafeTrajectoryError(f'in collision at t = {t:.4g} s: {contact.describe()}')
+    sample_times, samples, steps = collision_samples(times, positions, velocities,
+                                                     scene.motion_rates)
+    found = scene.first_contact(samples, steps)
+    if found is not None:
+        index, contact = found
+        raise UnsafeTrajectoryError(f'in collision at t = {sample_times[index]:.4g} s: '
+                                    f'{contact.describe()}')
 
 
 def _check_points(joint_names: tuple[str, ...], positions: np.ndarray, velocities: np.ndarray,

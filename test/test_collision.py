@@ -132,6 +132,54 @@ def test_clearance_to_a_box_agrees_with_an_independent_coal_model(geometries):
         assert scene.clearance(q) == pytest.approx(expected, abs=1e-6)
 
 
+@pytest.mark.parametrize('name', list(SHIPPED))
+def test_first_contact_finds_the_first_sample_in_collision(geometries, name):
+    # Conservative advancement skips samples; its answer must be the first sample whose
+    # independent clearance is below the threshold, every sample checked.
+    joints, _, folded = SHIPPED[name]
+    geometry = geometries[name]
+    scene = geometry.scene(PlanningScene())
+    arm, pairs = checked_pairs(name)
+    rng = np.random.default_rng(6)
+    found = 0
+    for _ in range(12):
+        a = geometry.chain.random_configuration(rng)
+        b = folded if rng.random() < 0.5 else geometry.chain.random_configuration(rng)
+        samples = a + (b - a) * np.linspace(0.0, 1.0, 150)[:, None]
+        steps = np.abs(np.diff(samples, axis=0)).max(axis=0)
+        for within in (0.0, 0.02):
+            expected = next((i for i, q in enumerate(samples)
+                             if arm.self_clearance(joints, q, pairs) < within), None)
+            got = scene.first_contact(samples, steps, within)
+            assert (None if got is None else got[0]) == expected
+            if got is not None:
+                found += 1
+                assert got[1].clearance < within
+    assert found >= 6  # the test met collisions, not only clear lines
+
+
+def test_first_contact_finds_the_first_sample_touching_a_box(geometries):
+    scene_objects = PlanningScene().apply([ObjectChange(Operation.ADD, SceneObject(
+        'box', Pose((0.45, 0.0, 0.4), (1.0, 0.0, 0.0, 0.0)),
+        (Primitive('box', (0.1, 0.6, 0.1)),)))])
+    geometry = RobotGeometry(geometries['panda'].chain, CollisionConfig(self_collision=False))
+    scene = geometry.scene(scene_objects)
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    obstacle = [(box((0.1, 0.6, 0.1), (0, 0, 0))[0], np.array(
+        [[1, 0, 0, 0.45], [0, 1, 0, 0.0], [0, 0, 1, 0.4], [0, 0, 0, 1.0]]))]
+    rng = np.random.default_rng(8)
+    found = 0
+    for _ in range(12):
+        a, b = geometry.chain.random_configuration(rng, 2)
+        samples = a + (b - a) * np.linspace(0.0, 1.0, 120)[:, None]
+        expected = next((i for i, q in enumerate(samples) if arm.clearance(
+            PANDA_JOINTS, q, obstacle, exclude=('panda_link0',)) < 0.01), None)
+        got = scene.first_contact(samples, np.abs(np.diff(samples, axis=0)).max(axis=0), 0.01)
+        assert (None if got is None else got[0]) == expected
+        found += got is not None
+    assert found >= 3
+
+
 def test_padding_takes_from_every_clearance(geometries):
     chain = geometries['panda'].chain
     srdf = (URDF_DIR / 'panda.srdf').read_text()
@@ -278,8 +326,10 @@ def test_collision_samples_keep_every_shape_within_a_centimetre(geometries):
     plan = plan_to_pose(chain, PANDA_READY, goal)
     timed = time_parametrize(plan.path, chain.velocity_limits, np.full(7, 5.0), None,
                              (chain.lower, chain.upper))
-    times, samples = collision_samples(timed.times, timed.positions, timed.velocities,
-                                       geometries['panda'].scene(PlanningScene()).motion_rates)
+    times, samples, steps = collision_samples(
+        timed.times, timed.positions, timed.velocities,
+        geometries['panda'].scene(PlanningScene()).motion_rates)
+    assert np.all(np.abs(np.diff(samples, axis=0)) <= steps + 1e-12)
     arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
     previous = None
     for q in samples:
