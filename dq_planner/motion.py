@@ -22,7 +22,7 @@ from dq_planner.collision import Contact
 from dq_planner.config import IkConfig, PlannerConfig
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.ik import solve_ik
-from dq_planner.joint_space import joint_motion
+from dq_planner.joint_space import joint_motion, path_is_clear
 from dq_planner.planner import as_goal, Avoidance, plan_to_pose, PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
 from dq_planner.sclerp import distance_from_screw
@@ -100,6 +100,12 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
     if screw.status is PlanStatus.CANCELLED and not stopped():
         screw.status = PlanStatus.STALLED
         screw.message = screw.message.replace('cancelled', 'out of its share of the budget', 1)
+    if screw.success and avoidance is not None and not path_is_clear(avoidance, screw.path, 0.0):
+        # The dampers hold the safety distance at the points; between two of them a
+        # linearised step may still cut a corner.
+        screw.success, screw.status = False, PlanStatus.STALLED
+        screw.message = ('the screw path collides between two of its points (the dampers '
+                         f'act at the points only); {screw.message}')
     if screw.success:
         return MotionPlan(screw, Motion.SCREW_DETOUR if screw.detours else Motion.SCREW)
     if config.fallback == 'none' or screw.status is PlanStatus.CANCELLED:
