@@ -311,7 +311,7 @@ class PlannerNode(Node):
                 plan, _ = self._pipeline.plan_to_pose(
                     runtime, settings, scene, 'goal', goal, None, 0.0, 0.0, 0.0,
                     lambda: self._goal_serial != serial or self._stopping.is_set())
-                if self._publish(runtime, plan):
+                if self._publish(plan):
                     duration = conv.duration_to_seconds(plan.trajectory.points[-1].time_from_start)
                     self.get_logger().info(f'goal_pose: published {len(plan.trajectory.points)}'
                                            f' points over {duration:.2f} s, motion '
@@ -324,12 +324,11 @@ class PlannerNode(Node):
                 _, message = self._failure('goal_pose', error)
                 self.get_logger().error(f'goal_pose not executed: {message}')
 
-    def _publish(self, runtime: RobotRuntime, plan: CheckedPlan) -> bool:
-        """Publish a plan for execution; the contract check runs again right before."""
+    def _publish(self, plan: CheckedPlan) -> bool:
+        """Publish a plan for execution (its message passed the contract check when made)."""
         if len(plan.trajectory.points) < 2:
             self.get_logger().info('already at the goal: nothing to execute')
             return False
-        self._pipeline.check(runtime, plan)
         self._trajectory_pub.publish(plan.trajectory)
         self._path_pub.publish(plan.path)
         return True
@@ -361,7 +360,7 @@ class PlannerNode(Node):
             runtime, settings, scene, 'plan', request.goal, request.start_state, request.timeout,
             request.velocity_scaling, request.acceleration_scaling, lambda: False)
         if request.execute:
-            self._publish(runtime, plan)
+            self._publish(plan)
         response.trajectory, response.planned_path = plan.trajectory, plan.path
         response.screw_deviation = plan.result.screw_deviation
         response.motion.val = plan.motion.value
@@ -385,7 +384,7 @@ class PlannerNode(Node):
         if plan is not None:
             response.trajectory, response.planned_path = plan.trajectory, plan.path
             if request.execute and result.fraction > 0.0:
-                self._publish(runtime, plan)
+                self._publish(plan)
         response.success = result.fraction >= 1.0
         response.error_code.val = (PlannerErrorCode.SUCCESS if response.success
                                    else PlannerErrorCode.PARTIAL_PATH)
@@ -416,7 +415,7 @@ class PlannerNode(Node):
                 goal.velocity_scaling, goal.acceleration_scaling, cancelled, report)
             if handle.is_cancel_requested:
                 raise RequestError(PlannerErrorCode.PREEMPTED, 'cancelled')
-            self._publish(runtime, plan)
+            self._publish(plan)
         except Exception as error:
             code, message = self._failure('move_to_pose', error)
             result.success, result.error_code.val, result.message = False, code, message
