@@ -391,7 +391,7 @@ def _cartesian(robot: _Robot, inbox: _Inbox, q_start: np.ndarray,
     trajectory = None
     if len(result.plan.path) > 1:
         trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,
-                                      timing, (chain.lower, chain.upper))
+                                      timing, (chain.lower, chain.upper), stop_at_corners=True)
     return TimedCartesianPath(result, trajectory)
 
 

@@ -31,6 +31,9 @@ MIN_WAYPOINT_SPACING = 1e-4
 # time on the planner's paths for durations within 2 % (bench/results/timing.md); the
 # controller's cubic is fitted to the limits afterwards either way.
 GRID_ERROR = 1e-3
+# A path turning by more than this [rad] in joint space at a point stops there when asked
+# (stop_at_corners): the controller's cubic cut a Cartesian square's corner by 1.7 mm.
+CORNER_ANGLE = np.radians(10.0)
 # toppra needs a few grid points even for a short path.
 MIN_GRID_POINTS = 5
 
@@ -74,16 +77,34 @@ def acceleration_limits(dof: int, given: list[float] | np.ndarray, default: floa
 
 def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
                      acceleration_limits: np.ndarray, config: TimingConfig | None = None,
-                     position_limits: tuple[np.ndarray, np.ndarray] | None = None
-                     ) -> TimedTrajectory:
+                     position_limits: tuple[np.ndarray, np.ndarray] | None = None,
+                     stop_at_corners: bool = False) -> TimedTrajectory:
     """Return a trajectory through ``path`` (k, dof) within the scaled limits.
 
     :func:`toppra_timing`, then slowed as far as the controller's cubic between the points
     needs to stay within every limit (:func:`~dq_planner.trajectory_contract.fit_to_limits`).
     ``position_limits`` (lower, upper) are the joint limits the cubic must stay within; by
     default the path's own range per joint, which lies within any limits the path does.
+    ``stop_at_corners``: come to rest at every :func:`corners` point, so that the cubic
+    follows the path there instead of cutting the corner.
     """
     config = config or TimingConfig()
+    path = np.asarray(path, dtype=float)
+    if stop_at_corners:
+        path = _spaced(path)  # a repeated point has no direction to turn from
+    if stop_at_corners and len(corners(path)):
+        if position_limits is None:
+            position_limits = (path.min(axis=0), path.max(axis=0))
+        bounds = [0, *corners(path), len(path) - 1]
+        pieces = [time_parametrize(path[a:b + 1], velocity_limits, acceleration_limits,
+                                   config, position_limits)
+                  for a, b in zip(bounds[:-1], bounds[1:])]
+        offsets = np.cumsum([0.0] + [piece.duration for piece in pieces[:-1]])
+        first = [slice(None)] + [slice(1, None)] * (len(pieces) - 1)  # shared rest points
+        return TimedTrajectory(
+            np.concatenate([p.times[k] + t for p, k, t in zip(pieces, first, offsets)]),
+            np.vstack([p.positions[k] for p, k in zip(pieces, first)]),
+            np.vstack([p.velocities[k] for p, k in zip(pieces, first)]))
     timed = toppra_timing(path, velocity_limits, acceleration_limits, config)
     if len(timed.times) == 1:
         return timed
@@ -93,6 +114,21 @@ def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
                     acceleration_limits * config.acceleration_scaling)
     times, velocities = fit_to_limits(timed.times, timed.positions, timed.velocities, limits)
     return TimedTrajectory(times, timed.positions, velocities)
+
+
+def corners(path: np.ndarray) -> np.ndarray:
+    """Return the indices of the inner points where ``path`` turns by more than CORNER_ANGLE.
+
+    The turn is the angle between the joint-space steps into and out of the point.
+    """
+    steps = np.diff(np.asarray(path, dtype=float), axis=0)
+    if len(steps) < 2:
+        return np.zeros(0, dtype=int)
+    norms = np.linalg.norm(steps, axis=1)
+    cosine = np.einsum('ij,ij->i', steps[:-1], steps[1:]) / np.maximum(
+        norms[:-1] * norms[1:], np.finfo(float).tiny)
+    turning = (cosine < np.cos(CORNER_ANGLE)) & (norms[:-1] > 0) & (norms[1:] > 0)
+    return 1 + np.flatnonzero(turning)
 
 
 def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,

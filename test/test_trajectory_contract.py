@@ -88,6 +88,34 @@ def test_the_grid_is_toppras_own_proposal():
         assert np.allclose(gridpoints(spline, arc[-1]), expected, rtol=0.0, atol=1e-12)
 
 
+def test_stopping_at_corners_keeps_the_controllers_cubic_on_the_path():
+    # Two legs in joint space turning by 30 degrees, points every 0.02 rad: at speed the
+    # cubic cuts the corner.
+    turn = np.radians(30.0)
+    corner = np.array([0.4, 0.0])
+    legs = [np.linspace(0.0, 1.0, 21)[:, None] * corner,
+            corner + np.linspace(0.0, 0.4, 21)[1:, None] * [np.cos(turn), np.sin(turn)]]
+    path = np.vstack(legs)
+
+    def off_path(q):
+        ends = (np.zeros(2), corner, path[-1])
+        gaps = []
+        for a, b in zip(ends[:-1], ends[1:]):
+            t = np.clip((q - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)[:, None]
+            gaps.append(np.linalg.norm(q - (a + t * (b - a)), axis=1))
+        return np.minimum(*gaps).max()
+
+    limits = np.ones(2)
+    timings = {stop: time_parametrize(path, limits, limits, TimingConfig(1.0, 1.0),
+                                      stop_at_corners=stop) for stop in (False, True)}
+    runs = {stop: replay_arrays(t.times, t.positions, t.velocities)
+            for stop, t in timings.items()}
+    assert off_path(runs[False].q) > 1e-4
+    assert off_path(runs[True].q) < 1e-9
+    at_corner = np.flatnonzero(np.all(np.isclose(timings[True].positions, corner), axis=1))
+    assert np.all(timings[True].velocities[at_corner] == 0.0)
+
+
 def test_acceleration_limits_are_validated():
     assert np.allclose(acceleration_limits(3, [], 4.0), [4.0, 4.0, 4.0])
     with pytest.raises(InvalidInputError, match='expected 3 positive'):
