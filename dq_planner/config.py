@@ -96,13 +96,24 @@ class PlannerConfig(_Validated):
     max_iterations: int = setting(3000, 'cap on planning-loop iterations', '', 0)
     stall_iterations: int = setting(40, 'a plan stops when its error shrank by less than 1 % over '
                                     'this many iterations', '', 0)
-    path_position_tolerance: float = setting(0.005, 'Cartesian paths: largest distance of the tip '
-                                             'from the ideal screw path', 'm', 0.0)
-    path_orientation_tolerance: float = setting(0.05, 'Cartesian paths: largest rotation of the '
-                                                'tip from the ideal screw path', 'rad', 0.0)
-    jump_threshold: float = setting(10.0, 'Cartesian paths: a joint step this many times the mean '
-                                    'step so far is a configuration flip and ends the path', '',
-                                    1.0)
+    path_position_tolerance: float = setting(5e-4, 'Cartesian paths: largest distance of the tip '
+                                             'from the ideal screw path, at and between path '
+                                             'points', 'm', 0.0)
+    path_orientation_tolerance: float = setting(5e-3, 'Cartesian paths: largest rotation of the '
+                                                'tip from the ideal screw path, at and between '
+                                                'path points', 'rad', 0.0)
+    jump_threshold: float = setting(10.0, "Cartesian paths, MoveIt's relative jump test: a step "
+                                    'between path points longer than this many times the mean '
+                                    'step of the whole path (joint-space distance, the sum of '
+                                    "the joints' changes) cuts the path before it (0: off)", '',
+                                    0.0, low_open=False)
+    revolute_jump_threshold: float = setting(0.0, "Cartesian paths, MoveIt 2's absolute jump "
+                                             'test: a revolute joint changing more than this '
+                                             'between path points cuts the path before the '
+                                             'step (0: off)', 'rad', 0.0, low_open=False)
+    prismatic_jump_threshold: float = setting(0.0, "Cartesian paths, MoveIt 2's absolute jump "
+                                              'test for prismatic joints (0: off)', 'm', 0.0,
+                                              low_open=False)
     fallback: str = setting('joint', "when the screw cannot be completed: 'joint' reaches the "
                             'goal in joint space (a collision-free IK solution, then a straight '
                             "or RRTConnect motion), 'none' fails with the screw's reason",

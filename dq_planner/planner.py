@@ -227,7 +227,7 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
             errors.clear()
             detours += 1
         if len(errors) > window and errors[-1] > (1.0 - PROGRESS_FRACTION) * errors[-1 - window]:
-            status = _stall_reason(chain, q, kernel.jacobian())
+            status = stall_reason(chain, q, kernel.jacobian())
             break
         if should_stop is not None and should_stop():
             status = PlanStatus.CANCELLED
@@ -314,7 +314,8 @@ def _escape(twist: np.ndarray, contact: Contact, chain: RobotChain) -> np.ndarra
     return np.zeros(3)
 
 
-def _stall_reason(chain: RobotChain, q: np.ndarray, jacobian: np.ndarray) -> PlanStatus:
+def stall_reason(chain: RobotChain, q: np.ndarray, jacobian: np.ndarray) -> PlanStatus:
+    """Return why the loop stalls at q: joints at their limits, a singularity, or neither."""
     at_limit = (q <= chain.lower + AT_LIMIT) | (q >= chain.upper - AT_LIMIT)
     if at_limit.any():
         return PlanStatus.JOINT_LIMIT_STALL

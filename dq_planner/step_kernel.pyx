@@ -752,20 +752,27 @@ cdef class ScrewStep:
         return (_norm3(self.twist_) <= self.max_linear_step
                 and _twist_angle(self.twist_) <= self.max_angular_step)
 
+    def lag(self, double tau):
+        """Return (distance [m], rotation angle [rad]) of the tip from the target at tau."""
+        self._check_measured()
+        self._twist_to(tau)
+        return _norm3(self.twist_), _twist_angle(self.twist_)
+
     def twist(self, double tau):
         """Return ``beta * [dp; 2 vec(a_t a*)]`` (6,) from the tip to the target at tau."""
         self._check_measured()
         self._twist_to(tau)
         return np.array([self.beta * self.twist_[i] for i in range(6)])
 
-    def step(self, q, double tau):
+    def step(self, q, double tau, double posture_scale=1.0):
         """Return the next joint coordinates (dof,) from q towards the target at tau.
 
         The bounded damped least-squares step for ``beta`` times the twist to the target,
         each joint moving at most ``max_joint_step`` and staying within its limits, plus
         as much of the posture step's null-space part as those bounds allow
-        (:func:`dq_planner.step.bounded_step` with :func:`dq_planner.step.posture_step`).
-        q must be the configuration of the last :meth:`measure`, within the limits.
+        (:func:`dq_planner.step.bounded_step` with :func:`dq_planner.step.posture_step`),
+        its gain scaled by ``posture_scale``. q must be the configuration of the last
+        :meth:`measure`, within the limits.
         """
         self._check_measured()
         cdef const double[::1] current = np.ascontiguousarray(q, dtype=np.float64)
@@ -775,10 +782,11 @@ cdef class ScrewStep:
         out = np.empty(n)
         cdef double[::1] next_q = out
         with nogil:
-            self._step(current, tau, next_q)
+            self._step(current, tau, posture_scale * self.posture_gain, next_q)
         return out
 
-    cdef void _step(self, const double[::1] q, double tau, double[::1] next_q) noexcept nogil:
+    cdef void _step(self, const double[::1] q, double tau, double gain,
+                    double[::1] next_q) noexcept nogil:
         cdef Py_ssize_t i, j, k, n = self.n
         cdef double s, trace, middle, half_span, offset, alpha, room
         cdef double* jac = self.scratch.jac
@@ -798,7 +806,7 @@ cdef class ScrewStep:
                 middle = 0.5 * (self.lower[j] + self.upper[j])
                 half_span = 0.5 * (self.upper[j] - self.lower[j])
                 offset = middle - q[j]
-                self.posture[j] = self.posture_gain * offset * fabs(offset) / half_span
+                self.posture[j] = gain * offset * fabs(offset) / half_span
             else:
                 self.posture[j] = 0.0
         # its null-space part (I - J^T (J J^T)^-1 J) posture; J J^T gets a rounding-level

@@ -1,10 +1,14 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Cartesian path following: along the screws, partial paths, deviation and jumps."""
+"""Cartesian path following: along the screws, partial paths, deviation and jumps.
+
+Tip positions are judged by yourdfpy's FK, between path points too (the joint path
+interpolated as a controller moving straight in joint space would).
+"""
 
 from conftest import ARMS
 from dq_planner import DualQuaternion, PlannerConfig
-from dq_planner.cartesian import JUMP_MIN_STEPS, plan_cartesian_path
+from dq_planner.cartesian import plan_cartesian_path, StopReason
 from dq_planner.sclerp import screw_deviation
 import numpy as np
 import pinocchio as pin
@@ -22,23 +26,28 @@ def square(panda, side=0.1):
     return corners
 
 
-def test_a_square_is_followed_closely(panda):
+def test_a_square_is_followed_within_the_path_tolerance(panda):
     corners = square(panda)
     result = plan_cartesian_path(panda, panda.center, corners)
     assert result.fraction == 1.0 and result.plan.success, result.message
-    assert result.max_position_deviation < 1e-3
+    assert result.stop_reason is StopReason.COMPLETED
+    tolerance = PlannerConfig().path_position_tolerance
+    assert tolerance <= 1e-3  # sub-millimetre by default
+    assert result.max_position_deviation <= tolerance
     path = result.plan.path
     assert np.all(path >= panda.lower) and np.all(path <= panda.upper)
-    # every tip position lies on the square's edges (yourdfpy's FK, not the chain's own)
+    # every tip position, at the points and between them, lies on the square's edges
     urdf, base, tip = ARMS['panda']
-    points = [yourdfpy_pose(urdf, panda.joint_names, q, base, tip)[:3, 3] for q in path]
+    between = [a + (b - a) * t for a, b in zip(path[:-1], path[1:]) for t in (0.25, 0.5, 0.75)]
     starts = [panda.forward_kinematics(panda.center)] + corners[:-1]
     edges = [(a[:3, 3], b[:3, 3]) for a, b in zip(starts, corners)]
-    for point in points:
-        distance = min(_distance_to_segment(point, a, b) for a, b in edges)
-        assert distance < 1e-3
+    worst = max(min(_distance_to_segment(yourdfpy_pose(urdf, panda.joint_names, q, base,
+                                                       tip)[:3, 3], a, b) for a, b in edges)
+                for q in list(path) + between)
+    assert worst <= tolerance
     # and the path ends at the last corner
-    assert np.linalg.norm(points[-1] - corners[-1][:3, 3]) < PlannerConfig().position_tolerance
+    end = yourdfpy_pose(urdf, panda.joint_names, path[-1], base, tip)[:3, 3]
+    assert np.linalg.norm(end - corners[-1][:3, 3]) < PlannerConfig().position_tolerance
 
 
 def _distance_to_segment(point, a, b):
@@ -52,19 +61,25 @@ def test_an_unreachable_waypoint_returns_the_part_that_can_be_followed(panda):
     far[:3, 3] += [1.0, 0, 0]
     result = plan_cartesian_path(panda, panda.center, [corners[0], far])
     assert not result.plan.success and 0.5 <= result.fraction < 1.0
-    assert 'segment 1' in result.message
+    assert 'segment 1' in result.message and result.stop_reason is StopReason.UNREACHABLE
     assert result.max_position_deviation <= PlannerConfig().path_position_tolerance
     end = panda.forward_kinematics(result.plan.path[-1])
     assert end[0, 3] > corners[0][0, 3]  # it went part of the way towards the far waypoint
 
 
-def test_tighter_path_tolerance_stops_earlier(panda):
-    corners = square(panda, 0.2)
-    loose = plan_cartesian_path(panda, panda.center, corners)
+def test_a_tighter_tolerance_is_met_by_tracking_and_an_impossible_one_stops(panda):
+    corners = square(panda, 0.1)
+    default = plan_cartesian_path(panda, panda.center, corners)
     tight = plan_cartesian_path(panda, panda.center, corners,
-                                PlannerConfig(path_position_tolerance=1e-6))
-    assert tight.fraction < loose.fraction
-    assert 'leave the path' in tight.message
+                                PlannerConfig(path_position_tolerance=2e-5,
+                                              path_orientation_tolerance=2e-4))
+    assert default.fraction == tight.fraction == 1.0, tight.message
+    assert tight.max_position_deviation <= 2e-5 < default.max_position_deviation
+    assert len(tight.plan.path) > len(default.plan.path)  # shorter steps where needed
+    impossible = plan_cartesian_path(panda, panda.center, corners,
+                                     PlannerConfig(path_position_tolerance=1e-10))
+    assert impossible.fraction < 1.0
+    assert impossible.stop_reason in (StopReason.PATH_DEVIATION, StopReason.UNREACHABLE)
 
 
 def test_screw_deviation_against_pinocchio():
@@ -83,16 +98,32 @@ def test_screw_deviation_against_pinocchio():
     assert distance[0] == pytest.approx(0.01, abs=2e-3)
 
 
-def test_a_joint_space_jump_ends_the_path(panda):
-    # A low threshold: a step 1.5 times the mean so far counts as a flip (after 10 steps here).
-    threshold = 1.5
-    result = plan_cartesian_path(panda, panda.center, square(panda, 0.2),
-                                 PlannerConfig(jump_threshold=threshold))
-    assert not result.plan.success and result.fraction < 1.0
-    assert 'joint-space jump' in result.message
-    # Nothing past the jump is kept: every kept step (largest joint change) after the first
-    # JUMP_MIN_STEPS is at most the threshold times the mean of the steps before it.
-    steps = np.abs(np.diff(result.plan.path, axis=0)).max(axis=1)
-    assert len(steps) > JUMP_MIN_STEPS
-    for i in range(JUMP_MIN_STEPS, len(steps)):
-        assert steps[i] <= threshold * steps[:i].mean(), i
+def _moveit_relative_cut(path, factor):
+    """MoveIt's checkRelativeJointSpaceJump, written here: the points it keeps."""
+    distances = np.abs(np.diff(path, axis=0)).sum(axis=1)
+    over = np.flatnonzero(distances > factor * distances.mean())
+    return len(path) if not len(over) else int(over[0]) + 1
+
+
+def _moveit_absolute_cut(path, revolute):
+    """MoveIt 2's checkAbsoluteJointSpaceJump for revolute joints: the points it keeps."""
+    over = np.flatnonzero((np.abs(np.diff(path, axis=0)) > revolute).any(axis=1))
+    return len(path) if not len(over) else int(over[0]) + 1
+
+
+def test_the_jump_tests_cut_the_path_where_moveits_do(panda):
+    corners = square(panda, 0.1)
+    free = plan_cartesian_path(panda, panda.center, corners,
+                               PlannerConfig(jump_threshold=0.0))
+    assert free.fraction == 1.0
+    # an absolute threshold above the first steps' joint changes, below some later one's
+    revolute = 1.001 * np.abs(np.diff(free.plan.path[:5], axis=0)).max()
+    for options, expected in (
+            ({'jump_threshold': 1.5}, _moveit_relative_cut(free.plan.path, 1.5)),
+            ({'jump_threshold': 0.0, 'revolute_jump_threshold': revolute},
+             _moveit_absolute_cut(free.plan.path, revolute))):
+        cut = plan_cartesian_path(panda, panda.center, corners, PlannerConfig(**options))
+        assert 1 < expected < len(free.plan.path), options  # the test exercises a cut
+        assert cut.stop_reason is StopReason.JOINT_JUMP and 'joint-space jump' in cut.message
+        assert np.array_equal(cut.plan.path, free.plan.path[:expected])
+        assert 0.0 < cut.fraction < 1.0

@@ -175,8 +175,16 @@ def test_cartesian_path_follows_the_waypoints(panda):
         waypoints.append(stamped(pose, 'panda_link0'))
     response = panda.call('plan_cartesian_path', PlanCartesianPath.Request(waypoints=waypoints))
     assert response.success and response.fraction == 1.0, response.message
-    assert response.max_position_deviation < 2e-3
+    assert response.stop_reason == PlanCartesianPath.Response.COMPLETED
+    assert response.max_position_deviation <= 5e-4  # the shipped path tolerance
     assert_controller_contract(response.trajectory, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
+    # As the controller executes it (its cubic, 20 samples per segment), by yourdfpy's FK:
+    # the tip stays within the path tolerance of the polyline through the waypoints.
+    corners = [start[:3, 3]] + [conv.pose_to_matrix(w.pose)[:3, 3] for w in waypoints]
+    executed = replay(response.trajectory, samples_per_segment=20).q
+    worst = max(min(_distance_to_segment(tcp_pose(q)[:3, 3], a, b)
+                    for a, b in zip(corners[:-1], corners[1:])) for q in executed)
+    assert worst <= 5e-4
     end = tcp_pose(np.array(response.trajectory.points[-1].positions))
     assert np.linalg.norm(end[:3, 3] - conv.pose_to_matrix(waypoints[-1].pose)[:3, 3]) < 1e-4
     far = start.copy()
@@ -185,6 +193,12 @@ def test_cartesian_path_follows_the_waypoints(panda):
         waypoints=waypoints[:1] + [stamped(far, 'panda_link0')]))
     assert not partial.success and partial.error_code.val == PlannerErrorCode.PARTIAL_PATH
     assert 0.5 <= partial.fraction < 1.0 and 'segment 1' in partial.message
+    assert partial.stop_reason == PlanCartesianPath.Response.UNREACHABLE
+
+
+def _distance_to_segment(point, a, b):
+    t = np.clip(np.dot(point - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    return float(np.linalg.norm(point - (a + t * (b - a))))
 
 
 def test_services_stay_responsive_while_a_plan_runs(panda):

@@ -236,6 +236,7 @@ def test_a_cartesian_path_stops_before_a_collision(panda, arm):
         waypoints=[stamped(goal, 'panda_link0')], timeout=2.0))
     assert response.error_code.val == PlannerErrorCode.PARTIAL_PATH, response.message
     assert 0.0 < response.fraction < 0.5 and 'collision' in response.message
+    assert response.stop_reason == PlanCartesianPath.Response.COLLISION
     assert "'shelf'" in response.message
     assert replayed_clearance(arm, response.trajectory, [box(BOX_SIZE, centre)]) > 0.0
 

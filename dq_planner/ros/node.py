@@ -381,6 +381,7 @@ class PlannerNode(Node):
         response.fraction = result.fraction
         response.max_position_deviation = result.max_position_deviation
         response.max_orientation_deviation = result.max_orientation_deviation
+        response.stop_reason = result.stop_reason.value
         if plan is not None:
             response.trajectory, response.planned_path = plan.trajectory, plan.path
             if request.execute and result.fraction > 0.0:
