@@ -35,6 +35,8 @@ CLOSE_ENOUGH_TO_CONTINUE = 1e-3
 RESTART_CANDIDATES = 5
 # ... by tip distance [m] plus this weight [m/rad] times the rotation error.
 RESTART_ROTATION_WEIGHT = 0.3
+# Solutions closer than this in every joint [rad or m] are one solution (IkResult.solutions).
+DISTINCT = 1e-3
 _DEFAULTS = IkConfig()
 
 
@@ -53,6 +55,8 @@ class IkResult:
         message: what happened, in words.
         contact: with collision avoidance, when every solution found collided: the
             closest pair of the last one (else None).
+        solutions: (k, dof) the distinct solutions found, nearest the seed first (distance
+            mode finds several: other branches of the arm; speed mode at most one).
     """
 
     success: bool
@@ -63,6 +67,7 @@ class IkResult:
     attempts: int
     message: str
     contact: Contact | None = None
+    solutions: np.ndarray | None = None
 
 
 def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
@@ -95,6 +100,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
     found = False
     contact = None
     iterations = attempts = 0
+    solutions = []
     q0 = start
     while True:
         attempts += 1
@@ -107,6 +113,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         if converged:
             q = chain.turned_towards(q, start)
             distance = float(np.linalg.norm(q - start))
+            _keep_distinct(solutions, distance, q)
             if not found or distance < best_distance:
                 best_q, best_error, best_distance, found = q, error, distance, True
             if config.mode == 'speed':
@@ -118,11 +125,24 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         rng = rng or np.random.default_rng(config.random_seed)
         q0 = _restart(chain, goal_step, rng)
     result = _verified(chain, goal, best_q, found, iterations, attempts, config)
+    if result.success:
+        result.solutions = np.array([q for _, q in sorted(solutions, key=lambda s: s[0])])
     if not found and contact is not None:
         result.contact = contact
         result.message = (f'every solution found within {config.timeout:.3g} s is in collision; '
                           f'the closest pair of the last one: {contact.describe()}')
     return result
+
+
+def _keep_distinct(solutions: list[tuple[float, np.ndarray]], distance: float,
+                   q: np.ndarray) -> None:
+    """Add (distance, q) to ``solutions``, or let it replace a farther copy of itself."""
+    for i, (known, other) in enumerate(solutions):
+        if np.abs(q - other).max() <= DISTINCT:
+            if distance < known:
+                solutions[i] = (distance, q)
+            return
+    solutions.append((distance, q))
 
 
 def _goal_step(chain: RobotChain, goal: DualQuaternion, config: IkConfig) -> GoalStep:

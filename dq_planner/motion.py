@@ -20,6 +20,7 @@ import time
 
 from dq_planner.collision import Contact
 from dq_planner.config import IkConfig, PlannerConfig
+from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import joint_motion, path_is_clear
@@ -33,6 +34,8 @@ import numpy as np
 FALLBACK_IK_TIMEOUT = 0.05
 # Budget of the joint-space planner when the caller gives no deadline [s].
 DEFAULT_BUDGET = 1.0
+# IK solutions (branches of the arm) the joint-space planner may aim for [-].
+FALLBACK_BRANCHES = 8
 # Share of the budget the screw may take when a joint-space fallback may follow [-].
 SCREW_SHARE = 0.5
 
@@ -117,19 +120,23 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         return MotionPlan(screw, Motion.SCREW, goal_contact=solution.contact)
     budget = DEFAULT_BUDGET if deadline is None else deadline - time.perf_counter()
     start = chain.clip(np.asarray(q_start, dtype=float))
-    path, how = joint_motion(chain, start, chain.equivalent_configurations(solution.q, start),
-                             avoidance, budget, should_stop)
+    # Every branch the IK found (nearest first), each with its whole-turn variants: the
+    # nearest solution may sit behind a folded elbow where another branch is in reach.
+    goals = np.vstack([chain.equivalent_configurations(q, start)
+                       for q in solution.solutions[:FALLBACK_BRANCHES]])
+    path, how = joint_motion(chain, start, goals, avoidance, budget, should_stop)
     if path is None:
         screw.message += f'; no joint-space fallback: {how}'
         return MotionPlan(screw, Motion.SCREW)
     poses = [chain.tip_pose(q) for q in path]
     deviation = distance_from_screw(np.array([p.position() for p in poses]), poses[0], target)
+    position_error, orientation_error = pose_error(poses[-1], target)
     result = PlanResult(
         True, PlanStatus.CONVERGED,
         f'reached the goal in joint space ({how}): position error '
-        f'{solution.position_error * 1e3:.3g} mm, orientation error '
-        f'{solution.orientation_error * 1e3:.3g} mrad; the screw was not completed: '
+        f'{position_error * 1e3:.3g} mm, orientation error '
+        f'{orientation_error * 1e3:.3g} mrad; the screw was not completed: '
         f'{screw.message}',
-        path, poses, solution.position_error, solution.orientation_error, screw.iterations,
+        path, poses, position_error, orientation_error, screw.iterations,
         screw.reanchors, np.linspace(0.0, 1.0, len(path)), deviation)
     return MotionPlan(result, Motion.JOINT, screw=screw)

@@ -45,6 +45,22 @@ def test_distance_mode_finds_a_solution_no_farther_from_the_seed(panda):
         assert near.attempts > fast.attempts
 
 
+def test_distance_mode_lists_the_distinct_solutions_nearest_first(chains):
+    chain = chains['ur5e']
+    urdf, base, tip = ARMS['ur5e']
+    _, targets = random_targets(chain, 5, seed=23)
+    for target in targets:
+        result = solve_ik(chain, target, chain.center, timeout=0.05, mode='distance')
+        assert result.success and len(result.solutions) >= 2  # a 6R arm has several branches
+        assert np.array_equal(result.solutions[0], result.q)
+        distances = np.linalg.norm(result.solutions - chain.center, axis=1)
+        assert np.all(np.diff(distances) >= 0.0)
+        for q in result.solutions:  # each one a solution, by yourdfpy's FK, within the limits
+            pose = yourdfpy_pose(urdf, chain.joint_names, q, base, tip)
+            assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) < 1e-4
+            assert np.all(q >= chain.lower) and np.all(q <= chain.upper)
+
+
 def test_unreachable_target_fails_with_the_best_errors(panda):
     target = np.eye(4)
     target[:3, 3] = [2.0, 0.0, 0.5]  # 2 m away: beyond the Panda's reach of about 0.85 m

@@ -162,6 +162,7 @@ def test_screw_step_targets_are_pinocchios_exp6_of_the_screw(spec):
             target = DualQuaternion.from_se3(start.to_se3() * pin.exp6(tau * screw))
             assert np.allclose(step.twist(tau), tip_twist(a, gamma_step(p, a, target)),
                                atol=1e-9)
+            assert np.allclose(step.lag(tau), pose_error(chain.tip_pose(q), target), atol=1e-9)
 
 
 @pytest.mark.parametrize('spec', [ARMS['panda'], ARMS['ur5e'], OFFSET_BASE])
