@@ -56,10 +56,14 @@ class FkJudge:
                                         build_collision_scene_graph=False)
         self._robot, self._names = robot, joint_names
 
+    def pose(self, q: np.ndarray) -> np.ndarray:
+        """Return the 4x4 tip pose in the base frame at q."""
+        self._urdf.update_cfg(dict(zip(self._names, q)))
+        return self._urdf.get_transform(self._robot.tip, self._robot.base)
+
     def errors(self, q: np.ndarray, target: np.ndarray) -> tuple[float, float]:
         """Return (position error [m], rotation angle [rad]) of the tip at q from a 4x4 target."""
-        self._urdf.update_cfg(dict(zip(self._names, q)))
-        pose = self._urdf.get_transform(self._robot.tip, self._robot.base)
+        pose = self.pose(q)
         rotation = pose[:3, :3].T @ target[:3, :3]
         sine = 0.5 * np.linalg.norm([rotation[2, 1] - rotation[1, 2],
                                      rotation[0, 2] - rotation[2, 0],

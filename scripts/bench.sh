@@ -13,5 +13,7 @@ python bench/plan_benchmark.py
 python bench/timing_benchmark.py
 python bench/collision_benchmark.py
 python bench/pipeline_benchmark.py
+python bench/screw_benchmark.py
+python bench/goal_latency.py
 python bench/stress.py
 python bench/joint_state_load.py
