@@ -160,13 +160,17 @@ the tip poses along a successful plan from the ideal screw from start to goal. T
 duration after TOPP-RA timing at the URDF velocity limits and {ACCELERATION:g} rad/s^2.""")
     shipped = ROBOTS[:2]
     rows = [row for robot in shipped for row in cartesian_rows(robot, options.paths, options.seed)]
+    config = PlannerConfig()
     write_table('cartesian', f'Cartesian path following, {options.paths} paths per shape', [
         'robot', 'path', 'complete', 'mean fraction', 'max deviation [mm]',
-        'max rotation dev. [mrad]', 'median [ms]', 'p95 [ms]'], rows, """
+        'max rotation dev. [mrad]', 'median [ms]', 'p95 [ms]'], rows, f"""
 Lines: 0.2 m in a random direction from the home pose. Arcs: half a circle of 0.1 m radius
 about a vertical axis through 6 waypoints, the tool turning with the arc. Deviation: from
-the ideal screw path between waypoints, over the achieved part; it is bounded by
-planner.path_position_tolerance (5 mm) and planner.path_orientation_tolerance (50 mrad).""")
+the ideal screw path, at the path points and between them, over the achieved part, as the
+planner reports it; it is bounded by planner.path_position_tolerance
+({config.path_position_tolerance * 1e3:g} mm) and planner.path_orientation_tolerance
+({config.path_orientation_tolerance * 1e3:g} mrad). bench/cartesian_benchmark.py compares
+lines with IK every centimetre, judged apart from the project's model.""")
 
 
 if __name__ == '__main__':

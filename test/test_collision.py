@@ -17,6 +17,7 @@ from dq_planner.collision import check_meshes, package_directories, RobotGeometr
 from dq_planner.config import CollisionConfig
 from dq_planner.errors import StartStateInCollisionError, UrdfError
 from dq_planner.ik import solve_ik
+from dq_planner.joint_space import path_is_clear
 from dq_planner.planner import Avoidance, plan_to_pose
 from dq_planner.scene import ObjectChange, Operation, PlanningScene, Pose, Primitive, SceneObject
 from dq_planner.step import constrained_step
@@ -177,6 +178,9 @@ def test_first_contact_finds_the_first_sample_touching_a_box(geometries):
         got = scene.first_contact(samples, np.abs(np.diff(samples, axis=0)).max(axis=0), 0.01)
         assert (None if got is None else got[0]) == expected
         found += got is not None
+        # the straight segment a -> b as the joint-space planner checks it, two points only
+        straight = path_is_clear(Avoidance(scene, CollisionConfig()), np.array([a, b]), 0.01)
+        assert straight == (expected is None)
     assert found >= 3
 
 
