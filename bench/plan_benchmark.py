@@ -157,7 +157,8 @@ def main() -> None:
 Goals: tip poses of random configurations within the limits (seed {options.seed}), from
 the home pose (Panda: middle of the limits; UR: elbow bent). Deviation: largest distance of
 the tip poses along a successful plan from the ideal screw from start to goal. Trajectory:
-duration after TOPP-RA timing at the URDF velocity limits and {ACCELERATION:g} rad/s^2.""")
+duration after dq_planner's timing at its default scaling (a tenth) of the URDF velocity
+limits and {ACCELERATION:g} rad/s^2.""")
     shipped = ROBOTS[:2]
     rows = [row for robot in shipped for row in cartesian_rows(robot, options.paths, options.seed)]
     config = PlannerConfig()
