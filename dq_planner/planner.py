@@ -83,7 +83,7 @@ class PlanResult:
         progress: (k,) screw parameter tau in [0, 1] of the target at each path point.
         screw_deviation: largest distance [m] of the tip from the straight screw from the
             start pose to the goal, at the path points (bends around obstacles and
-            re-anchoring show here).
+            re-anchoring show here); NaN for a cancelled plan.
         contact: the closest pair within the influence distance at the last point (None
             without collision checking or when every pair is farther).
         detours: iterations in which the tip was steered around an obstacle (0: the path
@@ -268,10 +268,13 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         message += (f'; the tip could not follow the one screw and it was re-anchored '
                     f'{reanchors} times, so the path leaves the straight screw')
     gammas = np.array(gammas)
+    # A cancelled plan is answered at once: its deviation (over a long path) is not needed.
+    deviation = (np.nan if status is PlanStatus.CANCELLED
+                 else distance_from_screw(gammas[:, :3], screw_start, goal))
     return PlanResult(status is PlanStatus.CONVERGED, status, message,
                       np.array(path), poses_from_gammas(gammas), position_error,
                       orientation_error, iteration, reanchors, np.array(progress),
-                      distance_from_screw(gammas[:, :3], screw_start, goal), contact, detours)
+                      deviation, contact, detours)
 
 
 def _anchor(kernel: ScrewStep, start: DualQuaternion, goal: DualQuaternion,
