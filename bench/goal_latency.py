@@ -28,7 +28,7 @@ from dq_planner.params_file import geometry_from_params_file
 from dq_planner.planner import Avoidance
 from dq_planner.scene import PlanningScene
 import numpy as np
-from stress import sequential_latency, trigger_server
+from stress import in_process, sequential_latency, trigger_server
 
 
 WAIT = 3.0  # [s] for a trajectory before the goal counts as unanswered
@@ -94,11 +94,6 @@ def goal_round_trips(goals: list[np.ndarray]) -> list[float | None]:
     return latencies
 
 
-def _in_process(context, function, *args):
-    with context.Pool(1) as pool:
-        return pool.apply(function, args)
-
-
 def main() -> None:
     """Measure both and write bench/results/goal_latency.md."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -111,8 +106,8 @@ def main() -> None:
     trigger = context.Process(target=trigger_server)
     trigger.start()
     try:
-        floor = _in_process(context, sequential_latency, 'trigger', 300)
-        latencies = _in_process(context, goal_round_trips, goals)
+        floor = in_process(context, sequential_latency, 'trigger', 300)
+        latencies = in_process(context, goal_round_trips, goals)
     finally:
         trigger.terminate()
         trigger.join(timeout=10)

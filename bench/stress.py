@@ -177,7 +177,7 @@ def _resident(process: psutil.Process) -> int:
     return sum(p.memory_info().rss for p in [process, *process.children(recursive=True)])
 
 
-def _in_process(context, function, *args):
+def in_process(context, function, *args):
     """Run ``function(*args)`` in a fresh process (rclpy is initialised once per process)."""
     with context.Pool(1) as pool:
         return pool.apply(function, args)
@@ -198,8 +198,8 @@ def main() -> None:
     try:
         process = psutil.Process(node.pid)
         run_clients(1, WARMUP)
-        floor = _in_process(context, sequential_latency, 'trigger', 300)
-        single = _in_process(context, sequential_latency, 'compute_ik', 300)
+        floor = in_process(context, sequential_latency, 'trigger', 300)
+        single = in_process(context, sequential_latency, 'compute_ik', 300)
         before = _resident(process)
         latencies, failures, lost, wall = [], 0, [], 0.0
         # Fresh client processes per round: an rclpy client slows down over thousands of

@@ -419,6 +419,22 @@ def quaternion_from_rotation(const double[:, :] rotation):
     return np.array([q[0], q[1], q[2], q[3]])
 
 
+cdef _read_goal(goal_position, goal_quaternion, base_from_world, double* goal_p,
+                double* goal_a, double* base_r, double* base_t):
+    """Copy a goal (3,) and (w, x, y, z), and base_from_world's rotation and translation."""
+    cdef Py_ssize_t i, j
+    position = np.asarray(goal_position, dtype=np.float64)
+    quaternion = np.asarray(goal_quaternion, dtype=np.float64)
+    base = np.asarray(base_from_world, dtype=np.float64)
+    for i in range(3):
+        goal_p[i] = position[i]
+        base_t[i] = base[i, 3]
+        for j in range(3):
+            base_r[3 * i + j] = base[i, j]
+    for i in range(4):
+        goal_a[i] = quaternion[i]
+
+
 cdef class GoalStep:
     """One IK iteration to a fixed goal: errors, then the bounded damped step.
 
@@ -452,17 +468,8 @@ cdef class GoalStep:
             position_tolerance: converged when the tip is this close [m] ...
             orientation_tolerance: ... and turned this little [rad].
         """
-        cdef Py_ssize_t i, j
-        position = np.asarray(goal_position, dtype=np.float64)
-        quaternion = np.asarray(goal_quaternion, dtype=np.float64)
-        base = np.asarray(base_from_world, dtype=np.float64)
-        for i in range(3):
-            self.goal_p[i] = position[i]
-            self.base_t[i] = base[i, 3]
-            for j in range(3):
-                self.base_r[3 * i + j] = base[i, j]
-        for i in range(4):
-            self.goal_a[i] = quaternion[i]
+        _read_goal(goal_position, goal_quaternion, base_from_world, self.goal_p, self.goal_a,
+                   self.base_r, self.base_t)
         self.lower = np.array(lower, dtype=np.float64)
         self.upper = np.array(upper, dtype=np.float64)
         self.n = self.lower.shape[0]
@@ -622,17 +629,8 @@ cdef class ScrewStep:
             max_linear_step: the tip keeps up while within this distance [m] of its target ...
             max_angular_step: ... and this angle [rad].
         """
-        cdef Py_ssize_t i, j
-        position = np.asarray(goal_position, dtype=np.float64)
-        quaternion = np.asarray(goal_quaternion, dtype=np.float64)
-        base = np.asarray(base_from_world, dtype=np.float64)
-        for i in range(3):
-            self.goal_p[i] = position[i]
-            self.base_t[i] = base[i, 3]
-            for j in range(3):
-                self.base_r[3 * i + j] = base[i, j]
-        for i in range(4):
-            self.goal_a[i] = quaternion[i]
+        _read_goal(goal_position, goal_quaternion, base_from_world, self.goal_p, self.goal_a,
+                   self.base_r, self.base_t)
         self.lower = np.array(lower, dtype=np.float64)
         self.upper = np.array(upper, dtype=np.float64)
         self.n = self.lower.shape[0]
