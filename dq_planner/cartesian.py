@@ -171,7 +171,7 @@ def _track_segment(chain: RobotChain, start: DualQuaternion, goal: DualQuaternio
                              config)
     point = (POINT_FRACTION * config.path_position_tolerance,
              POINT_FRACTION * config.path_orientation_tolerance)
-    path = (config.path_position_tolerance, config.path_orientation_tolerance)
+    tolerance = (config.path_position_tolerance, config.path_orientation_tolerance)
     q, tau, dtau = tracked.path[-1], 0.0, nominal
     while tau < 1.0:
         if should_stop is not None and should_stop():
@@ -186,14 +186,14 @@ def _track_segment(chain: RobotChain, start: DualQuaternion, goal: DualQuaternio
         gamma = kernel.gamma()
         kernel.measure(*chain.world_jacobian_and_tip(0.5 * (q + q_next)))
         between = kernel.lag(0.5 * (tau + target))
-        if between[0] > path[0] or between[1] > path[1]:
+        if between[0] > tolerance[0] or between[1] > tolerance[1]:
             if dtau > nominal * MIN_STEP_FRACTION:
                 dtau *= 0.5
                 continue
             return StopReason.PATH_DEVIATION, (
                 f'between two path points the tip would leave the path by '
                 f'{between[0] * 1e3:.3g} mm / {between[1] * 1e3:.3g} mrad (tolerances '
-                f'{path[0] * 1e3:.3g} mm / {path[1] * 1e3:.3g} mrad) even at '
+                f'{tolerance[0] * 1e3:.3g} mm / {tolerance[1] * 1e3:.3g} mrad) even at '
                 f'{MIN_STEP_FRACTION:g} of the step')
         if avoidance is not None:
             contact = avoidance.scene.closest(q_next, within=avoidance.config.safety_distance)
