@@ -177,21 +177,20 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
         avoidance.check_start(q)
     start = chain.tip_pose(q)
     return track_screw(chain, q, start, as_goal(goal), config or PlannerConfig(), should_stop,
-                       reanchor=True, avoidance=avoidance, on_progress=on_progress)
+                       avoidance, on_progress)
 
 
 def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: DualQuaternion,
                 config: PlannerConfig, should_stop: Callable[[], bool] | None,
-                reanchor: bool, avoidance: Avoidance | None = None,
+                avoidance: Avoidance | None = None,
                 on_progress: Callable[[float], None] | None = None) -> PlanResult:
     """Run the loop from configuration q along the screw from pose ``start`` to ``goal``.
 
-    ``start`` is where the ideal screw begins (the tip pose at q, or the previous waypoint
-    of a Cartesian path). With ``reanchor`` False, a tip that cannot follow the screw ends
-    the loop with status OFF_PATH instead of re-anchoring the screw at the tip. With
-    ``avoidance``, each step also keeps every pair's velocity damper. The arithmetic of an
-    iteration runs in :class:`~dq_planner.step_kernel.ScrewStep`; steps with damper rows
-    are solved by :func:`~dq_planner.step.constrained_step`.
+    ``start`` is where the ideal screw begins (the tip pose at q). A tip that cannot follow
+    the screw for REANCHOR_ITERATIONS re-anchors it at the tip. With ``avoidance``, each
+    step also keeps every pair's velocity damper. The arithmetic of an iteration runs in
+    :class:`~dq_planner.step_kernel.ScrewStep`; steps with damper rows are solved by
+    :func:`~dq_planner.step.constrained_step`.
     """
     kernel = ScrewStep(goal.position(), goal.real, chain.base_from_world, chain.lower,
                        chain.upper, config.beta, config.damping, config.posture_gain,
@@ -240,9 +239,6 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
             if kernel.keeps_up(tau):
                 tau, lagging = min(1.0, tau + dtau), 0
             elif (lagging := lagging + 1) >= REANCHOR_ITERATIONS:
-                if not reanchor:
-                    status = PlanStatus.OFF_PATH
-                    break
                 tip = DualQuaternion.from_pose(gammas[-1][:3], gammas[-1][3:])
                 dtau = _anchor(kernel, tip, goal, config)
                 tau, lagging = dtau, 0
@@ -344,6 +340,4 @@ def _message(chain: RobotChain, status: PlanStatus, q: np.ndarray, position_erro
         return f'stopped making progress (goal out of reach?): {errors}'
     if status is PlanStatus.CANCELLED:
         return f'cancelled: {errors}'
-    if status is PlanStatus.OFF_PATH:
-        return f'the tip could not follow the screw path: {errors}'
     return f'iteration cap reached: {errors}'
