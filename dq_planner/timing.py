@@ -92,10 +92,11 @@ def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
     path = np.asarray(path, dtype=float)
     if stop_at_corners:
         path = _spaced(path)  # a repeated point has no direction to turn from
-    if stop_at_corners and len(corners(path)):
+    rests = corners(path) if stop_at_corners else ()
+    if len(rests):
         if position_limits is None:
             position_limits = (path.min(axis=0), path.max(axis=0))
-        bounds = [0, *corners(path), len(path) - 1]
+        bounds = [0, *rests, len(path) - 1]
         pieces = [time_parametrize(path[a:b + 1], velocity_limits, acceleration_limits,
                                    config, position_limits)
                   for a, b in zip(bounds[:-1], bounds[1:])]
