@@ -61,6 +61,10 @@ class FkJudge:
         self._urdf.update_cfg(dict(zip(self._names, q)))
         return self._urdf.get_transform(self._robot.tip, self._robot.base)
 
+    def reaches(self, q: np.ndarray, target: np.ndarray, tolerances: tuple[float, float]) -> bool:
+        """Return whether the tip at q is within (position [m], rotation [rad]) of the target."""
+        return all(e <= t for e, t in zip(self.errors(q, target), tolerances))
+
     def errors(self, q: np.ndarray, target: np.ndarray) -> tuple[float, float]:
         """Return (position error [m], rotation angle [rad]) of the tip at q from a 4x4 target."""
         pose = self.pose(q)

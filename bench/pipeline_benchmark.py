@@ -95,8 +95,7 @@ def run_arm(robot: Robot, params, count: int, seed: int) -> list[list]:
             results['IK + joint motion'].append(_ik_joint(chain, start, goal, avoidance))
         for name, runs in results.items():
             reached = [r for r in runs if r['path'] is not None
-                       and all(e <= t for e, t in zip(judge.errors(r['path'][-1], r['goal']),
-                                                      REACHED))]
+                       and judge.reaches(r['path'][-1], r['goal'], REACHED)]
             _, median, p95 = stats_ms([r['seconds'] for r in runs])
             by_screw = sum(r['motion'] in (Motion.SCREW, Motion.SCREW_DETOUR) for r in reached)
             screw = f'{100 * by_screw / count:.1f} %' if name.startswith('dq') else ''

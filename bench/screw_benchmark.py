@@ -80,7 +80,7 @@ def run_arm(robot: Robot, params, count: int, seed: int) -> list[list]:
         began = time.perf_counter()
         result = plan_to_pose(chain, start, goal, config, avoidance=avoidance)
         screw_seconds.append(time.perf_counter() - began)
-        screw_reached.append(result.success and _reached(judge, result.path[-1], goal))
+        screw_reached.append(result.success and judge.reaches(result.path[-1], goal, REACHED))
     checker = avoidance if avoidance is not None else _free_space(chain)
     peer_seconds, peer_reached = [], []
     for goal in goals:
@@ -92,7 +92,7 @@ def run_arm(robot: Robot, params, count: int, seed: int) -> list[list]:
                                  BUDGET, should_stop=None)
             path = None if states is None else densify(states)
         peer_seconds.append(time.perf_counter() - began)
-        peer_reached.append(path is not None and _reached(judge, path[-1], goal))
+        peer_reached.append(path is not None and judge.reaches(path[-1], goal, REACHED))
     screw_ms, peer_ms = 1e3 * np.array(screw_seconds), 1e3 * np.array(peer_seconds)
     rows = []
     for name, ms, reached in (('screw loop (compiled)', screw_ms, screw_reached),
@@ -103,10 +103,6 @@ def run_arm(robot: Robot, params, count: int, seed: int) -> list[list]:
                      float(np.median(hits)), float(np.percentile(hits, 95)),
                      f'{np.median(ms) / np.median(peer_ms):.2f}'])
     return rows
-
-
-def _reached(judge: FkJudge, q: np.ndarray, goal: np.ndarray) -> bool:
-    return all(e <= t for e, t in zip(judge.errors(q, goal), REACHED))
 
 
 def main() -> None:
