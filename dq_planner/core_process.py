@@ -14,14 +14,14 @@ Calls and answers are pickled over a socket pair; a caller that wants a plan to 
 sends a cancel message, which the child looks for every CANCEL_CHECK_PERIOD. The child
 ignores SIGINT (a Ctrl-C in a terminal reaches the whole process group; the parent decides
 when to stop) and exits when the socket closes, so it never outlives the parent. A call
-that does not come back within its time limit kills the child; the next call starts a new
-one. This module imports no ROS.
+that does not come back within its budget and ANSWER_MARGIN kills the child, and a new
+one starts at once. This module imports no ROS.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import itertools
 from multiprocessing.connection import Connection
 import os
@@ -42,7 +42,7 @@ from dq_planner.errors import DqPlannerError
 from dq_planner.ik import IkResult, solve_ik
 from dq_planner.joint_space import rrt_connect
 from dq_planner.motion import Motion, plan_motion
-from dq_planner.planner import Avoidance, plan_to_pose, PlanResult
+from dq_planner.planner import Avoidance, plan_to_pose, PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene
 from dq_planner.timing import time_parametrize, TimedTrajectory
@@ -55,10 +55,12 @@ POLL_PERIOD = 0.005
 CANCEL_CHECK_PERIOD = 0.005
 # How often a planning child reports its progress at most [s].
 PROGRESS_PERIOD = 0.05
-# Time for a child to import the core and load the robot [s].
-STARTUP_TIMEOUT = 60.0
-# Time a call may take beyond its budget (timing, pickling, a loaded machine) [s].
-GRACE = 10.0
+# Time for a child to import the core and load the robot [s]: generous, for a loaded
+# machine and a mesh robot (three children warm up at once).
+STARTUP_TIMEOUT = 300.0
+# Time a call may take beyond its budget (pickling, timing a plan) before the child is
+# taken as stuck: the call fails, the child is killed and a new one starts at once [s].
+ANSWER_MARGIN = 0.5
 # The directory this dq_planner package was imported from.
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
 
@@ -187,7 +189,8 @@ class CoreProcess:
         # directory goes first on the path, and -P keeps the working directory off it.
         path = os.pathsep.join(filter(None, (_PACKAGE_ROOT, os.environ.get('PYTHONPATH'))))
         self._process = subprocess.Popen(
-            [sys.executable, '-P', '-m', 'dq_planner.core_process', str(child.fileno())],
+            [sys.executable, '-P', '-m', 'dq_planner.core_process', str(child.fileno()),
+             self.name],  # the name only shows in ps
             pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL,
             env=dict(os.environ, PYTHONPATH=path))
         child.close()
@@ -219,15 +222,20 @@ class CoreProcess:
             except OSError as error:
                 self._stop_child()
                 raise CoreProcessError(f'{self.name} process is gone: {error}') from None
-            ok, payload = self._receive(number, time.monotonic() + budget + GRACE, should_stop,
+            ok, payload = self._receive(number, budget + ANSWER_MARGIN, should_stop,
                                         on_progress)
         if not ok:
             raise payload  # the child's error, with its type and fields
         return payload
 
-    def _receive(self, number: int, deadline: float, should_stop: Callable[[], bool] | None,
+    def _receive(self, number: int, limit: float, should_stop: Callable[[], bool] | None,
                  on_progress: Callable[[float], None] | None = None) -> tuple[bool, Any]:
-        """Wait for the answer to call ``number``; stop the child if it never comes."""
+        """Wait up to ``limit`` [s] for the answer to call ``number``.
+
+        A child that dies or does not answer in time is replaced at once (the new one
+        starts while the failure goes back to the caller).
+        """
+        deadline = time.monotonic() + limit
         cancelled = False
         while True:
             try:
@@ -244,13 +252,22 @@ class CoreProcess:
                     self._connection.send(('cancel', number))
                     cancelled = True
             except (EOFError, OSError):
-                code = self._process.poll()
-                self._stop_child()
-                raise CoreProcessError(f'{self.name} process died (exit code {code})') from None
+                how = _ending(self._process)
+                self._replace_child()
+                raise CoreProcessError(f'{self.name} process {how}; a new one is '
+                                       f'starting') from None
             if time.monotonic() > deadline:
-                self._stop_child()
-                raise CoreProcessError(f'{self.name} process did not answer in time; it was '
-                                       f'stopped and will be restarted')
+                self._replace_child(kill=True)
+                raise CoreProcessError(f'{self.name} process did not answer within {limit:.3g} s '
+                                       f'(stopped, or the machine overloaded); it was killed '
+                                       f'and a new one is starting')
+
+    def _replace_child(self, kill: bool = False) -> None:
+        """Stop the child (``kill``: at once, with SIGKILL) and start a new one."""
+        if kill and self._process is not None:
+            self._process.kill()
+        self._stop_child()
+        self._launch()
 
     def _stop_child(self) -> None:
         process, connection = self._process, self._connection
@@ -268,6 +285,17 @@ class CoreProcess:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait(timeout=2.0)
+
+
+def _ending(process: subprocess.Popen) -> str:
+    """Return how a child that closed its socket ended, in words."""
+    try:
+        code = process.wait(timeout=1.0)
+    except subprocess.TimeoutExpired:
+        return 'closed its socket but still runs'
+    if code < 0:
+        return f'was killed by {signal.Signals(-code).name}'
+    return f'exited with code {code}'
 
 
 # -- the child side -------------------------------------------------------------------
@@ -330,7 +358,10 @@ def serve(connection: Connection) -> None:
     except Exception as error:  # reported to the parent, which raises it
         connection.send((0, False, f'{type(error).__name__}: {error}'))
         return
-    connection.send((0, True, None))
+    try:
+        connection.send((0, True, None))
+    except OSError:  # the parent closed before this child was ready
+        return
     inbox = _Inbox(connection)
     while not inbox.closing:
         try:
@@ -374,6 +405,9 @@ def _plan(robot: _Robot, inbox: _Inbox, q_start: np.ndarray,
                           robot.avoidance(avoid), ik, time.perf_counter() + budget, inbox.report)
     result = planned.result
     trajectory = None
+    if result.success and inbox.should_stop():  # cancelled while planning: do not time it
+        result = replace(result, success=False, status=PlanStatus.CANCELLED,
+                         message='cancelled before timing')
     if result.success:
         trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing,
                                       (chain.lower, chain.upper))
@@ -425,7 +459,7 @@ def _warm_up(robot: _Robot, plans: bool) -> None:
 
 
 def main() -> None:
-    """Serve the socket whose file descriptor is the only argument."""
+    """Serve the socket whose file descriptor is the first argument (the second: a name)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     serve(Connection(int(sys.argv[1])))
     if 'ompl' in sys.modules:

@@ -98,6 +98,53 @@ def test_a_killed_child_is_replaced_on_the_next_call(core, panda):
     assert core.pid not in (None, old)
 
 
+def slow_plan(core, panda, budget):
+    """Start a plan that runs its whole budget [s] in a thread; return the thread's outcome."""
+    goal = panda.forward_kinematics(panda.center)
+    goal[:3, 3] += [0.1, -0.1, 0.0]
+    slow = PlannerConfig(max_linear_step=1e-7, max_iterations=10**8, stall_iterations=10**8)
+    outcome = {}
+
+    def run():
+        started = time.monotonic()
+        try:
+            core.plan_to_pose(panda.center, goal, slow, budget, TimingConfig(),
+                              np.full(panda.dof, 5.0))
+        except CoreProcessError as error:
+            outcome['error'] = str(error)
+        outcome['seconds'] = time.monotonic() - started
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    return thread, outcome
+
+
+def test_a_child_killed_in_a_call_is_named_by_its_signal_and_replaced_at_once(core, panda):
+    old = core.pid
+    thread, outcome = slow_plan(core, panda, 5.0)
+    time.sleep(0.5)
+    os.kill(old, signal.SIGKILL)
+    thread.join(timeout=10.0)
+    assert outcome['error'] == 'test process was killed by SIGKILL; a new one is starting'
+    assert core.pid not in (None, old)  # started before the next call
+    target = panda.forward_kinematics(panda.center)
+    assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
+
+
+def test_a_stopped_child_fails_the_call_at_its_budget_and_is_replaced(core, panda):
+    # Bug tried: the old 10 s grace (the call came back after the SIGSTOP ended, 5 s on).
+    old = core.pid
+    thread, outcome = slow_plan(core, panda, 1.0)
+    time.sleep(0.3)
+    os.kill(old, signal.SIGSTOP)
+    thread.join(timeout=30.0)
+    assert 'did not answer within 1.5 s' in outcome['error'], outcome
+    assert outcome['seconds'] < 5.0  # 1.5 s on a quiet machine; not the stopped child's time
+    assert not psutil.pid_exists(old)  # killed, although stopped, and reaped
+    target = panda.forward_kinematics(panda.center)
+    assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
+
+
 def test_close_ends_the_child_and_a_child_that_cannot_start_says_why(panda):
     process = CoreProcess(panda, 'short-lived', plans=False)
     process.wait_ready()
