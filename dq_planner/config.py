@@ -174,8 +174,8 @@ class NodeConfig(_Validated):
     max_orientation_tolerance: float = setting(1e-2, 'cap on the goal orientation tolerance of IK '
                                                'and plans, requested or set', 'rad', 0.0,
                                                read_only=True)
-    max_waypoints: int = setting(200, 'most waypoints a Cartesian request may have', '', 0,
-                                 read_only=True)
+    max_waypoints: int = setting(200, 'most waypoints a Cartesian request may have (at most '
+                                 'the interface bound, 1000)', '', 0, 1000, read_only=True)
     max_path_length: float = setting(10.0, 'longest Cartesian path a request may ask for', 'm',
                                      0.0, read_only=True)
     max_trajectory_points: int = setting(20000, 'most points a published trajectory may have',

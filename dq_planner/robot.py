@@ -190,6 +190,11 @@ class RobotChain:
         return self._full_model
 
     @property
+    def all_joint_names(self) -> tuple[str, ...]:
+        """Every movable joint of the URDF, in the chain or not (fingers, a second arm)."""
+        return tuple(self._full_model.names[1:])
+
+    @property
     def dof(self) -> int:
         """Number of movable joints in the chain."""
         return len(self.joints)

@@ -100,6 +100,10 @@ class ObjectChange:
     item: SceneObject
 
 
+# Most primitives one object may hold (the bound of CollisionObject.msg).
+MAX_OBJECT_PRIMITIVES = 64
+
+
 @dataclass(frozen=True)
 class SceneLimits:
     """What a scene may hold: objects, and primitives over all objects."""
@@ -135,6 +139,11 @@ class PlanningScene:
         for index, change in enumerate(changes):
             where = f'{field_name}[{index}]'
             _apply_one(objects, change, where)
+        for obj in objects.values():
+            if len(obj.primitives) > MAX_OBJECT_PRIMITIVES:  # grown by APPEND
+                raise InvalidInputError(field_name, f'object {obj.name!r} would hold '
+                                        f'{len(obj.primitives)} primitives, more than '
+                                        f'{MAX_OBJECT_PRIMITIVES}')
         primitives = sum(len(o.primitives) for o in objects.values())
         if len(objects) > limits.max_objects:
             raise InvalidInputError(field_name, f'the scene would hold {len(objects)} objects, '

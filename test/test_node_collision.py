@@ -172,10 +172,12 @@ def test_a_bad_object_is_refused_and_nothing_of_the_request_applied(panda, chang
 
 
 def test_more_objects_than_the_cap_are_refused(panda):
+    # 64 objects at most per request (the interface's bound), so in two requests
     objects = [box_object(f'b{i}', (0.01, 0.01, 0.01), (1.0, 0.0, 0.02 * i)) for i in range(65)]
-    response = apply(panda, *objects)
+    assert apply(panda, *objects[:40]).success
+    response = apply(panda, *objects[40:])
     assert not response.success and 'node.max_collision_objects' in response.message
-    assert list(response.object_ids) == []
+    assert len(response.object_ids) == 40  # all or nothing: the second request left nothing
 
 
 def test_a_start_in_collision_is_refused(panda):

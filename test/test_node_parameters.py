@@ -23,7 +23,7 @@ UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wris
 UR5E_HOME = np.array([0.0, -1.2, 1.6, -1.9, -1.57, 0.0])
 # Every node.* bound that protects the robot, and one value beyond today's for each.
 BOUNDS = {'node.max_joint_jump': 100.0, 'node.max_joint_state_age': 1000.0,
-          'node.max_request_timeout': 3600.0, 'node.max_waypoints': 10**6,
+          'node.max_request_timeout': 3600.0, 'node.max_waypoints': 1000,
           'node.max_path_length': 1e6, 'node.max_trajectory_points': 10**7,
           'node.start_state_tolerance': 10.0, 'node.max_position_tolerance': 1000.0,
           'node.max_orientation_tolerance': 10.0, 'timing.default_acceleration_limit': 1e4,

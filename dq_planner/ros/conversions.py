@@ -15,6 +15,7 @@ from builtin_interfaces.msg import Duration
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.errors import InvalidInputError
+from dq_planner.ros.input_limits import check_count, MAX_JOINT_NAMES
 from dq_planner.timing import TimedTrajectory
 from geometry_msgs.msg import Pose, PoseStamped
 from nav_msgs.msg import Path
@@ -62,7 +63,8 @@ def dual_quaternion_to_pose(pose: DualQuaternion) -> Pose:
 
 
 def joint_positions(msg: JointState, field: str = 'joint_state') -> dict[str, float]:
-    """Return name -> position of a JointState, refusing malformed ones."""
+    """Return name -> position of a JointState, refusing malformed or oversized ones."""
+    check_count(msg.name, MAX_JOINT_NAMES, f'{field}.name', 'joint names')
     if len(msg.name) != len(msg.position):
         raise InvalidInputError(field, f'{len(msg.name)} names but {len(msg.position)} positions')
     if len(set(msg.name)) != len(msg.name):

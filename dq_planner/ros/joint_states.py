@@ -7,7 +7,9 @@ executor about 1 ms. So no callback runs: a helper node, ``<name>_joint_states``
 executor spins (no parameter services, no rosout), holds a subscription whose middleware
 queue keeps the newest HISTORY messages; a read takes whatever arrived since the last one,
 oldest first, and merges it by joint name, with each joint's age from the middleware's
-reception stamp.
+reception stamp. Only the robot's own joints are kept (:meth:`JointStateCache.keep`), and a
+message larger than MAX_MESSAGE_BYTES is dropped unread, so that memory and the cost of a
+read stay bounded whatever arrives.
 """
 
 from __future__ import annotations
@@ -18,15 +20,17 @@ import time
 
 from dq_planner.errors import InvalidInputError
 from dq_planner.ros import conversions as conv
+from dq_planner.ros.input_limits import LOG_EVERY
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 
 # joint_states messages the middleware keeps between two reads (newest first to go).
 HISTORY = 50
-# Seconds between repeats of the same warning about the stream.
-WARN_EVERY = 5.0
+# Largest joint_states message read [bytes]: about 500 joints with names of 30 characters.
+MAX_MESSAGE_BYTES = 32 * 1024
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,7 @@ class JointStateCache:
         self._log = node.get_logger()
         self._lock = threading.Lock()
         self._joints: dict[str, JointSample] = {}
+        self._known: frozenset[str] = frozenset()
         self._helper = Node(f'{node.get_name()}_joint_states', namespace=node.get_namespace(),
                             context=node.context, use_global_arguments=False,
                             start_parameter_services=False, enable_rosout=False)
@@ -65,6 +70,12 @@ class JointStateCache:
         with self._lock:
             return time.time() - min(self._joints[n].received for n in names)
 
+    def keep(self, names: tuple[str, ...]) -> None:
+        """Keep the joints named (the robot's), and no other; none are kept before."""
+        with self._lock:
+            self._known = frozenset(names)
+            self._joints = {n: s for n, s in self._joints.items() if n in self._known}
+
     def destroy(self) -> None:
         """Destroy the helper node."""
         self._helper.destroy_node()
@@ -74,16 +85,19 @@ class JointStateCache:
         with self._lock:
             while True:
                 with self._reader.handle:
-                    taken = self._reader.handle.take_message(JointState, False)
+                    taken = self._reader.handle.take_message(JointState, True)
                 if taken is None:
                     return dict(self._joints)
-                msg, info = taken
+                data, info = taken
                 try:
-                    positions = conv.joint_positions(msg)
+                    if len(data) > MAX_MESSAGE_BYTES:
+                        raise InvalidInputError('joint_states', f'{len(data)} bytes, more than '
+                                                f'{MAX_MESSAGE_BYTES}')
+                    positions = conv.joint_positions(deserialize_message(data, JointState))
                 except InvalidInputError as error:
                     self._log.warning(f'joint_states message ignored: {error}',
-                                      throttle_duration_sec=WARN_EVERY)
+                                      throttle_duration_sec=LOG_EVERY)
                     continue
                 received = info['received_timestamp'] * 1e-9
-                for name, value in positions.items():
-                    self._joints[name] = JointSample(value, received)
+                for name in self._known.intersection(positions):
+                    self._joints[name] = JointSample(positions[name], received)

@@ -14,7 +14,9 @@ from collections.abc import Callable
 
 from dq_planner.errors import InvalidInputError
 from dq_planner.robot import RobotChain
-from dq_planner.scene import ObjectChange, Operation, PlanningScene, Pose, Primitive, SceneObject
+from dq_planner.ros.input_limits import check_count, check_name, quote
+from dq_planner.scene import (MAX_OBJECT_PRIMITIVES, ObjectChange, Operation, PlanningScene, Pose,
+                              Primitive, SceneObject)
 from dq_planner_interfaces.msg import CollisionObject
 from geometry_msgs.msg import Pose as PoseMsg
 from geometry_msgs.msg import PoseStamped
@@ -32,6 +34,10 @@ _MARKER_OF_SHAPE = {'box': Marker.CUBE, 'sphere': Marker.SPHERE, 'cylinder': Mar
 # Marker colour of world and attached objects (RGBA).
 WORLD_COLOUR = (0.2, 0.6, 0.9, 0.6)
 ATTACHED_COLOUR = (0.9, 0.6, 0.2, 0.8)
+
+# The interface's bounds (CollisionObject.msg, ApplyPlanningScene.srv).
+MAX_OBJECTS_PER_REQUEST = 64
+MAX_TOUCH_LINKS = 64
 
 # (chain, pose stamped, field) -> 4x4 pose in the base frame; raises for a bad frame.
 PoseInBase = Callable[[RobotChain, PoseStamped, str], np.ndarray]
@@ -60,8 +66,26 @@ def changes_of_messages(chain: RobotChain, messages: list[CollisionObject], fiel
     ``pose_in_base`` converts a stamped pose into the base frame (refusing unknown frames);
     ``link_pose(link, field)`` gives an attach link's pose at the latest joint state.
     """
+    check_count(messages, MAX_OBJECTS_PER_REQUEST, field, 'objects')
+    for i, msg in enumerate(messages):
+        _check_sizes(msg, f'{field}[{i}]')
     return [_change(chain, msg, f'{field}[{i}]', pose_in_base, link_pose)
             for i, msg in enumerate(messages)]
+
+
+def _check_sizes(msg: CollisionObject, where: str) -> None:
+    """Refuse an object whose lists or names are longer than the interface's bounds."""
+    check_name(msg.id, f'{where}.id')
+    check_name(msg.header.frame_id, f'{where}.header.frame_id')
+    check_name(msg.attach_link, f'{where}.attach_link')
+    check_count(msg.primitives, MAX_OBJECT_PRIMITIVES, f'{where}.primitives', 'primitives')
+    check_count(msg.primitive_poses, MAX_OBJECT_PRIMITIVES, f'{where}.primitive_poses',
+                'poses')
+    check_count(msg.touch_links, MAX_TOUCH_LINKS, f'{where}.touch_links', 'links')
+    for i, link in enumerate(msg.touch_links):
+        check_name(link, f'{where}.touch_links[{i}]')
+    for i, primitive in enumerate(msg.primitives):
+        check_count(primitive.dimensions, 3, f'{where}.primitives[{i}].dimensions', 'numbers')
 
 
 def _change(chain: RobotChain, msg: CollisionObject, where: str, pose_in_base: PoseInBase,
@@ -78,11 +102,11 @@ def _change(chain: RobotChain, msg: CollisionObject, where: str, pose_in_base: P
     pose = pose_in_base(chain, stamped, where)
     if msg.attach_link:
         if not chain.has_link(msg.attach_link):
-            raise InvalidInputError(f'{where}.attach_link', f'{msg.attach_link!r} is not a link '
-                                    f'of the robot')
+            raise InvalidInputError(f'{where}.attach_link', f'{quote(msg.attach_link)} is not '
+                                    f'a link of the robot')
         for link in msg.touch_links:
             if not chain.has_link(link):
-                raise InvalidInputError(f'{where}.touch_links', f'{link!r} is not a link of '
+                raise InvalidInputError(f'{where}.touch_links', f'{quote(link)} is not a link of '
                                         f'the robot')
         pose = np.linalg.inv(link_pose(msg.attach_link, f'{where}.attach_link')) @ pose
     return ObjectChange(operation, SceneObject(msg.id, Pose.from_matrix(pose), primitives,
