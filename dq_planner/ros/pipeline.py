@@ -26,6 +26,7 @@ from dq_planner.motion import Motion
 from dq_planner.planner import PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
+from dq_planner.ros.input_limits import check_name, quote
 from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.parameters import Settings
 from dq_planner.ros.request_queue import QueueFullError, RequestQueue
@@ -62,7 +63,7 @@ class CheckedPlan:
     result: PlanResult
     trajectory: JointTrajectory
     path: PathMsg
-    # What it was checked against, and is checked against again to publish.
+    # What it was checked against.
     limits: Limits
     scene: PlanningScene
     motion: Motion = Motion.SCREW
@@ -102,9 +103,10 @@ class RequestPipeline:
                                         Obstacles(scene, settings.collision), settings.ik,
                                         on_progress)
         result = planned.result
+        if superseded():  # at every stage: the core stops before timing, here before the check
+            raise RequestError(PlannerErrorCode.PREEMPTED,
+                               'superseded by a newer goal' if role == 'goal' else 'cancelled')
         if result.status is PlanStatus.CANCELLED:
-            if superseded():
-                raise RequestError(PlannerErrorCode.PREEMPTED, 'superseded by a newer goal')
             raise RequestError(PlannerErrorCode.PLANNING_FAILED,
                                f'planning timed out after {budget:.3g} s{note}; '
                                f'{result.message}')
@@ -257,16 +259,16 @@ class RequestPipeline:
         at an assumed configuration.
         """
         try:
+            frame = check_name(stamped.header.frame_id, f'{field}.header.frame_id').lstrip('/')
             pose = conv.pose_to_matrix(stamped.pose, f'{field}.pose')
         except InvalidInputError as error:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
-        frame = stamped.header.frame_id.lstrip('/')
         if frame in ('', chain.base_link):
             return pose
         if not chain.has_link(frame):
             raise RequestError(PlannerErrorCode.FRAME_TRANSFORM_FAILURE,
-                               f'{field}.header.frame_id: {frame!r} is not a link of the robot '
-                               f'(use {chain.base_link!r}, empty, or a URDF link)')
+                               f'{field}.header.frame_id: {quote(frame)} is not a link of the '
+                               f'robot (use {chain.base_link!r}, empty, or a URDF link)')
         if state is not None and state.name:
             try:
                 positions = conv.joint_positions(state, state_field)
