@@ -195,11 +195,22 @@ def test_link_pose_uses_the_given_joint_positions(panda):
         panda.link_pose('no_such_link', positions)
 
 
+def test_shipped_ur5e_limits_are_universal_robots_own(chains):
+    # Universal_Robots_ROS2_Description, config/ur5e/joint_limits.yaml: the elbow +-pi (a
+    # controller loaded with it rejects 4.27 rad, which the old +-2 pi let IK answer).
+    chain = chains['ur5e']
+    elbow = chain.joint_names.index('elbow_joint')
+    assert chain.lower[elbow] == -np.pi and chain.upper[elbow] == np.pi
+    others = [i for i in range(chain.dof) if i != elbow]
+    assert np.all(chain.lower[others] == -2 * np.pi) and np.all(chain.upper[others] == 2 * np.pi)
+    assert np.allclose(chain.velocity_limits, np.pi)
+
+
 def test_whole_turns_keep_the_pose_and_stay_in_the_limits(chains):
     ur5e, panda = chains['ur5e'], chains['panda']
     rng = np.random.default_rng(41)
     turnable = (ur5e.upper - ur5e.lower) >= 2 * np.pi
-    assert turnable.all()  # +-360 deg on every joint (data sheet)
+    assert turnable.all()  # +-360 deg, the elbow +-180 deg: a whole turn at its ends
     for _ in range(50):
         q, reference = ur5e.random_configuration(rng, 2)
         turned = ur5e.turned_towards(q, reference)
@@ -276,7 +287,9 @@ def test_equivalent_configurations_keep_the_pose_within_the_limits(chains):
     path, base, tip = ARMS['ur5e']
     expected = yourdfpy_pose(path, chain.joint_names, q, base, tip)
     distances = np.linalg.norm(turns - reference, axis=1)
-    assert len(turns) == 40 and np.all(np.diff(distances) >= 0.0)
+    # two values in +-2 pi for each of five joints; the elbow (+-pi) has only its own
+    assert len(turns) == 32 and np.all(np.diff(distances) >= 0.0)
+    assert np.all(turns[:, chain.joint_names.index('elbow_joint')] == q[2])
     for other in turns[:5]:
         assert np.all((other >= chain.lower) & (other <= chain.upper))
         assert np.allclose(np.remainder(other - q + np.pi, 2 * np.pi), np.pi)

@@ -11,8 +11,9 @@
        4      0          0.1333   pi/2
        5      0          0.0997   -pi/2
        6      0          0.0996   0
-     so base_link is DH frame 0 and tool0 is the flange (DH frame 6). Limits from the
-     UR5e data sheet: +-360 deg on every joint, 180 deg/s on every joint; effort [Nm].
+     so base_link is DH frame 0 and tool0 is the flange (DH frame 6). Limits as Universal
+     Robots' ROS 2 description gives them (config/ur5e/joint_limits.yaml): +-360 deg on
+     every joint but the elbow, +-180 deg there; 180 deg/s on every joint; effort [Nm].
      Acceleration limits are not URDF attributes: see config/ur5e.yaml. -->
 <robot name="ur5e">
   <link name="base_link">
@@ -104,7 +105,8 @@
   <joint name="elbow_joint" type="revolute">
     <parent link="upper_arm_link"/><child link="forearm_link"/>
     <origin xyz="-0.425 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="3.141592653589793"
+    <!-- +-pi: Universal_Robots_ROS2_Description, config/ur5e/joint_limits.yaml -->
+    <limit lower="-3.141592653589793" upper="3.141592653589793" velocity="3.141592653589793"
            effort="150"/>
   </joint>
   <joint name="wrist_1_joint" type="revolute">

@@ -60,8 +60,7 @@ def declare_robot_parameters(node: Node) -> None:
             description=f'{description} (read-only)', type=ParameterType.PARAMETER_STRING,
             read_only=True))
     node.declare_parameter('acceleration_limits', Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(
-        description='per-joint acceleration limits, base to tip [rad/s^2 or m/s^2]; unset: '
-        'timing.default_acceleration_limit for every joint (read-only)',
+        description=f'{ACCELERATION_LIMITS} (read-only)',
         type=ParameterType.PARAMETER_DOUBLE_ARRAY, read_only=True))
 
 
@@ -102,12 +101,23 @@ def descriptor(item: dataclasses.Field) -> ParameterDescriptor:
     return out
 
 
+ACCELERATION_LIMITS = ('per-joint acceleration limits, base to tip [rad/s^2 or m/s^2]; unset: '
+                       'timing.default_acceleration_limit for every joint')
+
+
 def describe_parameters() -> str:
-    """Return every tunable parameter with its default, unit and range, one per line."""
-    lines = []
+    """Return every parameter with its default, unit, range and whether it is read-only.
+
+    The robot's parameters first: a params file must give base_link, tip_link and
+    robot_description or urdf_path.
+    """
+    lines = [f"{name} = ''\n    {description} (read-only)"
+             for name, description in ROBOT_PARAMETERS]
+    lines.append(f'acceleration_limits = []\n    {ACCELERATION_LIMITS} (read-only)')
     for prefix, cls in GROUPS.items():
         for item in dataclasses.fields(cls):
-            lines.append(f'{prefix}.{item.name} = {item.default!r}\n    {describe(item)}')
+            fixed = ' (read-only)' if item.metadata['read_only'] else ''
+            lines.append(f'{prefix}.{item.name} = {item.default!r}\n    {describe(item)}{fixed}')
     return '\n'.join(lines)
 
 
