@@ -6,16 +6,16 @@ Python runs one thread at a time (the GIL). In the ROS node the executor runs Py
 every joint_states message and every request; a plan computed in a thread of the node's
 process slowed down 4-6x under a 50-250 Hz joint-state stream, and a newer goal could not
 pre-empt it until the planning thread let go of the interpreter. A :class:`CoreProcess`
-holds its own :class:`RobotChain` in a child process (``python -m
-dq_planner.core_process``) with its own interpreter; the caller waits on a socket, which
-takes no interpreter time.
+is a child forked by the warm :class:`~dq_planner.core_server.CoreServer`, holding the
+robot with its own interpreter; the caller waits on a socket, which takes no interpreter
+time.
 
 Calls and answers are pickled over a socket pair; a caller that wants a plan to stop
 sends a cancel message, which the child looks for every CANCEL_CHECK_PERIOD. The child
 ignores SIGINT (a Ctrl-C in a terminal reaches the whole process group; the parent decides
 when to stop) and exits when the socket closes, so it never outlives the parent. A call
 that does not come back within its budget and ANSWER_MARGIN kills the child, and a new
-one starts at once. This module imports no ROS.
+one is forked at once (milliseconds: the server is warm). This module imports no ROS.
 """
 
 from __future__ import annotations
@@ -24,16 +24,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 import itertools
 from multiprocessing.connection import Connection
-import os
-from pathlib import Path
-import signal
-import socket
-import subprocess
-import sys
 import threading
 import time
 import traceback
-from typing import Any
+from typing import Any, TYPE_CHECKING
 
 from dq_planner.cartesian import CartesianResult, plan_cartesian_path
 from dq_planner.collision import CollisionScene, Contact, RobotGeometry
@@ -48,6 +42,9 @@ from dq_planner.scene import PlanningScene
 from dq_planner.timing import time_parametrize, TimedTrajectory
 import numpy as np
 
+if TYPE_CHECKING:  # the server imports this module
+    from dq_planner.core_server import Child, CoreServer
+
 
 # How often a waiting caller polls its stop condition [s].
 POLL_PERIOD = 0.005
@@ -55,14 +52,12 @@ POLL_PERIOD = 0.005
 CANCEL_CHECK_PERIOD = 0.005
 # How often a planning child reports its progress at most [s].
 PROGRESS_PERIOD = 0.05
-# Time for a child to import the core and load the robot [s]: generous, for a loaded
-# machine and a mesh robot (three children warm up at once).
-STARTUP_TIMEOUT = 300.0
+# Time for a forked child to say it is ready [s] (it is warm: milliseconds, unless the
+# machine is overloaded).
+READY_TIMEOUT = 30.0
 # Time a call may take beyond its budget (pickling, timing a plan) before the child is
 # taken as stuck: the call fails, the child is killed and a new one starts at once [s].
 ANSWER_MARGIN = 0.5
-# The directory this dq_planner package was imported from.
-_PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
 
 
 class CoreProcessError(DqPlannerError):
@@ -112,20 +107,12 @@ class CoreProcess:
     Thread-safe: concurrent callers are served one after the other, in lock order.
     """
 
-    def __init__(self, chain: RobotChain, name: str, plans: bool = True,
-                 geometry: RobotGeometry | None = None) -> None:
-        """Start a child serving ``chain``; :meth:`wait_ready` (or the first call) waits.
-
-        ``plans`` False: the child serves only IK, and skips loading and warming up the
-        planning and timing code (a faster start). ``geometry``: the robot's collision
-        geometry, which every call may check against a planning scene.
-        """
-        self._robot = (chain, plans, geometry)
-        self.name = name
+    def __init__(self, server: CoreServer, name: str) -> None:
+        """Fork a child of ``server`` (which holds the robot); ``name`` names it in errors."""
+        self._server, self.name = server, name
         self._calls = itertools.count(1)
         self._lock = threading.Lock()
-        self._process: subprocess.Popen | None = None
-        self._connection: Connection | None = None
+        self._child: Child | None = None
         self._ready = False
         with self._lock:
             self._launch()
@@ -168,7 +155,7 @@ class CoreProcess:
         return self._call('cartesian', args, budget)
 
     def wait_ready(self) -> None:
-        """Wait until the child has loaded the robot; raises CoreProcessError if it fails."""
+        """Wait until the child answers; raises CoreProcessError if it does not."""
         with self._lock:
             self._await_ready()
 
@@ -180,30 +167,19 @@ class CoreProcess:
     @property
     def pid(self) -> int | None:
         """The child's process id, None when no child runs."""
-        return None if self._process is None else self._process.pid
+        return None if self._child is None else self._child.pid
 
     # -- the parent side --------------------------------------------------------------
     def _launch(self) -> None:
-        parent, child = socket.socketpair()
-        # The child imports this very package (with its compiled step_kernel): its parent
-        # directory goes first on the path, and -P keeps the working directory off it.
-        path = os.pathsep.join(filter(None, (_PACKAGE_ROOT, os.environ.get('PYTHONPATH'))))
-        self._process = subprocess.Popen(
-            [sys.executable, '-P', '-m', 'dq_planner.core_process', str(child.fileno()),
-             self.name],  # the name only shows in ps
-            pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL,
-            env=dict(os.environ, PYTHONPATH=path))
-        child.close()
-        self._connection = Connection(parent.detach())
-        self._connection.send(self._robot)
+        self._child = self._server.spawn(self.name)
         self._ready = False
 
     def _await_ready(self) -> None:
-        if self._process is None:
+        if self._child is None:
             self._launch()
         if self._ready:
             return
-        ok, payload = self._receive(0, time.monotonic() + STARTUP_TIMEOUT, None)
+        ok, payload = self._receive(0, READY_TIMEOUT, None)
         if not ok:
             self._stop_child()
             raise CoreProcessError(f'{self.name} process did not start: {payload}')
@@ -213,14 +189,14 @@ class CoreProcess:
               should_stop: Callable[[], bool] | None = None,
               on_progress: Callable[[float], None] | None = None) -> Any:
         with self._lock:
-            if self._process is not None and self._process.poll() is not None:
-                self._stop_child()  # died since the last call: start afresh
+            if self._child is not None and self._child.ended():
+                self._stop_child()  # died since the last call: fork afresh
             self._await_ready()
             number = next(self._calls)
             try:
-                self._connection.send((number, function, args))
+                self._child.connection.send((number, function, args))
             except OSError as error:
-                self._stop_child()
+                self._replace_child()
                 raise CoreProcessError(f'{self.name} process is gone: {error}') from None
             ok, payload = self._receive(number, budget + ANSWER_MARGIN, should_stop,
                                         on_progress)
@@ -232,15 +208,16 @@ class CoreProcess:
                  on_progress: Callable[[float], None] | None = None) -> tuple[bool, Any]:
         """Wait up to ``limit`` [s] for the answer to call ``number``.
 
-        A child that dies or does not answer in time is replaced at once (the new one
-        starts while the failure goes back to the caller).
+        A child that dies or does not answer in time is replaced at once (the new one is
+        forked while the failure goes back to the caller).
         """
         deadline = time.monotonic() + limit
+        connection = self._child.connection
         cancelled = False
         while True:
             try:
-                if self._connection.poll(POLL_PERIOD):
-                    answered, ok, payload = self._connection.recv()
+                if connection.poll(POLL_PERIOD):
+                    answered, ok, payload = connection.recv()
                     if answered == 'progress':
                         if ok == number and on_progress is not None:
                             on_progress(payload)
@@ -249,10 +226,10 @@ class CoreProcess:
                         return ok, payload
                     continue  # the late answer to a call that was given up on
                 if not cancelled and should_stop is not None and should_stop():
-                    self._connection.send(('cancel', number))
+                    connection.send(('cancel', number))
                     cancelled = True
             except (EOFError, OSError):
-                how = _ending(self._process)
+                how = self._server.ending(self._child.pid)
                 self._replace_child()
                 raise CoreProcessError(f'{self.name} process {how}; a new one is '
                                        f'starting') from None
@@ -263,39 +240,17 @@ class CoreProcess:
                                        f'and a new one is starting')
 
     def _replace_child(self, kill: bool = False) -> None:
-        """Stop the child (``kill``: at once, with SIGKILL) and start a new one."""
-        if kill and self._process is not None:
-            self._process.kill()
+        """Stop the child (``kill``: at once, with SIGKILL) and fork a new one."""
+        if kill and self._child is not None:
+            self._child.kill()
         self._stop_child()
         self._launch()
 
     def _stop_child(self) -> None:
-        process, connection = self._process, self._connection
-        self._process = self._connection = None
+        child, self._child = self._child, None
         self._ready = False
-        if process is None:
-            return
-        try:
-            connection.send(None)
-        except OSError:
-            pass
-        connection.close()
-        try:
-            process.wait(timeout=2.0)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(timeout=2.0)
-
-
-def _ending(process: subprocess.Popen) -> str:
-    """Return how a child that closed its socket ended, in words."""
-    try:
-        code = process.wait(timeout=1.0)
-    except subprocess.TimeoutExpired:
-        return 'closed its socket but still runs'
-    if code < 0:
-        return f'was killed by {signal.Signals(-code).name}'
-    return f'exited with code {code}'
+        if child is not None:
+            child.stop()
 
 
 # -- the child side -------------------------------------------------------------------
@@ -331,7 +286,7 @@ class _Inbox:
         return self.cancelled
 
 
-class _Robot:
+class Robot:
     """The child's robot: its chain, and its collision geometry in the latest scene."""
 
     def __init__(self, chain: RobotChain, geometry: RobotGeometry | None) -> None:
@@ -347,17 +302,8 @@ class _Robot:
         return Avoidance(self._scene[1], avoid.config)
 
 
-def serve(connection: Connection) -> None:
-    """Take the chain sent first, then serve calls until the socket closes or None comes."""
-    try:
-        chain, plans, geometry = connection.recv()
-        robot = _Robot(chain, geometry)
-        _warm_up(robot, plans)
-    except (EOFError, OSError):
-        return
-    except Exception as error:  # reported to the parent, which raises it
-        connection.send((0, False, f'{type(error).__name__}: {error}'))
-        return
+def serve(connection: Connection, robot: Robot) -> None:
+    """Say ready, then serve calls until the socket closes or None comes (a forked child)."""
     try:
         connection.send((0, True, None))
     except OSError:  # the parent closed before this child was ready
@@ -392,12 +338,12 @@ def _or_after(stopped: Callable[[], bool], budget: float) -> Callable[[], bool]:
     return lambda: stopped() or time.monotonic() > deadline
 
 
-def _ik(robot: _Robot, inbox: _Inbox, target: np.ndarray, seed: np.ndarray,
+def _ik(robot: Robot, inbox: _Inbox, target: np.ndarray, seed: np.ndarray,
         config: IkConfig, avoid: Obstacles | None) -> IkResult:
     return solve_ik(robot.chain, target, seed, config=config, avoidance=robot.avoidance(avoid))
 
 
-def _plan(robot: _Robot, inbox: _Inbox, q_start: np.ndarray,
+def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
           goal: np.ndarray, config: PlannerConfig, budget: float, timing: TimingConfig,
           accelerations: np.ndarray, avoid: Obstacles | None, ik: IkConfig) -> TimedPlan:
     chain = robot.chain
@@ -414,7 +360,7 @@ def _plan(robot: _Robot, inbox: _Inbox, q_start: np.ndarray,
     return TimedPlan(result, trajectory, planned.motion, planned.goal_contact)
 
 
-def _cartesian(robot: _Robot, inbox: _Inbox, q_start: np.ndarray,
+def _cartesian(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
                waypoints: list[np.ndarray], config: PlannerConfig, budget: float,
                timing: TimingConfig, accelerations: np.ndarray,
                avoid: Obstacles | None) -> TimedCartesianPath:
@@ -432,7 +378,7 @@ def _cartesian(robot: _Robot, inbox: _Inbox, q_start: np.ndarray,
 _FUNCTIONS = {'ik': _ik, 'plan': _plan, 'cartesian': _cartesian}
 
 
-def _warm_up(robot: _Robot, plans: bool) -> None:
+def warm_up(robot: Robot, plans: bool) -> None:
     """Run IK (and a plan and its timing) once, so that the first call meets its budget.
 
     With collision geometry, in the empty scene and with its queries, and through the IK's
@@ -456,21 +402,3 @@ def _warm_up(robot: _Robot, plans: bool) -> None:
         if avoidance is not None:  # OMPL's import and first plan cost a large part of a second
             rrt_connect(chain, q, chain.clip(q + 0.1), avoidance, 1.0, None)
         time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
-
-
-def main() -> None:
-    """Serve the socket whose file descriptor is the first argument (the second: a name)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    serve(Connection(int(sys.argv[1])))
-    if 'ompl' in sys.modules:
-        # OMPL's nanobind bindings report "leaked" objects when the interpreter finalizes,
-        # into the node's log: nothing is left to finalize here, so skip it.
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(0)
-
-
-if __name__ == '__main__':
-    # Serve from the imported module, so that pickled answers name dq_planner.core_process.
-    from dq_planner import core_process
-    core_process.main()

@@ -35,7 +35,10 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 NODE_EXE = ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'
-WAIT = 30.0  # [s] for a node to come up (its core processes too) or an answer to arrive
+WAIT = 30.0  # [s] for an answer to arrive
+# [s] for a node to come up: 3.5 s on a quiet machine, but a busy CI machine running two
+# nodes at once was seen to need more than 30 s; only a node that never comes costs it.
+STARTUP_WAIT = 120.0
 _count = itertools.count()
 
 
@@ -152,7 +155,7 @@ class Client:
         self.joint_names, self.q = tuple(joint_names), None if q is None else np.array(q)
         time.sleep(0.3)
 
-    def wait_ready(self, timeout: float = WAIT) -> None:
+    def wait_ready(self, timeout: float = STARTUP_WAIT) -> None:
         """Wait until the node offers its services, and a moment for discovery to settle.
 
         A service found is not yet a path back: a response sent before the node has

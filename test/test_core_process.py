@@ -12,6 +12,7 @@ import types
 from dq_planner import (IkConfig, InvalidInputError, PlannerConfig, PlanStatus, solve_ik,
                         TimingConfig)
 from dq_planner.core_process import CoreProcess, CoreProcessError, InternalError
+from dq_planner.core_server import CoreServer
 from dq_planner.ros.pipeline import failure_of
 from dq_planner.timing import TimingError
 from dq_planner_interfaces.msg import PlannerErrorCode
@@ -21,8 +22,16 @@ import pytest
 
 
 @pytest.fixture(scope='module')
-def core(panda):
-    process = CoreProcess(panda, 'test')
+def server(panda):
+    made = CoreServer()
+    made.load(panda, None)
+    yield made
+    made.close()
+
+
+@pytest.fixture(scope='module')
+def core(server):
+    process = CoreProcess(server, 'test')
     process.wait_ready()
     yield process
     process.close()
@@ -145,16 +154,36 @@ def test_a_stopped_child_fails_the_call_at_its_budget_and_is_replaced(core, pand
     assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
 
 
-def test_close_ends_the_child_and_a_child_that_cannot_start_says_why(panda):
-    process = CoreProcess(panda, 'short-lived', plans=False)
+def test_close_ends_the_child_and_a_server_that_cannot_warm_up_says_why(server, panda):
+    process = CoreProcess(server, 'short-lived')
     process.wait_ready()
-    child = psutil.Process(process.pid)
+    pid = process.pid
     process.close()
-    assert not child.is_running() or child.status() == psutil.STATUS_ZOMBIE
+    assert not psutil.pid_exists(pid)  # ended and reaped
     broken = copy.copy(panda)
     broken.center = np.zeros(2)  # the warm-up IK fails on a seed of the wrong size
-    with pytest.raises(CoreProcessError, match='(?s)did not start: .*wrong argument size'):
-        CoreProcess(broken, 'broken').wait_ready()
+    other = CoreServer()
+    try:
+        with pytest.raises(CoreProcessError, match='(?s)did not start: .*wrong argument size'):
+            other.load(broken, None)
+    finally:
+        other.close()
+
+
+def test_a_replacement_is_a_warm_fork_that_shares_the_servers_pages(server, core, panda):
+    # A fresh interpreter took 2-9 s to import Pinocchio and load the robot.
+    target = panda.forward_kinematics(panda.center)
+    old = core.pid
+    os.kill(old, signal.SIGKILL)
+    psutil.Process(old).wait(timeout=5)
+    started = time.monotonic()
+    assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
+    assert time.monotonic() - started < 1.0  # tens of ms on a quiet machine
+    child = psutil.Process(core.pid)
+    assert child.ppid() == server.pid and core.pid != old
+    memory = child.memory_full_info()
+    assert memory.pss < 0.6 * memory.rss  # most of its pages are the server's
+    assert old not in [c.pid for c in psutil.Process(server.pid).children()]  # reaped
 
 
 def test_the_node_tells_its_own_failures_from_bad_requests():

@@ -34,6 +34,7 @@ import sys
 import threading
 import time
 
+from dq_planner.core_server import CoreServer
 from dq_planner.errors import ConfigError
 from dq_planner.ros import conversions as conv
 from dq_planner.ros.goal_worker import GoalWorker
@@ -115,9 +116,13 @@ def _served(name: str) -> Callable:
 class PlannerNode(Node):
     """Dual-quaternion planning and IK for one kinematic chain."""
 
-    def __init__(self, **kwargs) -> None:
-        """Declare parameters, load the robot (or wait for it) and open topics and services."""
+    def __init__(self, core_server: CoreServer | None = None, **kwargs) -> None:
+        """Declare parameters, load the robot (or wait for it) and open topics and services.
+
+        ``core_server`` forks the core processes (one is started when none is given).
+        """
         super().__init__(NODE_NAME, **kwargs)
+        self._core_server = core_server or CoreServer()
         self._lock = threading.Lock()
         self._runtime: RobotRuntime | None = None
         self._stopping = threading.Event()
@@ -211,7 +216,7 @@ class PlannerNode(Node):
 
     def _set_robot(self, urdf: str, source: str, fatal: bool) -> None:
         try:
-            runtime = load_runtime(self, urdf, source, self._settings)
+            runtime = load_runtime(self, urdf, source, self._settings, self._core_server)
         except StartupError as error:
             if fatal:
                 raise
@@ -224,7 +229,8 @@ class PlannerNode(Node):
         self.get_logger().info(f'robot loaded from {source}: {chain.dof} joints '
                                f'({", ".join(chain.joint_names)}), {chain.base_link} -> '
                                f'{chain.tip_link}; {len(geometry.names)} collision bodies, '
-                               f'{len(geometry.self_pairs)} self-collision pairs checked')
+                               f'{len(geometry.self_pairs)} self-collision pairs checked; '
+                               f'core processes (pid): {runtime.pids}')
 
     def _robot(self) -> tuple[RobotRuntime, Settings, PlanningScene]:
         """Return the robot runtime, the settings and the planning scene of the moment."""
@@ -385,6 +391,7 @@ class PlannerNode(Node):
             runtime, self._runtime = self._runtime, None
         if runtime is not None:
             runtime.close()
+        self._core_server.close()
         dropped = self._pipeline.dropped
         if dropped:
             self.get_logger().warning(f'requests dropped because a queue was full, by core '
@@ -438,15 +445,18 @@ def main(args: list[str] | None = None) -> int:
         signal.signal(sig, lambda signum, frame: stop.set())
     # SIGUSR1 prints every thread's stack to stderr (for a node that seems stuck).
     faulthandler.register(signal.SIGUSR1, all_threads=True)
+    # The core server imports the core while rclpy starts and the robot is parsed.
+    server = CoreServer()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as error:
+        server.close()
         rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {error}')
         return 1
     node = None
     code = 0
     try:
-        node = PlannerNode()
+        node = PlannerNode(server)
         executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         while not stop.is_set():
@@ -465,6 +475,7 @@ def main(args: list[str] | None = None) -> int:
         if node is not None:
             node.stop()
             node.destroy_node()
+        server.close()
         rclpy.try_shutdown()
     return code
 

@@ -7,11 +7,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
-from dq_planner.collision import RobotGeometry
 from dq_planner.config import TimingConfig
 from dq_planner.core_process import CoreProcessError
+from dq_planner.core_server import CoreServer, RobotSpec
 from dq_planner.errors import DqPlannerError, InvalidInputError
-from dq_planner.robot import RobotChain
 from dq_planner.ros.parameters import Settings
 from dq_planner.ros.robot_runtime import RobotRuntime
 from dq_planner.timing import acceleration_limits
@@ -42,17 +41,21 @@ def description_of(node: Node) -> tuple[str, str] | None:
     return file.read_text(encoding='utf-8'), str(file)
 
 
-def load_runtime(node: Node, urdf: str, source: str, settings: Settings) -> RobotRuntime:
-    """Build the chain and its geometry and start the core processes; raises StartupError."""
+def load_runtime(node: Node, urdf: str, source: str, settings: Settings,
+                 server: CoreServer) -> RobotRuntime:
+    """Build the chain and its geometry and fork the core processes from ``server``.
+
+    Raises StartupError.
+    """
     base = node.get_parameter('base_link').value
     tip = node.get_parameter('tip_link').value
     try:
         if not urdf.strip():
             raise DqPlannerError('the robot description is empty')
-        chain = RobotChain(urdf, base, tip)
+        chain, geometry = server.build(RobotSpec(urdf, base, tip, settings.collision,
+                                                 _srdf(node)))
         accelerations = _acceleration_limits(node, chain.dof, settings.timing)
-        geometry = RobotGeometry(chain, settings.collision, _srdf(node))
-        return RobotRuntime(chain, accelerations, geometry)
+        return RobotRuntime(chain, accelerations, geometry, server)
     except CoreProcessError as error:
         raise StartupError(str(error)) from None
     except DqPlannerError as error:

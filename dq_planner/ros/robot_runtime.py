@@ -2,9 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The loaded robot: its chain, collision geometry, acceleration limits and core processes.
 
-The core runs in child processes (:mod:`dq_planner.core_process`): one plans goal_pose,
-one serves compute_ik, one serves plan_to_pose and plan_cartesian_path, so that planning
-neither competes with the executor for the interpreter nor delays the other services.
+The core runs in child processes (:mod:`dq_planner.core_process`), forked by one warm
+server (:mod:`dq_planner.core_server`): one plans goal_pose, one serves compute_ik, one
+serves plan_to_pose and plan_cartesian_path, so that planning neither competes with the
+executor for the interpreter nor delays the other services.
 Frame conversions run in the node, each executor thread with its own clone of the chain
 (Pinocchio's Data is scratch that every kinematics call writes).
 """
@@ -15,6 +16,7 @@ import threading
 
 from dq_planner.collision import CollisionScene, RobotGeometry
 from dq_planner.core_process import CoreProcess, CoreProcessError
+from dq_planner.core_server import CoreServer
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene
 import numpy as np
@@ -28,16 +30,16 @@ class RobotRuntime:
     """A robot with its core processes running; fixed once built."""
 
     def __init__(self, chain: RobotChain, accelerations: np.ndarray,
-                 geometry: RobotGeometry) -> None:
-        """Start the core processes and wait until they are ready.
+                 geometry: RobotGeometry, server: CoreServer) -> None:
+        """Load the robot into ``server`` and fork the core processes from it.
 
-        Raises CoreProcessError (every child stopped again) when one cannot start.
+        Raises CoreProcessError (every child stopped again) when they cannot start.
         ``accelerations`` are the per-joint acceleration limits [rad/s^2 or m/s^2].
         """
         self._chain, self.accelerations, self.geometry = chain, accelerations, geometry
         self._local = threading.local()
-        cores = {name: CoreProcess(chain, name, plans=name != 'ik', geometry=geometry)
-                 for name in set(CORE_OF_ROLE.values())}
+        server.load(chain, geometry)
+        cores = {name: CoreProcess(server, name) for name in set(CORE_OF_ROLE.values())}
         try:
             for core in cores.values():
                 core.wait_ready()
@@ -46,6 +48,11 @@ class RobotRuntime:
                 core.close()
             raise
         self._cores = cores
+
+    @property
+    def pids(self) -> dict[str, int | None]:
+        """The process id of each core process, by name."""
+        return {name: core.pid for name, core in sorted(self._cores.items())}
 
     @property
     def chain(self) -> RobotChain:
