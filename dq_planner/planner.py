@@ -200,10 +200,7 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     tau = 0.0
     lagging = reanchors = detours = 0
     escape = None
-    path = [q.copy()]
-    gammas = []
-    progress = []
-    errors = []
+    path, gammas, progress, errors = [q.copy()], [], [], []
     status = PlanStatus.ITERATION_CAP
     iteration = 0
     for iteration in range(config.max_iterations + 1):
@@ -258,6 +255,15 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     if len(path) > len(gammas):  # the loop stopped before evaluating the last step
         path.pop()
     message = _message(chain, status, q, position_error, orientation_error, iteration)
+    return _result(status, message, path, gammas, progress, (position_error, orientation_error),
+                   iteration, reanchors, contact, detours, (screw_start, goal))
+
+
+def _result(status: PlanStatus, message: str, path: list[np.ndarray], gammas: list[np.ndarray],
+            progress: list[float], errors: tuple[float, float], iterations: int,
+            reanchors: int, contact: Contact | None, detours: int,
+            screw: tuple[DualQuaternion, DualQuaternion]) -> PlanResult:
+    """Return the loop's PlanResult, its message completed; ``screw`` is (start, goal)."""
     if contact is not None and status is not PlanStatus.CONVERGED:
         message += f'; held back by a collision: {contact.describe()}'
     if reanchors:
@@ -266,11 +272,10 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     gammas = np.array(gammas)
     # A cancelled plan is answered at once: its deviation (over a long path) is not needed.
     deviation = (np.nan if status is PlanStatus.CANCELLED
-                 else distance_from_screw(gammas[:, :3], screw_start, goal))
-    return PlanResult(status is PlanStatus.CONVERGED, status, message,
-                      np.array(path), poses_from_gammas(gammas), position_error,
-                      orientation_error, iteration, reanchors, np.array(progress),
-                      deviation, contact, detours)
+                 else distance_from_screw(gammas[:, :3], *screw))
+    return PlanResult(status is PlanStatus.CONVERGED, status, message, np.array(path),
+                      poses_from_gammas(gammas), *errors, iterations, reanchors,
+                      np.array(progress), deviation, contact, detours)
 
 
 def _anchor(kernel: ScrewStep, start: DualQuaternion, goal: DualQuaternion,
