@@ -41,9 +41,8 @@ from dq_planner.ros.goal_worker import GoalWorker
 from dq_planner.ros.input_limits import bounded_message
 from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.move_action import MoveAction
-from dq_planner.ros.parameters import (declare_groups, declare_robot_parameters,
-                                       describe_parameters, GROUPED_TYPES,
-                                       read_groups, Settings, unknown_parameters)
+from dq_planner.ros.parameters import (changed_settings, declare_parameters,
+                                       describe_parameters, Settings)
 from dq_planner.ros.pipeline import (CheckedPlan, failure_of, REQUEST_QUEUE, RequestError,
                                      RequestPipeline)
 from dq_planner.ros.robot_loading import description_of, load_runtime, StartupError
@@ -161,30 +160,14 @@ class PlannerNode(Node):
     # -- parameters -------------------------------------------------------------------
     def _declare_parameters(self) -> None:
         try:
-            declare_robot_parameters(self)
-            declare_groups(self)
-        except InvalidParameterTypeException as error:  # a robot parameter (typed by rclpy)
+            self._settings: Settings = declare_parameters(self)
+        except (InvalidParameterTypeException, ConfigError, TypeError) as error:
             raise StartupError(f'bad parameter: {error}') from None
-        except ConfigError as error:
-            raise StartupError(f'bad parameter: {error}') from None
-        try:
-            self._settings: Settings = read_groups(self)
-        except (ConfigError, TypeError) as error:
-            raise StartupError(f'bad parameter: {error}') from None
-        # rclpy ignores a params file's entries that name no declared parameter: say so.
-        given = list(self._parameter_overrides)  # every override that matched this node
-        for line in unknown_parameters(given, list(self._parameters)):
-            self.get_logger().warning(f'unknown parameter ignored: {line}')
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         try:
-            settings = read_groups(self, parameters)
+            settings = changed_settings(self, parameters)
         except (ConfigError, TypeError) as error:
-            # rclpy has already taken the refused value's type into the descriptor (dynamic
-            # typing, so that this reason and not rclpy's reaches the client): put it back.
-            for parameter in parameters:
-                if parameter.name in GROUPED_TYPES:
-                    self.describe_parameter(parameter.name).type = GROUPED_TYPES[parameter.name]
             self.get_logger().warning(f'parameter change refused: {error}')
             return SetParametersResult(successful=False, reason=str(error))
         with self._lock:
@@ -193,11 +176,6 @@ class PlannerNode(Node):
 
     # -- robot ------------------------------------------------------------------------
     def _load_robot(self) -> None:
-        if not self.get_parameter('base_link').value or not self.get_parameter('tip_link').value:
-            raise StartupError(f'parameters base_link and tip_link must both be set for node '
-                               f'{self.get_fully_qualified_name()} (no params file entry for it '
-                               f'set them: use "/**:" or "/**/{self.get_name()}:" to match it in '
-                               f'any namespace)')
         named = description_of(self)
         if named is not None:
             self._set_robot(*named, fatal=True)

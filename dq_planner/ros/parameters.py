@@ -64,6 +64,37 @@ def declare_robot_parameters(node: Node) -> None:
         type=ParameterType.PARAMETER_DOUBLE_ARRAY, read_only=True))
 
 
+def declare_parameters(node: Node) -> Settings:
+    """Declare the robot's parameters and every group's; return the groups' settings.
+
+    Warns about a params file's entries that name no parameter (rclpy ignores them).
+    Raises ConfigError, TypeError or rclpy's InvalidParameterTypeException for a bad value.
+    """
+    declare_robot_parameters(node)
+    declare_groups(node)
+    settings = read_groups(node)
+    given = list(node._parameter_overrides)  # every override that matched this node
+    for line in unknown_parameters(given, list(node._parameters)):
+        node.get_logger().warning(f'unknown parameter ignored: {line}')
+    return settings
+
+
+def changed_settings(node: Node, changes: list[Parameter]) -> Settings:
+    """Return the settings after ``changes``; raises ConfigError or TypeError, refused.
+
+    A refused change leaves every descriptor's type as it was.
+    """
+    try:
+        return read_groups(node, changes)
+    except (ConfigError, TypeError):
+        # rclpy has already taken the refused value's type into the descriptor (dynamic
+        # typing, so that this reason and not rclpy's reaches the client): put it back.
+        for parameter in changes:
+            if parameter.name in GROUPED_TYPES:
+                node.describe_parameter(parameter.name).type = GROUPED_TYPES[parameter.name]
+        raise
+
+
 def declare_groups(node: Node) -> None:
     """Declare every parameter of GROUPS on the node (overrides come from the params file).
 

@@ -29,8 +29,14 @@ class StartupError(Exception):
 def description_of(node: Node) -> tuple[str, str] | None:
     """Return (URDF text, where it came from) named by the parameters; None: use the topic.
 
-    The robot_description parameter wins over urdf_path.
+    The robot_description parameter wins over urdf_path. Raises StartupError when
+    base_link or tip_link is not set, or the file is not found.
     """
+    if not node.get_parameter('base_link').value or not node.get_parameter('tip_link').value:
+        raise StartupError(f'parameters base_link and tip_link must both be set for node '
+                           f'{node.get_fully_qualified_name()} (no params file entry for it '
+                           f'set them: use "/**:" or "/**/{node.get_name()}:" to match it in '
+                           f'any namespace)')
     description = node.get_parameter('robot_description').value
     if description.strip():
         return description, 'the robot_description parameter'
