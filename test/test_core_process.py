@@ -107,6 +107,16 @@ def test_a_killed_child_is_replaced_on_the_next_call(core, panda):
     assert core.pid not in (None, old)
 
 
+def reaped(pid, timeout=5.0):
+    """Whether the process ``pid`` ends and its parent (the server) reaps it in time."""
+    end = time.monotonic() + timeout
+    while psutil.pid_exists(pid):
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.01)
+    return True
+
+
 def slow_plan(core, panda, budget):
     """Start a plan that runs its whole budget [s] in a thread; return the thread's outcome."""
     goal = panda.forward_kinematics(panda.center)
@@ -149,7 +159,7 @@ def test_a_stopped_child_fails_the_call_at_its_budget_and_is_replaced(core, pand
     thread.join(timeout=30.0)
     assert 'did not answer within 1.5 s' in outcome['error'], outcome
     assert outcome['seconds'] < 5.0  # 1.5 s on a quiet machine; not the stopped child's time
-    assert not psutil.pid_exists(old)  # killed, although stopped, and reaped
+    assert reaped(old)  # killed, although stopped
     target = panda.forward_kinematics(panda.center)
     assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
 
@@ -159,7 +169,7 @@ def test_close_ends_the_child_and_a_server_that_cannot_warm_up_says_why(server, 
     process.wait_ready()
     pid = process.pid
     process.close()
-    assert not psutil.pid_exists(pid)  # ended and reaped
+    assert reaped(pid)
     broken = copy.copy(panda)
     broken.center = np.zeros(2)  # the warm-up IK fails on a seed of the wrong size
     other = CoreServer()

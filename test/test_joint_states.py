@@ -18,6 +18,7 @@ def nodes(ros):
     namespace = f'/cache_{uuid.uuid4().hex[:8]}'
     owner = rclpy.create_node('owner', namespace=namespace)
     cache = JointStateCache(owner)
+    cache.keep(('a', 'b', 'c'))  # the robot's joints
     talker = rclpy.create_node('talker', namespace=namespace)
     publisher = talker.create_publisher(
         JointState, 'joint_states', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -64,3 +65,18 @@ def test_ages_grow_while_the_stream_is_silent(nodes):
     assert positions == {'a': 1.0}
     time.sleep(0.3)
     assert cache.positions()[1] >= first + 0.3
+
+
+def test_only_the_robots_joints_are_kept_and_an_oversized_message_is_dropped(nodes):
+    # Bugs tried: the name filter removed (the cache took every name sent, without bound),
+    # and the byte cap removed (the 54 KiB message was read and merged).
+    cache, publisher = nodes
+    publish(publisher, ('a', 'x', 'y'), (1.0, 2.0, 3.0))
+    assert cache.positions()[0] == {'a': 1.0}
+    # 901 names (under the 1024 a JointState may name) of 60 characters: over 32 KiB
+    names = ['b'] + [f'other_{i}'.ljust(60, '_') for i in range(900)]
+    publish(publisher, names, [5.0] * len(names))
+    assert cache.positions()[0] == {'a': 1.0}
+    cache.keep(('b',))  # another robot: what is not its joint goes
+    publish(publisher, ('a', 'b'), (7.0, 8.0))
+    assert cache.positions()[0] == {'b': 8.0}
