@@ -222,6 +222,14 @@ class CoreServer:
 
 
 # -- the server side ------------------------------------------------------------------
+def _preload() -> None:
+    """Import what the core imports on first use (TOPP-RA, OMPL): a second of start-up."""
+    import ompl.base  # noqa: F401
+    import ompl.geometric  # noqa: F401
+    import toppra.algorithm  # noqa: F401
+    import toppra.constraint  # noqa: F401
+
+
 def _built(spec: RobotSpec) -> tuple[bool, object]:
     """Return (True, (chain, geometry)) of a spec, or (False, the reason)."""
     try:
@@ -274,6 +282,7 @@ class _Server:
             finally:
                 os._exit(0)
         child.close()
+        _preload()  # meanwhile: what the warm-up would import, on the machine's other core
         with Connection(parent.detach()) as connection:
             try:
                 answer = connection.recv()
