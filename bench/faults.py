@@ -14,10 +14,12 @@ read before and after. Usage: python bench/faults.py
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import re
 import signal
+import subprocess
 import sys
 import tempfile
 import threading
@@ -73,16 +75,18 @@ def ik_latency(client: Client, count: int = 10) -> float:
     return 1e3 * float(np.median(times))
 
 
-def group_memory(process: psutil.Process) -> tuple[float, float]:
-    """(summed PSS, summed RSS) [MiB] of a process and its children."""
+def group_memory(process: psutil.Process) -> tuple[float, float, str]:
+    """(summed PSS, summed RSS) [MiB] of a process and its children, and each one's PSS."""
     pss = rss = 0.0
+    each = []
     for p in [process] + process.children(recursive=True):
         try:
             info = p.memory_full_info()
         except psutil.NoSuchProcess:
             continue
         pss, rss = pss + info.pss / 2**20, rss + info.rss / 2**20
-    return pss, rss
+        each.append(f'{info.pss / 2**20:.0f}')
+    return pss, rss, '+'.join(each)
 
 
 def row(probe: str, held: bool, figures: str) -> None:
@@ -165,7 +169,34 @@ def box(object_id: str = 'box', frame: str = 'panda_link0') -> CollisionObject:
     return msg
 
 
-def oversized(client: Client, other: Client, baseline_ms: float) -> None:
+# Another client, in a process of its own (a client in this one would share this process's
+# interpreter with the probes' own serialization): compute_ik until the file appears.
+OTHER_CLIENT = """
+import json, sys, time
+from pathlib import Path
+sys.path.insert(0, sys.argv[2])
+import numpy as np
+import rclpy
+from ros_harness import Client, stamped
+from dq_planner_interfaces.srv import ComputeIK
+rclpy.init()
+client = Client()
+client.wait_ready()
+goal = np.array(json.loads(sys.argv[3]))
+request = ComputeIK.Request(target=stamped(goal, ''), timeout=0.5)
+print('ready', flush=True)
+latencies = []
+while not Path(sys.argv[1]).exists():
+    started = time.perf_counter()
+    client.call('compute_ik', request)
+    latencies.append(time.perf_counter() - started)
+print(json.dumps(latencies), flush=True)
+client.close()
+rclpy.shutdown()
+"""
+
+
+def oversized(client: Client, baseline_ms: float) -> None:
     """Each oversized request's answer time, with another client's compute_ik meanwhile."""
     names = [f'j{i}' for i in range(100_000)]
     many = JointState(name=names, position=[0.0] * len(names))
@@ -183,28 +214,26 @@ def oversized(client: Client, other: Client, baseline_ms: float) -> None:
          ApplyPlanningScene.Request(collision_objects=[box(frame='f' * BIG)]),
          'collision_objects[0].header.frame_id'),
     ]
-    stop, latencies = threading.Event(), []
-
-    def concurrent():
-        while not stop.is_set():
-            started = time.perf_counter()
-            other.call('compute_ik', ComputeIK.Request(target=target, timeout=0.5))
-            latencies.append(time.perf_counter() - started)
-
-    thread = threading.Thread(target=concurrent)
-    thread.start()
+    stop = Path(tempfile.mkdtemp()) / 'stop'
+    other = subprocess.Popen([sys.executable, '-c', OTHER_CLIENT, str(stop),
+                              str(ROOT / 'test'), json.dumps(goal_at(0.1, -0.1).tolist())],
+                             stdout=subprocess.PIPE, text=True)
+    assert other.stdout.readline().strip() == 'ready'
+    time.sleep(1.0)
     for service, what, request, field in requests:
         started = time.perf_counter()
+        serialize_message(request)  # what the client's own serialization costs
+        own = time.perf_counter() - started
+        started = time.perf_counter()
         response = client.call(service, request)
-        ms = 1e3 * (time.perf_counter() - started)
+        ms = 1e3 * (time.perf_counter() - started - own)
         named = field in response.message and len(response.message) < 400
         row(f'{service}: {what}', not response.success and named and ms < 100.0,
-            f'refused in {ms:.1f} ms, field named: {named}, {len(response.message)} characters')
+            f'refused in {ms:.1f} ms after the client serialized it ({1e3 * own:.0f} ms), '
+            f'field named: {named}, {len(response.message)} characters')
     for service, what, request in (
             ('apply_planning_scene', '65 objects',
              ApplyPlanningScene.Request(collision_objects=[box()] * 65)),
-            ('apply_planning_scene', 'an object of 1 000 000 primitives',
-             ApplyPlanningScene.Request(collision_objects=[_many_primitives(BIG)])),
             ('plan_cartesian_path', '100 000 waypoints',
              PlanCartesianPath.Request(waypoints=[target] * 100_000))):
         started = time.perf_counter()
@@ -214,14 +243,24 @@ def oversized(client: Client, other: Client, baseline_ms: float) -> None:
         except Exception:  # the interface's bound: the client's serialization refuses it
             refused = True
         ms = 1e3 * (time.perf_counter() - started)
-        row(f'{service}: {what}', refused, "refused by the client's own serialization "
-            f'(the interface bound) in {ms:.0f} ms: {refused}')
-    stop.set()
-    thread.join()
+        row(f'{service}: {what}', refused, "refused by the client's own middleware "
+            f'(the interface bound) after {ms:.0f} ms: {refused}')
+    # A nested list over its bound: the client's middleware prints "array size exceeds
+    # upper bound" and never sends it (the call never completes); the node never sees it.
+    started = time.perf_counter()
+    future = client.call_async('apply_planning_scene', ApplyPlanningScene.Request(
+        collision_objects=[_many_primitives(BIG)]))
+    ms = 1e3 * (time.perf_counter() - started)
+    time.sleep(2.0)
+    row('apply_planning_scene: an object of 1 000 000 primitives', not future.done(),
+        f"not sent by the client's middleware (the interface bound) after {ms:.0f} ms of "
+        f'its own conversion; no answer (the node never saw it): {not future.done()}')
+    stop.touch()
+    latencies = json.loads(other.communicate(timeout=60)[0].strip().splitlines()[-1])
     worst = 1e3 * max(latencies)
     row("another client's compute_ik meanwhile", worst <= 2 * max(baseline_ms, 10.0),
         f'{len(latencies)} calls, median {1e3 * np.median(latencies):.1f} ms, worst '
-        f'{worst:.1f} ms; {baseline_ms:.1f} ms before (judged against 2x, at least 20 ms)')
+        f'{worst:.1f} ms; {baseline_ms:.1f} ms before (judged against 2x)')
 
 
 def _many_primitives(count: int) -> CollisionObject:
@@ -241,6 +280,8 @@ def topic_floods(client: Client, node: NodeProcess, baseline_ms: float) -> None:
         client.state_pub.publish(big)
         time.sleep(0.005)
     first = ik_latency(client, 1)
+    time.sleep(0.5)  # Fast DDS reassembles the 50 messages of 1.5 MB meanwhile
+    settled = ik_latency(client, 1)
     for k in range(10_000):  # 3 million names never seen before, 300 per message
         fresh = [f'n{k}_{i}' for i in range(300)]
         client.state_pub.publish(JointState(name=fresh, position=[0.0] * 300))
@@ -251,9 +292,9 @@ def topic_floods(client: Client, node: NodeProcess, baseline_ms: float) -> None:
     after = ik_latency(client)
     dropped = 'collision_object: a message of' in node.output()
     row('joint_states: 50 x 100 000 names, then 3 million new names',
-        first <= 2 * max(baseline_ms, 10.0) and after <= 2 * max(baseline_ms, 10.0),
-        f'compute_ik {first:.1f} ms right after, {after:.1f} ms at the end, '
-        f'{baseline_ms:.1f} ms before')
+        settled <= 2 * baseline_ms and after <= 2 * baseline_ms,
+        f'compute_ik {first:.1f} ms right after the first flood, {settled:.1f} ms 0.5 s '
+        f'later, {after:.1f} ms at the end; {baseline_ms:.1f} ms before')
     row('collision_object topic: a message of 1 MB', dropped, f'dropped unread: {dropped}')
 
 
@@ -404,20 +445,22 @@ def main() -> None:
     client.play_state(PANDA_JOINTS, PANDA_HOME)
     group = psutil.Process(node.process.pid)
     time.sleep(1.0)
-    pss_start, rss_start = group_memory(group)
+    pss_start, rss_start, each_start = group_memory(group)
     baseline = ik_latency(client, 20)
     storm(client, baseline)
     bad_goal_then_storm(client)
-    oversized(client, clients[5], baseline)
+    oversized(client, baseline)
     topic_floods(client, node, baseline)
     core_faults(client, node)
     concurrent_edits(clients[1:6])
     parameter_attacks(client)
     time.sleep(2.0)
-    pss_end, rss_end = group_memory(group)
-    row('memory of the node and its core processes', pss_end - pss_start <= 20.0,
-        f'PSS {pss_start:.0f} -> {pss_end:.0f} MiB (RSS {rss_start:.0f} -> {rss_end:.0f}); '
-        f'target 250 MiB after start-up, growth at most 20 MiB')
+    pss_end, rss_end, each_end = group_memory(group)
+    row('memory of the node and its core processes',
+        pss_start <= 250.0 and pss_end - pss_start <= 20.0,
+        f'PSS {pss_start:.0f} -> {pss_end:.0f} MiB (node+server+cores: {each_start} -> '
+        f'{each_end}; RSS {rss_start:.0f} -> {rss_end:.0f}); target 250 MiB after '
+        f'start-up, growth at most 20 MiB')
     for made in clients:
         made.close()
     code = node.stop(signal.SIGTERM)

@@ -17,3 +17,5 @@ python bench/screw_benchmark.py
 python bench/goal_latency.py
 python bench/stress.py
 python bench/joint_state_load.py
+python bench/startup.py
+python bench/faults.py
