@@ -35,7 +35,7 @@ import time
 
 from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig
-from dq_planner.core_process import CoreProcessError, Robot, serve, warm_up
+from dq_planner.core_child import Robot, serve, warm_up
 from dq_planner.errors import DqPlannerError
 from dq_planner.robot import RobotChain
 
@@ -51,6 +51,10 @@ EXIT_WAIT = 2.0
 MAX_ENDINGS = 64
 # The directory this dq_planner package was imported from.
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
+
+
+class CoreProcessError(DqPlannerError):
+    """A core process or the server failed (did not start, died, or did not answer)."""
 
 
 @dataclass(frozen=True)
@@ -360,6 +364,7 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    # Serve from the imported module, so that pickled answers name dq_planner.core_process.
+    # Serve from the imported module, so that its children's pickled answers name their
+    # modules (dq_planner.core_child), not __main__.
     from dq_planner import core_server
     core_server.main()

@@ -11,8 +11,9 @@ import types
 
 from dq_planner import (IkConfig, InvalidInputError, PlannerConfig, PlanStatus, solve_ik,
                         TimingConfig)
-from dq_planner.core_process import CoreProcess, CoreProcessError, InternalError
-from dq_planner.core_server import CoreServer
+from dq_planner.core_child import InternalError
+from dq_planner.core_process import CoreProcess
+from dq_planner.core_server import CoreProcessError, CoreServer
 from dq_planner.ros.pipeline import failure_of
 from dq_planner.timing import TimingError
 from dq_planner_interfaces.msg import PlannerErrorCode

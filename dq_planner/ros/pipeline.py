@@ -18,7 +18,7 @@ import traceback
 
 from dq_planner.cartesian import CartesianResult
 from dq_planner.config import TimingConfig
-from dq_planner.core_process import InternalError, Obstacles
+from dq_planner.core_child import InternalError, Obstacles
 from dq_planner.errors import (ConfigError, DqPlannerError, InvalidInputError, JointLimitError,
                                StartStateInCollisionError)
 from dq_planner.ik import IkResult

@@ -8,8 +8,7 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 from dq_planner.config import TimingConfig
-from dq_planner.core_process import CoreProcessError
-from dq_planner.core_server import CoreServer, RobotSpec
+from dq_planner.core_server import CoreProcessError, CoreServer, RobotSpec
 from dq_planner.errors import DqPlannerError, InvalidInputError
 from dq_planner.ros.parameters import Settings
 from dq_planner.ros.robot_runtime import RobotRuntime

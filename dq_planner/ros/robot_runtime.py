@@ -15,8 +15,8 @@ from __future__ import annotations
 import threading
 
 from dq_planner.collision import CollisionScene, RobotGeometry
-from dq_planner.core_process import CoreProcess, CoreProcessError
-from dq_planner.core_server import CoreServer
+from dq_planner.core_process import CoreProcess
+from dq_planner.core_server import CoreProcessError, CoreServer
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene
 import numpy as np

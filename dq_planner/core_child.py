@@ -1,0 +1,225 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The core process's own side: the calls it serves, its warm-up, and what it answers.
+
+A core process (forked by :mod:`dq_planner.core_server`) holds a :class:`Robot` and runs
+:func:`serve` on its socket: calls in (pickled), answers out, a cancel message looked for
+every CANCEL_CHECK_PERIOD, progress sent at most every PROGRESS_PERIOD. What it answers
+(:class:`TimedPlan`, :class:`TimedCartesianPath`, :class:`InternalError`) is defined here,
+so that the parent (:mod:`dq_planner.core_process`) and the server share one definition.
+This module imports no ROS.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from multiprocessing.connection import Connection
+import time
+import traceback
+
+from dq_planner.cartesian import CartesianResult, plan_cartesian_path
+from dq_planner.collision import CollisionScene, Contact, RobotGeometry
+from dq_planner.config import CollisionConfig, IkConfig, PlannerConfig, TimingConfig
+from dq_planner.errors import DqPlannerError
+from dq_planner.ik import IkResult, solve_ik
+from dq_planner.joint_space import rrt_connect
+from dq_planner.motion import Motion, plan_motion
+from dq_planner.planner import Avoidance, plan_to_pose, PlanResult, PlanStatus
+from dq_planner.robot import RobotChain
+from dq_planner.scene import PlanningScene
+from dq_planner.timing import time_parametrize, TimedTrajectory
+import numpy as np
+
+
+# How often a planning child looks for a cancel message [s].
+CANCEL_CHECK_PERIOD = 0.005
+# How often a planning child reports its progress at most [s].
+PROGRESS_PERIOD = 0.05
+
+
+class InternalError(DqPlannerError):
+    """An unexpected exception in the child (a bug); ``details`` is its traceback."""
+
+    def __init__(self, error: BaseException) -> None:
+        self.details = ''.join(traceback.format_exception(error))
+        super().__init__(f'internal error: {error!r}')
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """What a call keeps clear of: a planning scene and the collision settings."""
+
+    scene: PlanningScene
+    config: CollisionConfig
+
+
+@dataclass
+class TimedPlan:
+    """A plan, the motion it is (:mod:`dq_planner.motion`) and its time parametrization.
+
+    ``trajectory`` is None when planning failed.
+    """
+
+    result: PlanResult
+    trajectory: TimedTrajectory | None
+    motion: Motion = Motion.SCREW
+    goal_contact: Contact | None = None
+
+
+@dataclass
+class TimedCartesianPath:
+    """A Cartesian path and, when it has a path, its time parametrization."""
+
+    result: CartesianResult
+    trajectory: TimedTrajectory | None
+
+
+class _Inbox:
+    """The child's end of the socket: calls in, answers out, cancels looked for."""
+
+    def __init__(self, connection: Connection) -> None:
+        self.connection = connection
+        self.current = 0  # number of the call being served
+        self.cancelled = False
+        self.closing = False
+        self._next_check = 0.0
+        self._next_report = 0.0
+
+    def report(self, value: float) -> None:
+        """Send the progress of the call being served, at most every PROGRESS_PERIOD."""
+        now = time.monotonic()
+        if now >= self._next_report:
+            self._next_report = now + PROGRESS_PERIOD
+            self.connection.send(('progress', self.current, float(value)))
+
+    def should_stop(self) -> bool:
+        """Return whether the call being served was cancelled (polled by the loops)."""
+        now = time.monotonic()
+        if not self.cancelled and now >= self._next_check:
+            self._next_check = now + CANCEL_CHECK_PERIOD
+            while self.connection.poll(0):
+                message = self.connection.recv()
+                if message is None:
+                    self.closing = self.cancelled = True
+                elif message == ('cancel', self.current):
+                    self.cancelled = True
+        return self.cancelled
+
+
+class Robot:
+    """The child's robot: its chain, and its collision geometry in the latest scene."""
+
+    def __init__(self, chain: RobotChain, geometry: RobotGeometry | None) -> None:
+        self.chain, self.geometry = chain, geometry
+        self._scene: tuple[PlanningScene, CollisionScene] | None = None
+
+    def avoidance(self, avoid: Obstacles | None) -> Avoidance | None:
+        """Return the avoidance for a call (the scene's geometry built once per scene)."""
+        if avoid is None or self.geometry is None:
+            return None
+        if self._scene is None or self._scene[0] != avoid.scene:
+            self._scene = avoid.scene, self.geometry.scene(avoid.scene)
+        return Avoidance(self._scene[1], avoid.config)
+
+
+def serve(connection: Connection, robot: Robot) -> None:
+    """Say ready, then serve calls until the socket closes or None comes (a forked child)."""
+    try:
+        connection.send((0, True, None))
+    except OSError:  # the parent closed before this child was ready
+        return
+    inbox = _Inbox(connection)
+    while not inbox.closing:
+        try:
+            message = connection.recv()
+        except (EOFError, OSError):
+            return
+        if message is None:
+            return
+        if message[0] == 'cancel':
+            continue  # for a call already answered
+        inbox.current, function, args = message
+        inbox.cancelled = False
+        try:
+            answer = (True, _FUNCTIONS[function](robot, inbox, *args))
+        except DqPlannerError as error:
+            answer = (False, error)
+        except Exception as error:  # a bug: report it with its traceback, keep serving
+            answer = (False, InternalError(error))
+        try:
+            connection.send((inbox.current, *answer))
+        except OSError:
+            return
+
+
+def _or_after(stopped: Callable[[], bool], budget: float) -> Callable[[], bool]:
+    """Return a stop condition: ``stopped()``, or ``budget`` seconds [s] passed from now."""
+    deadline = time.monotonic() + budget
+    return lambda: stopped() or time.monotonic() > deadline
+
+
+def _ik(robot: Robot, inbox: _Inbox, target: np.ndarray, seed: np.ndarray,
+        config: IkConfig, avoid: Obstacles | None) -> IkResult:
+    return solve_ik(robot.chain, target, seed, config=config, avoidance=robot.avoidance(avoid))
+
+
+def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
+          goal: np.ndarray, config: PlannerConfig, budget: float, timing: TimingConfig,
+          accelerations: np.ndarray, avoid: Obstacles | None, ik: IkConfig) -> TimedPlan:
+    chain = robot.chain
+    planned = plan_motion(chain, q_start, goal, config, _or_after(inbox.should_stop, budget),
+                          robot.avoidance(avoid), ik, time.perf_counter() + budget, inbox.report)
+    result = planned.result
+    trajectory = None
+    if result.success and inbox.should_stop():  # cancelled while planning: do not time it
+        result = replace(result, success=False, status=PlanStatus.CANCELLED,
+                         message='cancelled before timing')
+    if result.success:
+        trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing,
+                                      (chain.lower, chain.upper))
+    return TimedPlan(result, trajectory, planned.motion, planned.goal_contact)
+
+
+def _cartesian(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
+               waypoints: list[np.ndarray], config: PlannerConfig, budget: float,
+               timing: TimingConfig, accelerations: np.ndarray,
+               avoid: Obstacles | None) -> TimedCartesianPath:
+    chain = robot.chain
+    result = plan_cartesian_path(chain, q_start, waypoints, config,
+                                 should_stop=_or_after(inbox.should_stop, budget),
+                                 avoidance=robot.avoidance(avoid))
+    trajectory = None
+    if len(result.plan.path) > 1:
+        trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,
+                                      timing, (chain.lower, chain.upper), stop_at_corners=True)
+    return TimedCartesianPath(result, trajectory)
+
+
+_FUNCTIONS = {'ik': _ik, 'plan': _plan, 'cartesian': _cartesian}
+
+
+def warm_up(robot: Robot, plans: bool) -> None:
+    """Run IK (and a plan and its timing) once, so that the first call meets its budget.
+
+    With collision geometry, in the empty scene and with its queries, and through the IK's
+    random restarts: the first call of each in a process costs milliseconds (seen as a
+    first compute_ik out of time).
+    """
+    chain = robot.chain
+    q = chain.center
+    goal = chain.forward_kinematics(q)
+    goal[:3, 3] += 0.01
+    avoidance = robot.avoidance(Obstacles(PlanningScene(), CollisionConfig()))
+    if avoidance is not None:
+        avoidance.scene.closest(q)
+        avoidance.scene.damper_rows(q, CollisionConfig(influence_distance=1.0))
+    solve_ik(chain, goal, q, timeout=0.05, avoidance=avoidance)
+    far = goal.copy()
+    far[:3, 3] += 100.0  # out of reach: runs the random restarts (their first costs ms)
+    solve_ik(chain, far, q, timeout=0.02, avoidance=avoidance)
+    if plans:
+        plan = plan_to_pose(chain, q, goal, avoidance=avoidance)
+        if avoidance is not None:  # OMPL's import and first plan cost a large part of a second
+            rrt_connect(chain, q, chain.clip(q + 0.1), avoidance, 1.0, None)
+        time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))
