@@ -27,8 +27,13 @@ SHAPE_DIMENSIONS = {
     'sphere': ('radius',),
     'cylinder': ('height', 'radius'),  # along the primitive's z axis, centred
 }
-# A quaternion this far from unit norm is refused rather than normalised [-].
+# A quaternion this far from unit norm is refused; a nearer one is normalised [-].
 QUATERNION_NORM_TOLERANCE = 1e-3
+# Largest primitive dimension (a box's side, a radius, a length) [m], and farthest
+# coordinate of a pose [m]: beyond any arm's reach, and within what the collision
+# geometry computes with (a 1e300 box broke every plan in the scene).
+MAX_DIMENSION = 100.0
+MAX_DISTANCE = 1000.0
 
 
 class Operation(enum.IntEnum):
@@ -48,10 +53,10 @@ class Pose:
     orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
     def matrix(self) -> np.ndarray:
-        """Return the 4x4 homogeneous matrix of the pose."""
+        """Return the 4x4 homogeneous matrix of the pose (the quaternion normalised)."""
         w, x, y, z = self.orientation
         out = np.eye(4)
-        out[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        out[:3, :3] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
         out[:3, 3] = self.position
         return out
 
@@ -200,10 +205,17 @@ def _apply_one(objects: dict[str, SceneObject], change: ObjectChange, where: str
 
 
 def check_pose(pose: Pose, where: str) -> None:
-    """Raise InvalidInputError unless the pose is finite with a unit quaternion."""
+    """Raise InvalidInputError unless the pose is finite and near, its quaternion unit.
+
+    Near: no coordinate beyond MAX_DISTANCE. Unit: within QUATERNION_NORM_TOLERANCE (the
+    pose's matrix normalises it).
+    """
     values = (*pose.position, *pose.orientation)
     if not all(math.isfinite(v) for v in values):
         raise InvalidInputError(where, 'has a component that is not a finite number')
+    if max(abs(v) for v in pose.position) > MAX_DISTANCE:
+        raise InvalidInputError(f'{where}.position', f'is more than {MAX_DISTANCE:g} m from '
+                                f'the origin')
     norm = math.sqrt(sum(v * v for v in pose.orientation))
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
         raise InvalidInputError(f'{where}.orientation', f'the quaternion has norm {norm:.6g}, '
@@ -221,7 +233,7 @@ def check_primitive(primitive: Primitive, where: str) -> None:
                                 f'{len(names)} ({", ".join(names)}), got '
                                 f'{len(primitive.dimensions)}')
     for name, value in zip(names, primitive.dimensions):
-        if not (math.isfinite(value) and value > 0.0):
+        if not (math.isfinite(value) and 0.0 < value <= MAX_DIMENSION):
             raise InvalidInputError(f'{where}.dimensions', f'{name} = {value!r} is not a '
-                                    f'positive finite number [m]')
+                                    f'number in (0, {MAX_DIMENSION:g}] [m]')
     check_pose(primitive.pose, f'{where}.pose')

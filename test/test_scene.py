@@ -7,6 +7,7 @@ from dq_planner.scene import (ObjectChange, Operation, PlanningScene, Pose, Prim
                               SceneLimits, SceneObject)
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 
 CUBE = Primitive('box', (0.1, 0.1, 0.1))
@@ -56,7 +57,10 @@ def test_move_changes_the_pose_only_and_needs_a_world_object():
 @pytest.mark.parametrize('primitive, reason', [
     (Primitive('cone', (0.1, 0.1)), "'cone' is not supported"),
     (Primitive('box', (0.1, 0.1)), 'a box takes 3'),
-    (Primitive('cylinder', (0.1, 0.0)), 'radius = 0.0 is not a positive'),
+    (Primitive('cylinder', (0.1, 0.0)), r'radius = 0.0 is not a number in \(0, 100\]'),
+    # 1e300 was accepted, and every later plan failed on NaN in the collision queries
+    (Primitive('box', (1e300, 0.1, 0.1)), r'x = 1e\+300 is not a number in \(0, 100\]'),
+    (Primitive('box', (0.1, 0.1, 0.1), Pose((1e300, 0.0, 0.0))), 'more than 1000 m'),
     (Primitive('sphere', (float('inf'),)), 'radius = inf'),
     (Primitive('box', (0.1, 0.1, 0.1), Pose((0.0, float('nan'), 0.0))), 'finite'),
     (Primitive('box', (0.1, 0.1, 0.1), Pose(orientation=(0.5, 0.0, 0.0, 0.0))), 'norm 0.5'),
@@ -68,6 +72,20 @@ def test_a_bad_primitive_is_refused_naming_it_and_nothing_applies(primitive, rea
                     field_name='collision_objects')
     assert error.value.field.startswith('collision_objects[1].primitives[1]')
     assert scene.ids == ('kept',)
+
+
+def test_a_quaternion_near_unit_is_placed_as_a_rotation():
+    # norm 1.0009: accepted, and placed with determinant 1.0054 before it was normalised
+    xyzw = np.array([0.1, -0.2, 0.3, 0.9])
+    xyzw *= 1.0009 / np.linalg.norm(xyzw)
+    pose = Pose((0.1, 0.2, 0.3), (xyzw[3], *xyzw[:3]))
+    near = SceneObject('near', pose, (CUBE,))
+    scene = PlanningScene().apply([ObjectChange(Operation.ADD, near)])
+    rotation = scene.get('near').pose.matrix()[:3, :3]
+    assert abs(np.linalg.det(rotation) - 1.0) < 1e-12
+    assert np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-12)
+    expected = Rotation.from_quat(xyzw).as_matrix()  # scipy normalises (x, y, z, w)
+    assert np.allclose(rotation, expected, atol=1e-12)
 
 
 def test_the_caps_count_the_scene_after_the_change():
