@@ -29,6 +29,7 @@ from dq_planner.planner import Avoidance, plan_to_pose, PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene
 from dq_planner.timing import time_parametrize, TimedTrajectory
+from dq_planner.trajectory_contract import check_trajectory, Limits, UnsafeTrajectoryError
 import numpy as np
 
 
@@ -166,18 +167,39 @@ def _ik(robot: Robot, inbox: _Inbox, target: np.ndarray, seed: np.ndarray,
 
 def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
           goal: np.ndarray, config: PlannerConfig, budget: float, timing: TimingConfig,
-          accelerations: np.ndarray, avoid: Obstacles | None, ik: IkConfig) -> TimedPlan:
+          accelerations: np.ndarray, avoid: Obstacles | None, ik: IkConfig,
+          limits: Limits | None) -> TimedPlan:
     chain = robot.chain
+    avoidance = robot.avoidance(avoid)
+    timed: dict[int, TimedTrajectory] = {}
+
+    def time_path(path: np.ndarray) -> TimedTrajectory:
+        if id(path) not in timed:
+            timed[id(path)] = time_parametrize(path, chain.velocity_limits, accelerations,
+                                               timing, (chain.lower, chain.upper))
+        return timed[id(path)]
+
+    def breaks_contract(result: PlanResult) -> str | None:
+        """Why the screw's timed trajectory breaks the contract (None: it does not)."""
+        trajectory = time_path(result.path)
+        try:
+            check_trajectory(chain.joint_names, trajectory.times, trajectory.positions,
+                             trajectory.velocities, np.zeros((len(trajectory.times), 0)),
+                             limits, None if avoidance is None else avoidance.scene)
+        except UnsafeTrajectoryError as error:
+            return str(error)
+        return None
+
     planned = plan_motion(chain, q_start, goal, config, _or_after(inbox.should_stop, budget),
-                          robot.avoidance(avoid), ik, time.perf_counter() + budget, inbox.report)
+                          avoidance, ik, time.perf_counter() + budget, inbox.report,
+                          None if limits is None else breaks_contract)
     result = planned.result
     trajectory = None
     if result.success and inbox.should_stop():  # cancelled while planning: do not time it
         result = replace(result, success=False, status=PlanStatus.CANCELLED,
                          message='cancelled before timing')
     if result.success:
-        trajectory = time_parametrize(result.path, chain.velocity_limits, accelerations, timing,
-                                      (chain.lower, chain.upper))
+        trajectory = time_path(result.path)
     return TimedPlan(result, trajectory, planned.motion, planned.goal_contact)
 
 

@@ -30,6 +30,7 @@ from dq_planner.config import IkConfig, PlannerConfig, TimingConfig
 from dq_planner.core_child import Obstacles, TimedCartesianPath, TimedPlan
 from dq_planner.core_server import Child, CoreProcessError, CoreServer
 from dq_planner.ik import IkResult
+from dq_planner.trajectory_contract import Limits
 import numpy as np
 
 
@@ -72,7 +73,8 @@ class CoreProcess:
                      budget: float, timing: TimingConfig, accelerations: np.ndarray,
                      should_stop: Callable[[], bool] | None = None,
                      avoid: Obstacles | None = None, ik: IkConfig | None = None,
-                     on_progress: Callable[[float], None] | None = None) -> TimedPlan:
+                     on_progress: Callable[[float], None] | None = None,
+                     limits: Limits | None = None) -> TimedPlan:
         """Plan to ``goal`` within ``budget`` [s]; time the path when planning succeeds.
 
         The plan is :func:`dq_planner.motion.plan_motion`'s. ``should_stop`` is polled by
@@ -80,9 +82,12 @@ class CoreProcess:
         as when the budget runs out. ``avoid``: keep clear
         of this scene. ``ik``: the IK settings of the joint-space fallback.
         ``on_progress`` is called by the calling thread with the screw loop's progress, at
-        most every PROGRESS_PERIOD.
+        most every PROGRESS_PERIOD. ``limits``: a screw whose timed trajectory breaks the
+        trajectory contract against them (and ``avoid``'s scene) is not taken: the
+        joint-space fallback is tried instead.
         """
-        args = (q_start, goal, config, budget, timing, accelerations, avoid, ik or IkConfig())
+        args = (q_start, goal, config, budget, timing, accelerations, avoid, ik or IkConfig(),
+                limits)
         return self._call('plan', args, budget, should_stop, on_progress)
 
     def plan_cartesian_path(self, q_start: np.ndarray, waypoints: list[np.ndarray],

@@ -72,7 +72,8 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
                 should_stop: Callable[[], bool] | None = None,
                 avoidance: Avoidance | None = None, ik: IkConfig | None = None,
                 deadline: float | None = None,
-                on_progress: Callable[[float], None] | None = None) -> MotionPlan:
+                on_progress: Callable[[float], None] | None = None,
+                refuse_screw: Callable[[PlanResult], str | None] | None = None) -> MotionPlan:
     """Plan from ``q_start`` to the tip pose ``goal`` (base frame): the screw, else joints.
 
     Args:
@@ -85,6 +86,9 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         ik: the IK settings of the fallback (its timeout is FALLBACK_IK_TIMEOUT).
         deadline: ``time.perf_counter()`` by which the joint-space planner must end.
         on_progress: the screw loop's progress (:func:`~dq_planner.planner.plan_to_pose`).
+        refuse_screw: given a completed screw, the reason not to take it (for example its
+            timed trajectory breaks the trajectory contract), or None to take it; a
+            refused screw falls back as one that failed.
     """
     config = config or PlannerConfig()
     target = as_goal(goal)
@@ -109,6 +113,9 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         screw.success, screw.status = False, PlanStatus.STALLED
         screw.message = ('the screw path collides between two of its points (the dampers '
                          f'act at the points only); {screw.message}')
+    if screw.success and refuse_screw is not None and (reason := refuse_screw(screw)):
+        screw.success, screw.status = False, PlanStatus.STALLED
+        screw.message = f'the timed screw was refused: {reason}; {screw.message}'
     if screw.success:
         return MotionPlan(screw, Motion.SCREW_DETOUR if screw.detours else Motion.SCREW)
     if config.fallback == 'none' or screw.status is PlanStatus.CANCELLED:

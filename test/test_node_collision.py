@@ -9,17 +9,19 @@ yourdfpy's FK, along the trajectory as joint_trajectory_controller replays it.
 import math
 import time
 
+import coal
 from conftest import URDF_DIR
 from controller_replay import replay
 from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.msg import CollisionObject, Motion, PlannerErrorCode
 from dq_planner_interfaces.srv import (ApplyPlanningScene, GetPlanningScene, PlanCartesianPath,
                                        PlanToPose)
-from geometry_msgs.msg import Pose
+from geometry_msgs.msg import Pose, PoseStamped
 import numpy as np
 import pytest
 from ros_harness import stamped
 from scene_geometry import ArmGeometry, box
+from scipy.spatial.transform import Rotation
 from shape_msgs.msg import SolidPrimitive
 from test_node import (assert_controller_contract, ik_request, PANDA_HOME, PANDA_JOINTS,
                        tcp_pose)
@@ -261,3 +263,35 @@ def test_an_attached_object_moves_with_the_hand_and_is_kept_clear(panda, arm):
     response = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, ''),
                                                              timeout=1.0))
     assert not response.success and "'bar'" in response.message, response.message
+
+
+def test_a_screw_the_contract_refuses_falls_back_to_joint_space(panda, arm):
+    # Issue 21's reproduction: with collision.influence_distance 0.006 the screw detour
+    # passes the straight-segment check but its timed cubic cuts the box by 0.15 mm; the
+    # contract refused it (UNSAFE_TRAJECTORY) and the fallback was never tried. Bug tried:
+    # the core's contract check of the timed screw removed (the answer is UNSAFE again).
+    ready = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    xyzw = np.array([-0.365479, 0.079586, -0.239075, 0.896066])
+    centre = np.array([0.283588, 0.234531, 0.640909])
+    plate = box_object('plate', (0.15, 0.25, 0.02), centre)
+    o = plate.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in xyzw / np.linalg.norm(xyzw))
+    goal = PoseStamped()
+    goal.header.frame_id = 'panda_link0'
+    goal.pose.position.x, goal.pose.position.y, goal.pose.position.z = 0.460408, 0.310865, 0.842214
+    q = goal.pose.orientation
+    q.x, q.y, q.z, q.w = 0.919826, -0.140399, 0.361758, -0.05778
+    assert apply(panda, plate).success
+    panda.play_state(PANDA_JOINTS, ready)
+    assert all(r.successful for r in panda.set_parameters(collision__influence_distance=0.006))
+    try:
+        answer = panda.call('plan_to_pose', PlanToPose.Request(goal=goal, timeout=2.0))
+    finally:
+        panda.set_parameters(collision__influence_distance=0.05)
+        panda.play_state(PANDA_JOINTS, PANDA_HOME)
+    assert answer.success, answer.message
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_quat(xyzw).as_matrix()
+    pose[:3, 3] = centre
+    obstacle = [(coal.Box(0.15, 0.25, 0.02), pose)]
+    assert replayed_clearance(arm, answer.trajectory, obstacle) > 0.0

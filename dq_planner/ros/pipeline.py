@@ -101,7 +101,7 @@ class RequestPipeline:
             planned = core.plan_to_pose(q0, target, settings.planner, budget, timing,
                                         runtime.accelerations, superseded,
                                         Obstacles(scene, settings.collision), settings.ik,
-                                        on_progress)
+                                        on_progress, _limits(chain, runtime, settings, timing))
         result = planned.result
         if superseded():  # at every stage: the core stops before timing, here before the check
             raise RequestError(PlannerErrorCode.PREEMPTED,
@@ -316,14 +316,19 @@ class RequestPipeline:
             raise RequestError(PlannerErrorCode.PLANNING_FAILED,
                                f'the plan has {len(trajectory.times)} points, more than '
                                f'node.max_trajectory_points = {cap}')
-        limits = Limits(chain.lower, chain.upper, chain.velocity_limits * timing.velocity_scaling,
-                        runtime.accelerations * timing.acceleration_scaling,
-                        settings.node.max_joint_jump)
         plan = CheckedPlan(result, conv.trajectory_message(chain.joint_names, trajectory),
                            conv.path_message(result.poses, chain.base_link, self._stamp()),
-                           limits, scene)
+                           _limits(chain, runtime, settings, timing), scene)
         self.check(runtime, plan)
         return plan
+
+
+def _limits(chain: RobotChain, runtime: RobotRuntime, settings: Settings,
+            timing: TimingConfig) -> Limits:
+    """Return what a trajectory of this request must stay within (the contract's limits)."""
+    return Limits(chain.lower, chain.upper, chain.velocity_limits * timing.velocity_scaling,
+                  runtime.accelerations * timing.acceleration_scaling,
+                  settings.node.max_joint_jump)
 
 
 def _link_pose(chain: RobotChain, link: str, positions: dict[str, float], field: str,
