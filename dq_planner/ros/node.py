@@ -26,14 +26,17 @@ response, passes :func:`dq_planner.trajectory_contract.check_trajectory`.
 from __future__ import annotations
 
 from collections.abc import Callable
+import ctypes
 import faulthandler
 import functools
+import os
 from pathlib import Path
 import signal
 import sys
 import threading
 import time
 
+from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 from dq_planner.core_server import CoreServer
 from dq_planner.errors import ConfigError
 from dq_planner.ros import conversions as conv
@@ -70,6 +73,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 
 NODE_NAME = 'dq_planner'
+PACKAGE = 'dq_planner'
 # Depth of the goal and publisher queues: a flood drops the oldest, never grows memory.
 QUEUE_DEPTH = 10
 # The middleware's request queue is deeper than the node's (REQUEST_QUEUE), so that the
@@ -88,6 +92,9 @@ FLUSH_TIME = 0.2
 # PoseStamped with a 256-character frame_id is about 350 bytes, a CollisionObject at the
 # IDL's caps about 12 KiB. Larger ones are dropped before they are converted (logged).
 MAX_GOAL_BYTES = 4096
+# glibc's mallopt parameters (malloc.h).
+M_MMAP_THRESHOLD = -3
+M_ARENA_MAX = -8
 MAX_COLLISION_OBJECT_BYTES = 64 * 1024
 
 
@@ -423,6 +430,8 @@ def main(args: list[str] | None = None) -> int:
         signal.signal(sig, lambda signum, frame: stop.set())
     # SIGUSR1 prints every thread's stack to stderr (for a node that seems stuck).
     faulthandler.register(signal.SIGUSR1, all_threads=True)
+    _use_bounded_middleware_memory()
+    _return_large_buffers()
     # The core server imports the core while rclpy starts and the robot is parsed.
     server = CoreServer()
     try:
@@ -456,6 +465,39 @@ def main(args: list[str] | None = None) -> int:
         server.close()
         rclpy.try_shutdown()
     return code
+
+
+def _use_bounded_middleware_memory() -> None:
+    """Use the package's Fast DDS profile (sample buffers freed once taken), unless one is set.
+
+    See config/fastdds_node.xml: with rmw_fastrtps's default, floods of large messages
+    on joint_states grew the node by about 55 MiB per 50 messages of 1.5 MB.
+    """
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' in os.environ:
+        return  # the user's own profile
+    try:
+        profile = Path(get_package_share_directory(PACKAGE)) / 'config' / 'fastdds_node.xml'
+    except PackageNotFoundError:
+        return
+    if profile.is_file():
+        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
+        os.environ.setdefault('RMW_FASTRTPS_USE_QOS_FROM_XML', '1')
+
+
+def _return_large_buffers() -> None:
+    """Have glibc give large freed buffers back and use few malloc arenas.
+
+    A request carrying a 1 MB string or 100 000 joint names is freed once refused, but
+    glibc's adaptive mmap threshold then serves the next large buffers from its heaps,
+    one arena per executor thread, and keeps them: the node grew by 34 MiB over the fault
+    benchmark, 20 MiB with a fixed threshold and two arenas.
+    """
+    try:
+        libc = ctypes.CDLL('libc.so.6')
+        libc.mallopt(M_MMAP_THRESHOLD, 128 * 1024)
+        libc.mallopt(M_ARENA_MAX, 2)
+    except (OSError, AttributeError):  # not glibc
+        pass
 
 
 def missing_params_files(argv: list[str]) -> str | None:
