@@ -76,17 +76,22 @@ def ik_latency(client: Client, count: int = 10) -> float:
 
 
 def group_memory(process: psutil.Process) -> tuple[float, float, str]:
-    """(summed PSS, summed RSS) [MiB] of a process and its children, and each one's PSS."""
-    pss = rss = 0.0
+    """(summed PSS, summed USS) [MiB] of a process and its children, and each one's USS.
+
+    PSS (shared pages divided among the processes mapping them) is the footprint; it moves
+    with whatever else maps the same libraries. USS (pages of one process alone) is what
+    grows.
+    """
+    pss = uss = 0.0
     each = []
     for p in [process] + process.children(recursive=True):
         try:
             info = p.memory_full_info()
         except psutil.NoSuchProcess:
             continue
-        pss, rss = pss + info.pss / 2**20, rss + info.rss / 2**20
-        each.append(f'{info.pss / 2**20:.0f}')
-    return pss, rss, '+'.join(each)
+        pss, uss = pss + info.pss / 2**20, uss + info.uss / 2**20
+        each.append(f'{info.uss / 2**20:.0f}')
+    return pss, uss, '+'.join(each)
 
 
 def row(probe: str, held: bool, figures: str) -> None:
@@ -403,6 +408,14 @@ def parameter_attacks(client: Client) -> None:
 def shutdown_in_flight(workdir: Path) -> None:
     """SIGTERM to a second node while a move_to_pose goal plans."""
     process = NodeProcess(workdir, PARAMS, namespace='/term')
+    try:
+        _shutdown_probe(process)
+    finally:  # a probe that fails leaves no node behind
+        if process.alive():
+            process.process.kill()
+
+
+def _shutdown_probe(process: NodeProcess) -> None:
     client = Client('/term')
     client.wait_ready(120.0)
     client.play_state(PANDA_JOINTS, PANDA_HOME)
@@ -432,21 +445,21 @@ def shutdown_in_flight(workdir: Path) -> None:
     client.close()
 
 
-def main() -> None:
-    """Run every probe and write bench/results/faults.md."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
-    rclpy.init()
-    workdir = Path(tempfile.mkdtemp(prefix='faults-'))
-    node = NodeProcess(workdir, PARAMS)
+def probe_node(node: NodeProcess) -> float:
+    """Run the probes against ``node`` and stop it; return the compute_ik baseline [ms]."""
     clients = [Client() for _ in range(6)]
     client = clients[0]
     client.wait_ready(120.0)
     client.play_state(PANDA_JOINTS, PANDA_HOME)
     group = psutil.Process(node.process.pid)
-    time.sleep(1.0)
-    pss_start, rss_start, each_start = group_memory(group)
     baseline = ik_latency(client, 20)
+    # Memory from here, once each core has served once (a fork's first work copies the
+    # server's pages it writes: a one-time cost, not growth).
+    client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal_at(0.1, -0.1),
+                                                                'panda_link0')))
+    client.goal_pub.publish(stamped(goal_at(-0.05, -0.1), 'panda_link0'))
+    wait_quiet(client)
+    pss_start, uss_start, each_start = group_memory(group)
     storm(client, baseline)
     bad_goal_then_storm(client)
     oversized(client, baseline)
@@ -455,16 +468,31 @@ def main() -> None:
     concurrent_edits(clients[1:6])
     parameter_attacks(client)
     time.sleep(2.0)
-    pss_end, rss_end, each_end = group_memory(group)
+    pss_end, uss_end, each_end = group_memory(group)
     row('memory of the node and its core processes',
-        pss_start <= 250.0 and pss_end - pss_start <= 20.0,
-        f'PSS {pss_start:.0f} -> {pss_end:.0f} MiB (node+server+cores: {each_start} -> '
-        f'{each_end}; RSS {rss_start:.0f} -> {rss_end:.0f}); target 250 MiB after '
-        f'start-up, growth at most 20 MiB')
+        pss_start <= 250.0 and uss_end - uss_start <= 20.0,
+        f'PSS {pss_start:.0f} -> {pss_end:.0f} MiB; USS {uss_start:.0f} -> {uss_end:.0f} MiB '
+        f'(node+server+cores: {each_start} -> {each_end}); targets: 250 MiB PSS after '
+        f'start-up and a first request of each kind, USS growth at most 20 MiB')
     for made in clients:
         made.close()
     code = node.stop(signal.SIGTERM)
     row('the node at the end', code == 0, f'exit code {code}')
+    return baseline
+
+
+def main() -> None:
+    """Run every probe and write bench/results/faults.md."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    rclpy.init()
+    workdir = Path(tempfile.mkdtemp(prefix='faults-'))
+    node = NodeProcess(workdir, PARAMS)
+    try:
+        baseline = probe_node(node)
+    finally:  # a probe that fails leaves no node behind
+        if node.alive():
+            node.process.kill()
     shutdown_in_flight(workdir)
     held = sum(r[1] == 'held' for r in ROWS)
     write_table('faults', 'Fault probes through the node (shipped config/panda.yaml)',
