@@ -50,10 +50,6 @@ class GoalWorker:
             self._serial += 1
         self._wake.set()
 
-    def alive(self) -> bool:
-        """Return whether the worker thread runs."""
-        return self._thread.is_alive()
-
     def join(self, timeout: float) -> None:
         """Wait for the thread to end once ``stopping`` is set (a plan in progress stops)."""
         self._wake.set()

@@ -52,11 +52,6 @@ def check_count(items: Sized, most: int, field: str, what: str, cap: str = '') -
         raise InvalidInputError(field, f'{len(items)} {what}, more than {limit}')
 
 
-def check_joint_state_names(names: Sized, field: str) -> None:
-    """Refuse a JointState that names more than MAX_JOINT_NAMES joints."""
-    check_count(names, MAX_JOINT_NAMES, field, 'joint names')
-
-
 def bounded_message(data: bytes, kind: type, most: int, topic: str, logger):
     """Return the message of serialized ``data``, or None (logged) when over ``most`` bytes."""
     if len(data) > most:
