@@ -281,6 +281,38 @@ def test_the_constrained_step_is_the_qp_optimum(panda):
         assert np.all(rows @ step <= bounds + 1e-9)
 
 
+def test_the_posture_pull_keeps_the_dampers_and_the_task(panda):
+    # With the posture pull active (the loop's default), the step is the QP optimum plus
+    # the largest part of the null-space posture step that keeps every damper row and the
+    # box. Bug tried: the damper rows left out of _within (the posture step then broke a
+    # row in 27 of these 50 problems; the quadprog test above runs without posture).
+    rng = np.random.default_rng(11)
+    pulled = 0
+    for _ in range(50):
+        q = panda.random_configuration(rng)
+        _, _, jacobian = panda.pose_and_jacobian(q)
+        twist = rng.normal(size=6) * 0.02
+        rows = rng.normal(size=(3, 7))
+        bounds = np.abs(rng.normal(size=3)) * 1e-3
+        lower, upper = np.full(7, -0.1), np.full(7, 0.1)
+        posture = rng.normal(size=7) * 0.05
+        plain = constrained_step(jacobian, twist, lower, upper, 1e-4, rows, bounds)
+        step = constrained_step(jacobian, twist, lower, upper, 1e-4, rows, bounds, posture)
+        assert np.all(rows @ step <= bounds + 1e-9)
+        assert np.all(step >= lower - 1e-12) and np.all(step <= upper + 1e-12)
+        added = step - plain
+        assert np.allclose(jacobian @ added, 0.0, atol=1e-9)  # the tip's motion is kept
+        # the part added is the null-space posture step, scaled by some alpha in [0, 1]
+        projected = posture - np.linalg.pinv(jacobian) @ (jacobian @ posture)
+        alpha = float(added @ projected / (projected @ projected))
+        assert -1e-9 <= alpha <= 1.0 + 1e-9
+        assert np.allclose(added, alpha * projected, atol=1e-9)
+        pulled += alpha > 1e-6
+    # Mostly a row is active at the optimum and blocks the pull; in 6 of these 50 it moves
+    # the step (the others check that a blocked pull adds nothing).
+    assert pulled >= 5
+
+
 def box_scene(centre, size=(0.1, 0.05, 0.1)):
     return PlanningScene((SceneObject('shelf', Pose(tuple(centre)),
                                       (Primitive('box', tuple(size)),)),))
