@@ -130,9 +130,10 @@ def body_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
     """Return (bodies, dof): how far [m] any point of each body moves per unit of each joint.
 
     A revolute joint moves a point at most its distance from the joint's origin per radian;
-    that distance is bounded by the lengths of the links between them plus the body's
-    bounding sphere (and padding), whatever the configuration. A prismatic joint moves every
-    point beyond it by its own motion. Bodies fixed in the world have zero rates.
+    that distance is bounded by the lengths of the links between them, the farthest travel
+    of every prismatic joint between them, and the body's bounding sphere (and padding),
+    whatever the configuration. A prismatic joint moves every point beyond it by its own
+    motion. Bodies fixed in the world have zero rates.
     """
     placements = model.jointPlacements
     rates = np.zeros((len(geometry.geometryObjects), chain.dof))
@@ -140,8 +141,11 @@ def body_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
         centre, radius = _bounding_sphere(obj.geometry)
         reach = float(np.linalg.norm(obj.placement.act(centre))) + radius + padding
         for joint in range(obj.parentJoint, 0, -1):
-            rates[body, joint - 1] = 1.0 if chain.joints[joint - 1].kind == 'prismatic' else reach
+            kind = chain.joints[joint - 1]
+            rates[body, joint - 1] = 1.0 if kind.kind == 'prismatic' else reach
             reach += float(np.linalg.norm(placements[joint].translation))
+            if kind.kind == 'prismatic':  # it carries the body up to its travel farther
+                reach += max(abs(kind.lower), abs(kind.upper))
     return rates
 
 

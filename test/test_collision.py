@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 import quadprog
 from scene_geometry import ArmGeometry, box
+import yourdfpy
 
 
 PANDA_JOINTS = tuple(f'panda_joint{i}' for i in range(1, 8))
@@ -437,3 +438,66 @@ def test_an_attached_part_raises_the_motion_rates_by_its_reach(geometries):
     assert np.all(held >= free)
     # the bar's far end is 0.6 m beyond the hand, which is 0.107 m past joint 7's origin
     assert held[-1] >= free[-1] + 0.4
+
+
+RAIL_URDF = """<robot name="rail">
+  <link name="base"/>
+  <link name="turret"/>
+  <link name="carriage">
+    <collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision>
+  </link>
+  <link name="arm">
+    <collision><origin xyz="0.2 0 0"/><geometry><box size="0.2 0.05 0.05"/></geometry>
+    </collision>
+  </link>
+  <joint name="swing" type="revolute"><parent link="base"/><child link="turret"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+  <joint name="rail" type="prismatic"><parent link="turret"/><child link="carriage"/>
+    <origin xyz="0.1 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="0" upper="1.0" velocity="1" effort="1"/></joint>
+  <joint name="wrist" type="revolute"><parent link="carriage"/><child link="arm"/>
+    <origin xyz="0.05 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+</robot>"""
+
+
+def test_motion_rates_bound_every_point_on_a_chain_with_a_prismatic_joint(tmp_path):
+    # The rates bound how far any point of any body moves per unit of each joint (the
+    # contract's 1 cm sampling and conservative advancement rely on it). They ignored
+    # the travel of a prismatic joint between a revolute joint and the body: on this rail,
+    # 'swing' moves the arm's far corner 1.45 m per radian with the carriage out, and the
+    # rate said 0.46 (now 1.46). Judged by yourdfpy's FK of the URDF's own boxes, by
+    # finite differences. Bug tried: the travel left out fails the test (0.46 < 1.45).
+    path = tmp_path / 'rail.urdf'
+    path.write_text(RAIL_URDF)
+    chain = load_chain(path, 'base', 'arm')
+    rates = RobotGeometry(chain, CollisionConfig(self_collision=False)).scene(
+        PlanningScene()).motion_rates
+    robot = yourdfpy.URDF.load(str(path), load_meshes=False, build_collision_scene_graph=False)
+    corners = {'carriage': _box_corners((0.1, 0.1, 0.1), (0.0, 0.0, 0.0)),
+               'arm': _box_corners((0.2, 0.05, 0.05), (0.2, 0.0, 0.0))}
+
+    def points(q):
+        robot.update_cfg(dict(zip(chain.joint_names, q)))
+        return np.vstack([(robot.get_transform(link, 'base') @ c.T).T[:, :3]
+                          for link, c in corners.items()])
+
+    rng = np.random.default_rng(5)
+    worst = np.zeros(chain.dof)
+    for _ in range(200):
+        q = chain.random_configuration(rng)
+        q[1] = rng.choice([chain.lower[1], chain.upper[1], q[1]])
+        for j in range(chain.dof):
+            step = np.zeros(chain.dof)
+            step[j] = 1e-6
+            moved = np.linalg.norm(points(q + step) - points(q), axis=1).max() / 1e-6
+            worst[j] = max(worst[j], moved)
+    assert worst[0] > 1.3  # the carriage out: the far corner is 1.45 m from the axis
+    assert np.all(worst <= rates + 1e-6), (worst, rates)
+
+
+def _box_corners(size, centre):
+    """The 8 corners of a box (homogeneous rows) in its link's frame."""
+    half = np.array(size) / 2
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    return np.hstack([np.array(centre) + signs * half, np.ones((8, 1))])
