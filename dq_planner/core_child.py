@@ -74,6 +74,7 @@ class TimedCartesianPath:
 
     result: CartesianResult
     trajectory: TimedTrajectory | None
+    refused: str = ''  # why the path was not timed ('' when it was, or has one point)
 
 
 class _Inbox:
@@ -168,7 +169,7 @@ def _ik(robot: Robot, inbox: _Inbox, target: np.ndarray, seed: np.ndarray,
 def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
           goal: np.ndarray, config: PlannerConfig, budget: float, timing: TimingConfig,
           accelerations: np.ndarray, avoid: Obstacles | None, ik: IkConfig,
-          limits: Limits | None) -> TimedPlan:
+          limits: Limits | None, max_points: int | None) -> TimedPlan:
     chain = robot.chain
     avoidance = robot.avoidance(avoid)
     timed: dict[int, TimedTrajectory] = {}
@@ -181,6 +182,8 @@ def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
 
     def breaks_contract(result: PlanResult) -> str | None:
         """Why the screw's timed trajectory breaks the contract (None: it does not)."""
+        if (reason := _too_many(result.path, max_points)):
+            return reason  # refused before the timing that would cost seconds
         trajectory = time_path(result.path)
         try:
             check_trajectory(chain.joint_names, trajectory.times, trajectory.positions,
@@ -194,6 +197,8 @@ def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
                           avoidance, ik, time.perf_counter() + budget, inbox.report,
                           None if limits is None else breaks_contract)
     result = planned.result
+    if result.success and (reason := _too_many(result.path, max_points)):
+        result = replace(result, success=False, message=reason)
     trajectory = None
     if result.success and inbox.should_stop():  # cancelled while planning: do not time it
         result = replace(result, success=False, status=PlanStatus.CANCELLED,
@@ -206,16 +211,26 @@ def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
 def _cartesian(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
                waypoints: list[np.ndarray], config: PlannerConfig, budget: float,
                timing: TimingConfig, accelerations: np.ndarray,
-               avoid: Obstacles | None) -> TimedCartesianPath:
+               avoid: Obstacles | None, max_points: int | None) -> TimedCartesianPath:
     chain = robot.chain
     result = plan_cartesian_path(chain, q_start, waypoints, config,
                                  should_stop=_or_after(inbox.should_stop, budget),
                                  avoidance=robot.avoidance(avoid))
+    if (reason := _too_many(result.plan.path, max_points)):
+        return TimedCartesianPath(result, None, reason)
     trajectory = None
     if len(result.plan.path) > 1:
         trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,
                                       timing, (chain.lower, chain.upper), stop_at_corners=True)
     return TimedCartesianPath(result, trajectory)
+
+
+def _too_many(path: np.ndarray, most: int | None) -> str | None:
+    """Why a path has too many points to be timed (None: it has not)."""
+    if most is not None and len(path) > most:
+        return (f'the plan has {len(path)} points, more than node.max_trajectory_points = '
+                f'{most}')
+    return None
 
 
 _FUNCTIONS = {'ik': _ik, 'plan': _plan, 'cartesian': _cartesian}

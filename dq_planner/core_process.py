@@ -74,7 +74,7 @@ class CoreProcess:
                      should_stop: Callable[[], bool] | None = None,
                      avoid: Obstacles | None = None, ik: IkConfig | None = None,
                      on_progress: Callable[[float], None] | None = None,
-                     limits: Limits | None = None) -> TimedPlan:
+                     limits: Limits | None = None, max_points: int | None = None) -> TimedPlan:
         """Plan to ``goal`` within ``budget`` [s]; time the path when planning succeeds.
 
         The plan is :func:`dq_planner.motion.plan_motion`'s. ``should_stop`` is polled by
@@ -84,21 +84,24 @@ class CoreProcess:
         ``on_progress`` is called by the calling thread with the screw loop's progress, at
         most every PROGRESS_PERIOD. ``limits``: a screw whose timed trajectory breaks the
         trajectory contract against them (and ``avoid``'s scene) is not taken: the
-        joint-space fallback is tried instead.
+        joint-space fallback is tried instead, as for a screw of more than ``max_points``
+        points (a plan of more is refused before it is timed).
         """
         args = (q_start, goal, config, budget, timing, accelerations, avoid, ik or IkConfig(),
-                limits)
+                limits, max_points)
         return self._call('plan', args, budget, should_stop, on_progress)
 
     def plan_cartesian_path(self, q_start: np.ndarray, waypoints: list[np.ndarray],
                             config: PlannerConfig, budget: float, timing: TimingConfig,
                             accelerations: np.ndarray,
-                            avoid: Obstacles | None = None) -> TimedCartesianPath:
+                            avoid: Obstacles | None = None,
+                            max_points: int | None = None) -> TimedCartesianPath:
         """Follow the waypoints within ``budget`` [s]; time whatever path was achieved.
 
-        ``avoid``: the path stops before its first collision with this scene.
+        ``avoid``: the path stops before its first collision with this scene. A path of
+        more than ``max_points`` is not timed (``refused`` says why).
         """
-        args = (q_start, waypoints, config, budget, timing, accelerations, avoid)
+        args = (q_start, waypoints, config, budget, timing, accelerations, avoid, max_points)
         return self._call('cartesian', args, budget)
 
     def wait_ready(self) -> None:

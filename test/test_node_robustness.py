@@ -8,7 +8,7 @@ import time
 
 from conftest import ERD, URDF_DIR
 from dq_planner.ros import conversions as conv
-from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.msg import Motion, PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 from geometry_msgs.msg import PoseStamped
 import numpy as np
@@ -215,16 +215,27 @@ def test_robot_parameters_are_read_only(client, name, value):
 
 
 def test_a_plan_with_too_many_points_is_refused(tmp_path, ros, client_factory):
-    process = NodeProcess(tmp_path, PANDA_PARAMS, {'node.max_trajectory_points': 3},
+    process = NodeProcess(tmp_path, PANDA_PARAMS, {'node.max_trajectory_points': 10},
                           namespace='/few_points')
     try:
         client = panda_client(client_factory, '/few_points')
         goal = tcp_pose(PANDA_HOME)
         goal[:3, 3] += [0.1, 0.0, -0.1]
+        # The screw's 14 points are refused before timing; the joint-space fallback's 8 fit.
+        response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, '')))
+        assert response.success, response.message
+        assert response.motion.val == Motion.JOINT and len(response.trajectory.points) <= 10
+        assert 'more than node.max_trajectory_points = 10' in response.message
+        # Without the fallback, and for a Cartesian path, the request is refused.
+        assert client.set_parameters(planner__fallback='none')[0].successful
         response = client.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, '')))
         assert response.error_code.val == PlannerErrorCode.PLANNING_FAILED
-        assert 'more than node.max_trajectory_points = 3' in response.message
+        assert 'more than node.max_trajectory_points = 10' in response.message
         assert not response.trajectory.points
+        response = client.call('plan_cartesian_path', PlanCartesianPath.Request(
+            waypoints=[stamped(goal, '')]))
+        assert response.error_code.val == PlannerErrorCode.PLANNING_FAILED
+        assert 'more than node.max_trajectory_points = 10' in response.message
     finally:
         assert process.stop() == 0
 

@@ -101,7 +101,8 @@ class RequestPipeline:
             planned = core.plan_to_pose(q0, target, settings.planner, budget, timing,
                                         runtime.accelerations, superseded,
                                         Obstacles(scene, settings.collision), settings.ik,
-                                        on_progress, _limits(chain, runtime, settings, timing))
+                                        on_progress, _limits(chain, runtime, settings, timing),
+                                        settings.node.max_trajectory_points)
         result = planned.result
         if superseded():  # at every stage: the core stops before timing, here before the check
             raise RequestError(PlannerErrorCode.PREEMPTED,
@@ -151,7 +152,9 @@ class RequestPipeline:
         with self._turn('cartesian'), _start_named('start_state'):
             planned = runtime.core('cartesian').plan_cartesian_path(
                 q0, poses, planner, budget, timing, runtime.accelerations,
-                Obstacles(scene, settings.collision))
+                Obstacles(scene, settings.collision), node.max_trajectory_points)
+        if planned.refused:
+            raise RequestError(PlannerErrorCode.PLANNING_FAILED, planned.refused)
         plan = None
         if planned.trajectory is not None:
             plan = self._checked_plan(runtime, settings, scene, timing, planned.result.plan,
