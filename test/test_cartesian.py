@@ -98,7 +98,7 @@ def test_screw_deviation_against_pinocchio():
     assert distance[0] == pytest.approx(0.01, abs=2e-3)
 
 
-def _moveit_relative_cut(path, factor):
+def moveit_relative_cut(path, factor):
     """MoveIt's checkRelativeJointSpaceJump, written here: the points it keeps."""
     distances = np.abs(np.diff(path, axis=0)).sum(axis=1)
     over = np.flatnonzero(distances > factor * distances.mean())
@@ -119,7 +119,7 @@ def test_the_jump_tests_cut_the_path_where_moveits_do(panda):
     # an absolute threshold above the first steps' joint changes, below some later one's
     revolute = 1.001 * np.abs(np.diff(free.plan.path[:5], axis=0)).max()
     for options, expected in (
-            ({'jump_threshold': 1.5}, _moveit_relative_cut(free.plan.path, 1.5)),
+            ({'jump_threshold': 1.5}, moveit_relative_cut(free.plan.path, 1.5)),
             ({'jump_threshold': 0.0, 'revolute_jump_threshold': revolute},
              _moveit_absolute_cut(free.plan.path, revolute))):
         cut = plan_cartesian_path(panda, panda.center, corners, PlannerConfig(**options))

@@ -264,15 +264,19 @@ def test_damper_rows_are_the_distance_gradient(geometries):
     assert checked >= 5
 
 
+def step_problem(panda, rng):
+    """A random collision-step problem: (J, twist, three damper rows, bounds, step box)."""
+    _, _, jacobian = panda.pose_and_jacobian(panda.random_configuration(rng))
+    twist = rng.normal(size=6) * 0.02
+    rows = rng.normal(size=(3, 7))
+    bounds = np.abs(rng.normal(size=3)) * 1e-3
+    return jacobian, twist, rows, bounds, np.full(7, -0.1), np.full(7, 0.1)
+
+
 def test_the_constrained_step_is_the_qp_optimum(panda):
     rng = np.random.default_rng(7)
     for _ in range(50):
-        q = panda.random_configuration(rng)
-        _, _, jacobian = panda.pose_and_jacobian(q)
-        twist = rng.normal(size=6) * 0.02
-        rows = rng.normal(size=(3, 7))
-        bounds = np.abs(rng.normal(size=3)) * 1e-3
-        lower, upper = np.full(7, -0.1), np.full(7, 0.1)
+        jacobian, twist, rows, bounds, lower, upper = step_problem(panda, rng)
         step = constrained_step(jacobian, twist, lower, upper, 1e-4, rows, bounds)
         hessian = jacobian.T @ jacobian + 1e-4 * np.eye(7)
         constraints = np.vstack((-rows, np.eye(7), -np.eye(7))).T
@@ -290,12 +294,7 @@ def test_the_posture_pull_keeps_the_dampers_and_the_task(panda):
     rng = np.random.default_rng(11)
     pulled = 0
     for _ in range(50):
-        q = panda.random_configuration(rng)
-        _, _, jacobian = panda.pose_and_jacobian(q)
-        twist = rng.normal(size=6) * 0.02
-        rows = rng.normal(size=(3, 7))
-        bounds = np.abs(rng.normal(size=3)) * 1e-3
-        lower, upper = np.full(7, -0.1), np.full(7, 0.1)
+        jacobian, twist, rows, bounds, lower, upper = step_problem(panda, rng)
         posture = rng.normal(size=7) * 0.05
         plain = constrained_step(jacobian, twist, lower, upper, 1e-4, rows, bounds)
         step = constrained_step(jacobian, twist, lower, upper, 1e-4, rows, bounds, posture)

@@ -12,6 +12,7 @@ from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 import numpy as np
 import pytest
 from ros_harness import ROOT, stamped
+from test_cartesian import moveit_relative_cut
 from test_robot import yourdfpy_pose
 import yaml
 import yourdfpy
@@ -194,6 +195,42 @@ def test_cartesian_path_follows_the_waypoints(panda):
     assert not partial.success and partial.error_code.val == PlannerErrorCode.PARTIAL_PATH
     assert 0.5 <= partial.fraction < 1.0 and 'segment 1' in partial.message
     assert partial.stop_reason == PlanCartesianPath.Response.UNREACHABLE
+
+
+def _square_request(side=0.1, **fields):
+    """A 10 cm square of the TCP from the middle of the Panda's limits, as the core tests."""
+    lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf')
+    middle = 0.5 * (lower + upper)
+    start = tcp_pose(middle)
+    waypoints = []
+    for offset in ([side, 0, 0], [side, side, 0], [0, side, 0], [0, 0, 0]):
+        pose = start.copy()
+        pose[:3, 3] += offset
+        waypoints.append(stamped(pose, 'panda_link0'))
+    return PlanCartesianPath.Request(waypoints=waypoints, start_state=conv.joint_state(
+        PANDA_JOINTS, middle), **fields)
+
+
+def test_each_cartesian_stop_reason_through_the_node(panda):
+    # Issue 21: JOINT_JUMP and CANCELLED were asserted only in-process.
+    free = panda.call('plan_cartesian_path', _square_request())
+    assert free.stop_reason == PlanCartesianPath.Response.COMPLETED, free.message
+    path = np.array([p.positions for p in free.trajectory.points])
+    expected = moveit_relative_cut(path, 1.5)  # MoveIt's relative test, written in a test
+    assert 1 < expected < len(path)
+    assert all(r.successful for r in panda.set_parameters(planner__jump_threshold=1.5))
+    try:
+        cut = panda.call('plan_cartesian_path', _square_request())
+    finally:
+        panda.set_parameters(planner__jump_threshold=10.0)
+    assert cut.stop_reason == PlanCartesianPath.Response.JOINT_JUMP, cut.message
+    assert cut.error_code.val == PlannerErrorCode.PARTIAL_PATH and 0.0 < cut.fraction < 1.0
+    kept = np.array([p.positions for p in cut.trajectory.points])
+    assert np.allclose(kept, path[:expected], atol=1e-9)
+    # A budget too short for the path: cancelled where it got to, and said so.
+    late = panda.call('plan_cartesian_path', _square_request(timeout=0.002))
+    assert late.stop_reason == PlanCartesianPath.Response.CANCELLED, late.message
+    assert late.fraction < 1.0 and not late.success
 
 
 def _distance_to_segment(point, a, b):
