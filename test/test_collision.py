@@ -500,3 +500,37 @@ def _box_corners(size, centre):
     half = np.array(size) / 2
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
     return np.hstack([np.array(centre) + signs * half, np.ones((8, 1))])
+
+
+SLIDE_URDF = """<robot name="slide">
+  <link name="base"/>
+  <link name="carriage">
+    <collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision>
+  </link>
+  <joint name="slide" type="prismatic"><parent link="base"/><child link="carriage"/>
+    <axis xyz="1 0 0"/><limit lower="0" upper="1" velocity="1" effort="1"/></joint>
+</robot>"""
+
+
+def test_conservative_advancement_lands_on_the_first_contact_at_the_worst_closing_speed(
+        tmp_path):
+    # A carriage slides face-on towards a box: the clearance, 0.7 m - q, closes exactly as
+    # fast as the motion rates allow, so every skip of conservative advancement is as long
+    # as it may be, and the first sample in contact is the one it must land on. Random
+    # segments (the tests above) leave slack: a closing speed underestimated 2x passes
+    # them. Bugs tried: the closing speed halved (answers None, the contact skipped) and
+    # 'i += 2 + ...' (answers sample 71; that one the random tests catch too).
+    path = tmp_path / 'slide.urdf'
+    path.write_text(SLIDE_URDF)
+    chain = load_chain(path, 'base', 'carriage')
+    wall = SceneObject('wall', Pose((0.8, 0.0, 0.0)), (Primitive('box', (0.1, 0.1, 0.1)),))
+    scene = RobotGeometry(chain, CollisionConfig(self_collision=False)).scene(
+        PlanningScene((wall,)))
+    samples = (0.0037 + 0.01 * np.arange(100))[:, None]
+    clearance = (0.8 - 0.05) - (samples[:, 0] + 0.05)  # face to face, by hand
+    for within in (0.0, 0.02):
+        expected = int(np.flatnonzero(clearance < within)[0])
+        got = scene.first_contact(samples, np.array([0.01]), within)
+        assert got is not None and got[0] == expected, (within, got, expected)
+        assert scene.clearance(samples[expected]) == pytest.approx(clearance[expected],
+                                                                   abs=1e-9)
