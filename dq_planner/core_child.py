@@ -95,6 +95,15 @@ class _Inbox:
             self._next_report = now + PROGRESS_PERIOD
             self.connection.send(('progress', self.current, float(value)))
 
+    def timing(self, points: int) -> None:
+        """Say that the call's timing (and contract check) of ``points`` points starts.
+
+        TOPP-RA's time is not bounded by the request's budget (a 2 650-point path took up
+        to 3.2 s): the parent then gives the call TIMING_ALLOWANCE more before it takes the
+        child as stuck.
+        """
+        self.connection.send(('timing', self.current, points))
+
     def should_stop(self) -> bool:
         """Return whether the call being served was cancelled (polled by the loops)."""
         now = time.monotonic()
@@ -176,6 +185,7 @@ def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
 
     def time_path(path: np.ndarray) -> TimedTrajectory:
         if id(path) not in timed:
+            inbox.timing(len(path))
             timed[id(path)] = time_parametrize(path, chain.velocity_limits, accelerations,
                                                timing, (chain.lower, chain.upper))
         return timed[id(path)]
@@ -220,6 +230,7 @@ def _cartesian(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
         return TimedCartesianPath(result, None, reason)
     trajectory = None
     if len(result.plan.path) > 1:
+        inbox.timing(len(result.plan.path))
         trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,
                                       timing, (chain.lower, chain.upper), stop_at_corners=True)
     return TimedCartesianPath(result, trajectory)

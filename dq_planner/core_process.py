@@ -42,6 +42,9 @@ READY_TIMEOUT = 30.0
 # Time a call may take beyond its budget (pickling, timing a plan) before the child is
 # taken as stuck: the call fails, the child is killed and a new one starts at once [s].
 ANSWER_MARGIN = 0.5
+# Time a call may take from the moment its child says it starts timing a path [s]: the
+# child is alive then, and TOPP-RA's time is not bounded by the budget.
+TIMING_ALLOWANCE = 10.0
 
 
 class CoreProcess:
@@ -171,6 +174,10 @@ class CoreProcess:
                     if answered == 'progress':
                         if ok == number and on_progress is not None:
                             on_progress(payload)
+                        continue
+                    if answered == 'timing':  # alive, and timing: not bound by the budget
+                        if ok == number:
+                            deadline = max(deadline, time.monotonic() + TIMING_ALLOWANCE)
                         continue
                     if answered == number:
                         return ok, payload
