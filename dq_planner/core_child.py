@@ -96,7 +96,7 @@ class _Inbox:
             self.connection.send(('progress', self.current, float(value)))
 
     def timing(self, points: int) -> None:
-        """Say that the call's timing (and contract check) of ``points`` points starts.
+        """Tell the parent that this call now times a path of ``points`` points.
 
         TOPP-RA's time is not bounded by the request's budget (a 2 650-point path took up
         to 3.2 s): the parent then gives the call TIMING_ALLOWANCE more before it takes the
