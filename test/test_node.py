@@ -10,6 +10,7 @@ from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath, PlanToPose
 import numpy as np
+import pinocchio as pin
 import pytest
 from ros_harness import ROOT, stamped
 from test_cartesian import moveit_relative_cut
@@ -284,3 +285,34 @@ def test_a_newer_goal_replaces_the_one_being_planned(panda, panda_node):
     finally:
         panda.set_parameters(planner__max_linear_step=0.01, planner__stall_iterations=40,
                              planner__max_iterations=3000, node__planning_timeout=1.0)
+
+
+def test_a_large_rotation_along_the_screw_stays_on_it_between_points(panda):
+    # 90 degrees about z and 10 cm along x in one segment, with steps as long as a client
+    # may ask (1 rad, 5 cm): the points alone would leave the controller's cubic far off
+    # the screw between them, so the midpoint check must shorten the steps. Judged by
+    # yourdfpy's FK along the controller's replay against the screw computed with
+    # Pinocchio's SE3 exp/log (start * exp(tau * log(start^-1 goal))). Bug tried: the
+    # midpoint check disabled (the replay then leaves the screw by 4.2 mm and 17 mrad).
+    start = tcp_pose(PANDA_HOME)
+    goal = start.copy()
+    turn = pin.AngleAxis(np.pi / 2, np.array([0.0, 0.0, 1.0])).matrix()
+    goal[:3, :3] = turn @ start[:3, :3]
+    goal[:3, 3] += [0.1, 0.0, 0.0]
+    response = panda.call('plan_cartesian_path', PlanCartesianPath.Request(
+        waypoints=[stamped(goal, 'panda_link0')], max_angular_step=1.0, max_linear_step=0.05))
+    assert response.stop_reason == PlanCartesianPath.Response.COMPLETED, response.message
+    screw = pin.log6(pin.SE3(start).inverse() * pin.SE3(goal))
+    along = [(pin.SE3(start) * pin.exp6(tau * screw)) for tau in np.linspace(0.0, 1.0, 2001)]
+    positions = np.array([pose.translation for pose in along])
+    worst_position = worst_rotation = 0.0
+    for q in replay(response.trajectory, samples_per_segment=20).q:
+        tip = tcp_pose(q)
+        nearest = int(np.argmin(np.linalg.norm(positions - tip[:3, 3], axis=1)))
+        worst_position = max(worst_position,
+                             float(np.linalg.norm(positions[nearest] - tip[:3, 3])))
+        error = pin.log3(along[nearest].rotation.T @ tip[:3, :3])
+        worst_rotation = max(worst_rotation, float(np.linalg.norm(error)))
+    assert len(response.trajectory.points) > 3  # the steps were shortened
+    assert worst_position <= 5e-4 + 1e-4 and worst_rotation <= 5e-3 + 1e-3, (
+        worst_position, worst_rotation)
