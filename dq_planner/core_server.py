@@ -227,11 +227,17 @@ class CoreServer:
 
 # -- the server side ------------------------------------------------------------------
 def _preload() -> None:
-    """Import what the core imports on first use (TOPP-RA, OMPL): a second of start-up."""
-    import ompl.base  # noqa: F401
-    import ompl.geometric  # noqa: F401
-    import toppra.algorithm  # noqa: F401
-    import toppra.constraint  # noqa: F401
+    """Import what the core imports on first use (TOPP-RA, OMPL): a second of start-up.
+
+    A missing one is left to fail where it is used, with its own message.
+    """
+    try:
+        import ompl.base  # noqa: F401
+        import ompl.geometric  # noqa: F401
+        import toppra.algorithm  # noqa: F401
+        import toppra.constraint  # noqa: F401
+    except ImportError:
+        pass
 
 
 def _built(spec: RobotSpec) -> tuple[bool, object]:
