@@ -17,7 +17,7 @@ import sys
 import threading
 import traceback
 
-from dq_planner.ros.pipeline import CheckedPlan, failure_of, RequestError
+from dq_planner.ros.pipeline import CheckedPlan, report_failure, RequestError
 from dq_planner_interfaces.msg import PlannerErrorCode
 from geometry_msgs.msg import PoseStamped
 
@@ -76,16 +76,13 @@ class GoalWorker:
         try:
             self._serve(goal, serial)
             return
-        except Exception as error:
-            code, message, details = failure_of(error)
+        except Exception as error:  # the node's own failures are logged as errors here
+            code, message = report_failure(self._log, 'goal_pose', error)
         # One call site per severity: rclpy refuses a second severity at the same line.
         if code == PlannerErrorCode.PREEMPTED:
             self._log.info(f'goal_pose not executed: {message}')
-        elif details is None:  # the goal's or the state's fault: the client's to fix
+        else:  # a client's bad goal is its own to fix: a warning, not an error
             self._log.warning(f'goal_pose not executed: {message}')
-        else:  # the node's own failure, with its details
-            self._log.error(f'goal_pose not executed: {message}'
-                            + (f'\n{details}' if details else ''))
 
     def _serve(self, goal: PoseStamped, serial: int) -> None:
         def superseded() -> bool:

@@ -14,7 +14,7 @@ from collections.abc import Callable
 import threading
 import time
 
-from dq_planner.ros.pipeline import CheckedPlan, failure_of, RequestError
+from dq_planner.ros.pipeline import CheckedPlan, report_failure, RequestError
 from dq_planner_interfaces.action import MoveToPose
 from dq_planner_interfaces.msg import PlannerErrorCode
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -96,16 +96,13 @@ class MoveAction:
                 raise RequestError(PlannerErrorCode.PREEMPTED, 'the node is shutting down')
             self._publish(plan)
         except Exception as error:
-            code, message, details = failure_of(error)
+            code, message = report_failure(self._node.get_logger(), 'move_to_pose', error)
             if self._stopping.is_set() and code == PlannerErrorCode.PREEMPTED:
                 message = 'the node is shutting down'
             result.success, result.error_code.val, result.message = False, code, message
             if handle.is_cancel_requested:
                 handle.canceled()
                 return result
-            if details is not None:
-                self._node.get_logger().error(f'move_to_pose: {message}'
-                                              + (f'\n{details}' if details else ''))
             self._node.get_logger().warning(f'move_to_pose failed: {message}')
             handle.abort()
             return result

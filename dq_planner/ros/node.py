@@ -46,7 +46,7 @@ from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.move_action import MoveAction
 from dq_planner.ros.parameters import (changed_settings, declare_parameters,
                                        describe_parameters, Settings)
-from dq_planner.ros.pipeline import (CheckedPlan, failure_of, REQUEST_QUEUE, RequestError,
+from dq_planner.ros.pipeline import (CheckedPlan, report_failure, REQUEST_QUEUE, RequestError,
                                      RequestPipeline)
 from dq_planner.ros.robot_loading import description_of, load_runtime, StartupError
 from dq_planner.ros.robot_runtime import RobotRuntime
@@ -107,7 +107,7 @@ def _served(name: str) -> Callable:
             try:
                 return handler(self, request, response)
             except Exception as error:  # a bug must not take the node down
-                code, message = self._failure(name, error)
+                code, message = report_failure(self.get_logger(), name, error)
             self.get_logger().warning(f'{name} failed: {message}')
             response.success = False
             response.error_code.val = code
@@ -349,15 +349,8 @@ class PlannerNode(Node):
             if msg is not None:
                 self._scene.apply([msg], False, 'collision_object')
         except Exception as error:
-            _, message = self._failure('collision_object', error)
+            _, message = report_failure(self.get_logger(), 'collision_object', error)
             self.get_logger().warning(f'collision_object refused: {message}')
-
-    def _failure(self, name: str, error: Exception) -> tuple[int, str]:
-        """Return (error code, message) of a failure; log it when it is not the client's."""
-        code, message, details = failure_of(error)
-        if details is not None:
-            self.get_logger().error(f'{name}: {message}' + (f'\n{details}' if details else ''))
-        return code, message
 
     # -- shutdown ---------------------------------------------------------------------
     def begin_stop(self) -> None:

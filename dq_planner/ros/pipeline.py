@@ -359,6 +359,18 @@ def _start_named(field: str) -> Iterator[None]:
                            str(StartStateInCollisionError(field, error.pair))) from None
 
 
+def report_failure(logger, name: str, error: Exception) -> tuple[int, str]:
+    """Return (PlannerErrorCode, message) of a failure; log it when it is the node's own.
+
+    The node's own failures are logged as errors, with their details, under ``name``; a
+    bad request is left to the caller's own (warning) line.
+    """
+    code, message, details = failure_of(error)
+    if details is not None:
+        logger.error(f'{name}: {message}' + (f'\n{details}' if details else ''))
+    return code, message
+
+
 def failure_of(error: Exception) -> tuple[int, str, str | None]:
     """Return (PlannerErrorCode, message for the client, details for the log or None).
 
