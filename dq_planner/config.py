@@ -15,6 +15,11 @@ from typing import Any
 from dq_planner.errors import ConfigError
 
 
+# How far below safety_distance a published trajectory may come along the controller's
+# replay between its points [m] (see CollisionConfig.trajectory_clearance).
+CLEARANCE_TOLERANCE = 0.0005
+
+
 def setting(default: Any, description: str, unit: str = '', low: float | None = None,
             high: float | None = None, low_open: bool = True, choices: tuple = (),
             read_only: bool = False) -> Any:
@@ -216,3 +221,14 @@ class CollisionConfig(_Validated):
         if self.influence_distance <= self.safety_distance:
             raise ConfigError('influence_distance', self.influence_distance,
                               f'must be above safety_distance = {self.safety_distance}')
+
+    @property
+    def trajectory_clearance(self) -> float:
+        """Clearance [m] every pair keeps along a published trajectory, between points too.
+
+        ``safety_distance`` less CLEARANCE_TOLERANCE (never below 0): the planners keep the
+        safety distance at their points, and the controller's cubic between them may
+        bring a pair that much closer before the trajectory is made to stop at the
+        segment's ends instead (:func:`~dq_planner.clear_timing.time_clear_of`).
+        """
+        return max(0.0, self.safety_distance - CLEARANCE_TOLERANCE)

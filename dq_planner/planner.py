@@ -51,6 +51,9 @@ MAX_JOINT_STEP = 0.1
 REANCHOR_ITERATIONS = 10
 # Iterations a plan may spend going around obstacles before it counts as stalled.
 DETOUR_ITERATIONS = 400
+# A step that brings a pair closer than the trajectory clearance is halved up to this often
+# before the loop stops there [-].
+CLEARANCE_HALVINGS = 6
 _IDENTITY3 = np.eye(3)
 
 
@@ -205,7 +208,7 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     iteration = 0
     for iteration in range(config.max_iterations + 1):
         position_error, orientation_error = kernel.measure(*chain.world_jacobian_and_tip(q))
-        if avoidance is not None:
+        if avoidance is not None and iteration == 0:
             rows, bounds, contact = avoidance.scene.damper_rows(q, avoidance.config)
         gammas.append(kernel.gamma())
         progress.append(tau)
@@ -243,14 +246,20 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         if contact is None:
             escape = None
         if not len(rows) and contact is None:
-            q = kernel.step(q, tau)
+            q_next = kernel.step(q, tau)
         else:
             twist = kernel.twist(tau)
             if contact is not None and lagging:
                 if escape is None:  # kept until the way is clear: turning back and forth stalls
                     escape = _escape(twist, contact, chain)
                 twist[:3] += float(np.linalg.norm(twist[:3])) * escape
-            q = _damped_step(chain, q, kernel.jacobian(), twist, config, rows, bounds)
+            q_next = _damped_step(chain, q, kernel.jacobian(), twist, config, rows, bounds)
+        if avoidance is not None:
+            q_next, rows, bounds, contact = _clear_step(avoidance, q, q_next)
+            if q_next is None:
+                status = PlanStatus.STALLED
+                break
+        q = q_next
         path.append(q)
     if len(path) > len(gammas):  # the loop stopped before evaluating the last step
         path.pop()
@@ -297,6 +306,25 @@ def _damped_step(chain: RobotChain, q: np.ndarray, jacobian: np.ndarray, twist: 
     dq = constrained_step(jacobian, twist, lower, upper, config.damping, rows, bounds,
                           posture_step(q, chain.lower, chain.upper, config.posture_gain))
     return chain.clip(q + dq)
+
+
+def _clear_step(avoidance: Avoidance, q: np.ndarray, q_next: np.ndarray
+                ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, Contact | None]:
+    """Return (q_next, its damper rows, bounds, closest pair), the step halved if need be.
+
+    The dampers are linearised at q: a long step near a body (or one that brings a pair
+    from beyond the influence distance into contact) can cut deeper than they allow. The
+    step from q is halved until no pair at its end is closer than the trajectory
+    clearance, at most CLEARANCE_HALVINGS times; q_next is None when even the shortest
+    one is. The rows are those of the returned q_next (the next step's).
+    """
+    floor = avoidance.config.trajectory_clearance
+    for _ in range(CLEARANCE_HALVINGS + 1):
+        rows, bounds, contact = avoidance.scene.damper_rows(q_next, avoidance.config)
+        if contact is None or contact.clearance >= floor:
+            return q_next, rows, bounds, contact
+        q_next = q + 0.5 * (q_next - q)
+    return None, rows, bounds, contact
 
 
 def _escape(twist: np.ndarray, contact: Contact, chain: RobotChain) -> np.ndarray:
