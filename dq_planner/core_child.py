@@ -19,6 +19,7 @@ import time
 import traceback
 
 from dq_planner.cartesian import CartesianResult, plan_cartesian_path
+from dq_planner.clear_timing import time_clear_of
 from dq_planner.collision import CollisionScene, Contact, RobotGeometry
 from dq_planner.config import CollisionConfig, IkConfig, PlannerConfig, TimingConfig
 from dq_planner.errors import DqPlannerError
@@ -186,19 +187,21 @@ def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
     def time_path(path: np.ndarray) -> TimedTrajectory:
         if id(path) not in timed:
             inbox.timing(len(path))
-            timed[id(path)] = time_parametrize(path, chain.velocity_limits, accelerations,
-                                               timing, (chain.lower, chain.upper))
+            timed[id(path)] = _timed(chain, path, timing, accelerations, avoidance)
         return timed[id(path)]
 
     def breaks_contract(result: PlanResult) -> str | None:
-        """Why the screw's timed trajectory breaks the contract (None: it does not)."""
+        """Why the screw's timed trajectory breaks the contract (None: it does not).
+
+        Its clearance is kept by the timing (or refused there); the limits are checked.
+        """
         if (reason := _too_many(result.path, max_points)):
             return reason  # refused before the timing that would cost seconds
-        trajectory = time_path(result.path)
         try:
+            trajectory = time_path(result.path)
             check_trajectory(chain.joint_names, trajectory.times, trajectory.positions,
                              trajectory.velocities, np.zeros((len(trajectory.times), 0)),
-                             limits, None if avoidance is None else avoidance.scene)
+                             limits)
         except UnsafeTrajectoryError as error:
             return str(error)
         return None
@@ -214,8 +217,25 @@ def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
         result = replace(result, success=False, status=PlanStatus.CANCELLED,
                          message='cancelled before timing')
     if result.success:
-        trajectory = time_path(result.path)
+        try:
+            trajectory = time_path(result.path)
+        except UnsafeTrajectoryError as error:
+            result = replace(result, success=False, status=PlanStatus.STALLED,
+                             message=f'{error}; {result.message}')
     return TimedPlan(result, trajectory, planned.motion, planned.goal_contact)
+
+
+def _timed(chain: RobotChain, path: np.ndarray, timing: TimingConfig,
+           accelerations: np.ndarray, avoidance: Avoidance | None,
+           stop_at_corners: bool = False) -> TimedTrajectory:
+    """Return the path timed within the limits, its cubic kept clear of ``avoidance``."""
+    limits = (chain.lower, chain.upper)
+    if avoidance is None:
+        return time_parametrize(path, chain.velocity_limits, accelerations, timing, limits,
+                                stop_at_corners)
+    return time_clear_of(path, chain.velocity_limits, accelerations, timing, limits,
+                         avoidance.scene, avoidance.config.trajectory_clearance,
+                         stop_at_corners)
 
 
 def _cartesian(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
@@ -223,16 +243,20 @@ def _cartesian(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
                timing: TimingConfig, accelerations: np.ndarray,
                avoid: Obstacles | None, max_points: int | None) -> TimedCartesianPath:
     chain = robot.chain
+    avoidance = robot.avoidance(avoid)
     result = plan_cartesian_path(chain, q_start, waypoints, config,
                                  should_stop=_or_after(inbox.should_stop, budget),
-                                 avoidance=robot.avoidance(avoid))
+                                 avoidance=avoidance)
     if (reason := _too_many(result.plan.path, max_points)):
         return TimedCartesianPath(result, None, reason)
     trajectory = None
     if len(result.plan.path) > 1:
         inbox.timing(len(result.plan.path))
-        trajectory = time_parametrize(result.plan.path, chain.velocity_limits, accelerations,
-                                      timing, (chain.lower, chain.upper), stop_at_corners=True)
+        try:
+            trajectory = _timed(chain, result.plan.path, timing, accelerations, avoidance,
+                                stop_at_corners=True)
+        except UnsafeTrajectoryError as error:
+            return TimedCartesianPath(result, None, str(error))
     return TimedCartesianPath(result, trajectory)
 
 

@@ -107,9 +107,10 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
     if screw.status is PlanStatus.CANCELLED and not stopped():
         screw.status = PlanStatus.STALLED
         screw.message = screw.message.replace('cancelled', 'out of its share of the budget', 1)
-    if screw.success and avoidance is not None and not path_is_clear(avoidance, screw.path, 0.0):
-        # The dampers hold the safety distance at the points; between two of them a
-        # linearised step may still cut a corner.
+    if screw.success and avoidance is not None and not path_is_clear(
+            avoidance, screw.path, avoidance.config.trajectory_clearance):
+        # The loop keeps the clearance at its points; between two of them a step may still
+        # cut a corner. A trajectory stopped at both ends of a segment runs along it.
         screw.success, screw.status = False, PlanStatus.STALLED
         screw.message = ('the screw path collides between two of its points (the dampers '
                          f'act at the points only); {screw.message}')

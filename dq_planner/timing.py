@@ -78,7 +78,8 @@ def acceleration_limits(dof: int, given: list[float] | np.ndarray, default: floa
 def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
                      acceleration_limits: np.ndarray, config: TimingConfig | None = None,
                      position_limits: tuple[np.ndarray, np.ndarray] | None = None,
-                     stop_at_corners: bool = False) -> TimedTrajectory:
+                     stop_at_corners: bool = False,
+                     rests: tuple[int, ...] = ()) -> TimedTrajectory:
     """Return a trajectory through ``path`` (k, dof) within the scaled limits.
 
     :func:`toppra_timing`, then slowed as far as the controller's cubic between the points
@@ -86,13 +87,16 @@ def time_parametrize(path: np.ndarray, velocity_limits: np.ndarray,
     ``position_limits`` (lower, upper) are the joint limits the cubic must stay within; by
     default the path's own range per joint, which lies within any limits the path does.
     ``stop_at_corners``: come to rest at every :func:`corners` point, so that the cubic
-    follows the path there instead of cutting the corner.
+    follows the path there instead of cutting the corner. ``rests``: inner points (indices
+    into ``path``, which must then be spaced as :func:`toppra_timing` spaces it) to come to
+    rest at as well.
     """
     config = config or TimingConfig()
     path = np.asarray(path, dtype=float)
     if stop_at_corners:
         path = _spaced(path)  # a repeated point has no direction to turn from
-    rests = corners(path) if stop_at_corners else ()
+    rests = np.union1d(rests, corners(path) if stop_at_corners else ()).astype(int)
+    rests = rests[(rests > 0) & (rests < len(path) - 1)]
     if len(rests):
         if position_limits is None:
             position_limits = (path.min(axis=0), path.max(axis=0))

@@ -22,8 +22,10 @@ is exact rather than sampled. :func:`fit_to_limits` is how the timing meets the 
 
 **Collisions.** With a collision scene, the same cubic is sampled so densely that no point
 of any link moves more than ``COLLISION_SAMPLE_MOTION`` between samples (a bound from the
-segment's largest joint speeds and each joint's reach), and every sample must be clear of
-the scene and of the robot itself.
+segment's largest joint speeds and each joint's reach), and at every sample every pair
+must keep the given clearance (the node's: ``CollisionConfig.trajectory_clearance``, the
+safety distance less a tolerance); :func:`closer_segments` finds the segments that do not
+(:mod:`dq_planner.clear_timing` makes them come to rest at both ends).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from dq_planner.errors import DqPlannerError
 import numpy as np
 
 if TYPE_CHECKING:
-    from dq_planner.collision import CollisionScene
+    from dq_planner.collision import CollisionScene, Contact
 
 
 # Relative slack on velocity and acceleration limits for round-off [-].
@@ -202,7 +204,8 @@ def monotone_velocities(h: np.ndarray, positions: np.ndarray,
 
 def check_trajectory(joint_names: tuple[str, ...], times: np.ndarray, positions: np.ndarray,
                      velocities: np.ndarray, accelerations: np.ndarray,
-                     limits: Limits, scene: CollisionScene | None = None) -> None:
+                     limits: Limits, scene: CollisionScene | None = None,
+                     clearance: float = 0.0) -> None:
     """Raise UnsafeTrajectoryError unless the trajectory meets the contract.
 
     Args:
@@ -214,6 +217,7 @@ def check_trajectory(joint_names: tuple[str, ...], times: np.ndarray, positions:
             would run another interpolant than the one checked here.
         limits: what positions, velocities and accelerations must stay within.
         scene: the collision scene the trajectory was planned in; None skips the check.
+        clearance: what every pair of the scene must keep at every sample [m].
     """
     dof = len(joint_names)
     k = len(times)
@@ -242,7 +246,7 @@ def check_trajectory(joint_names: tuple[str, ...], times: np.ndarray, positions:
     if np.abs(velocities[-1]).max() > REST_VELOCITY:
         raise UnsafeTrajectoryError('the final point is not at rest (non-zero velocity)')
     if scene is not None:
-        _check_collisions(times, positions, velocities, scene)
+        _check_collisions(times, positions, velocities, scene, clearance)
 
 
 def collision_samples(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
@@ -272,15 +276,47 @@ def collision_samples(times: np.ndarray, positions: np.ndarray, velocities: np.n
 
 
 def _check_collisions(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
-                      scene: CollisionScene) -> None:
-    """Raise unless every sample of the interpolated trajectory is clear of collisions."""
+                      scene: CollisionScene, clearance: float) -> None:
+    """Raise unless every sample of the interpolated trajectory keeps ``clearance`` [m]."""
+    found = _first_contact(times, positions, velocities, scene, clearance)
+    if found is not None:
+        at, contact = found
+        raise UnsafeTrajectoryError(f'in collision at t = {at:.4g} s: {contact.describe()}'
+                                    + (f' (closer than {clearance * 1e3:.3g} mm)'
+                                       if clearance > 0.0 else ''))
+
+
+def _first_contact(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
+                   scene: CollisionScene, clearance: float) -> tuple[float, Contact] | None:
+    """Return (time [s], pair) of the first sample closer than ``clearance``, or None."""
     sample_times, samples, steps = collision_samples(times, positions, velocities,
                                                      scene.motion_rates)
-    found = scene.first_contact(samples, steps)
-    if found is not None:
-        index, contact = found
-        raise UnsafeTrajectoryError(f'in collision at t = {sample_times[index]:.4g} s: '
-                                    f'{contact.describe()}')
+    found = scene.first_contact(samples, steps, clearance)
+    return None if found is None else (float(sample_times[found[0]]), found[1])
+
+
+def closer_segments(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
+                    scene: CollisionScene, clearance: float) -> list[tuple[int, float, Contact]]:
+    """Return (segment, time [s], pair) of each segment closer than ``clearance`` [m].
+
+    A segment is closer when its cubic is at one of its samples; the first such sample of
+    each segment is given. One pass over the samples of :func:`collision_samples`: after
+    a segment's first contact the search goes on from the next segment.
+    """
+    sample_times, samples, steps = collision_samples(times, positions, velocities,
+                                                     scene.motion_rates)
+    found, start = [], 0
+    while start < len(samples):
+        contact = scene.first_contact(samples[start:], steps, clearance)
+        if contact is None:
+            break
+        at = float(sample_times[start + contact[0]])
+        segment = min(int(np.searchsorted(times, at, side='right')) - 1, len(times) - 2)
+        found.append((segment, at, contact[1]))
+        if segment == len(times) - 2:
+            break
+        start = int(np.searchsorted(sample_times, times[segment + 1], side='left'))
+    return found
 
 
 def _check_points(joint_names: tuple[str, ...], positions: np.ndarray, velocities: np.ndarray,

@@ -1,17 +1,28 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The trajectory clearance kept at the loop's points, judged by the tests' own coal model."""
+"""The trajectory clearance: kept at the loop's points and along the controller's cubic.
 
+Judged by the tests' own coal model (:mod:`scene_geometry`) at the points and along the
+controller's cubic written in :mod:`controller_replay` (scipy's Hermite spline).
+"""
+
+import coal
 from conftest import ROOT, URDF_DIR
-from dq_planner.config import CollisionConfig
+from controller_replay import replay_arrays
+from dq_planner.clear_timing import time_clear_of
+from dq_planner.config import CollisionConfig, TimingConfig
+from dq_planner.joint_space import densify
 from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
 from dq_planner.planner import Avoidance, plan_to_pose
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
+from dq_planner.timing import time_parametrize
+from dq_planner.trajectory_contract import check_trajectory, Limits
 import numpy as np
 import pytest
 from scene_geometry import ArmGeometry, box
 
 
+HOME = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
 FLOOR = CollisionConfig().trajectory_clearance  # 5 mm less the 0.5 mm tolerance
 # Scenes of bench/collision_benchmark.py (Panda, 3 boxes, seed 16, scenes 13 and 23) where
 # the loop's own points came to 0.36 mm and -2.7 mm (a step of 0.1 rad per joint past a
@@ -60,3 +71,57 @@ def test_the_loop_keeps_the_trajectory_clearance_at_every_point(shipped, arm, na
     obstacles = [box(size, centre) for centre, size in boxes]
     worst = min(arm.clearance(chain.joint_names, q, obstacles) for q in plan.path)
     assert worst >= FLOOR - 1e-6, f'{worst * 1e3:.3f} mm at a point of the loop'
+
+
+def corner_case(shipped):
+    """A joint path turning at a corner, and a ball that only its timed cubic comes near.
+
+    The ball (1 cm) was placed where the controller's cubic through toppra's velocities
+    cuts the corner: 4.0 mm from the hand along the cubic, 7.0 mm along the straight
+    segments (both by the project's model when the case was made).
+    """
+    chain, accelerations, _ = shipped
+    turn = HOME + np.array([0.6, 0, 0, 0, 0, 0, 0])
+    path = densify(np.array([HOME, turn, turn + np.array([0, 0.5, 0, 0.5, 0, 0, 0])]))
+    centre, radius = (0.37128, 0.3354, 0.4914), 0.01
+    scene = PlanningScene((SceneObject('ball', Pose(centre), (Primitive('sphere', (radius,)),)),))
+    pose = np.eye(4)
+    pose[:3, 3] = centre
+    return chain, accelerations, path, scene, [(coal.Sphere(radius), pose)]
+
+
+def replayed(arm, chain, trajectory, obstacles):
+    run = replay_arrays(trajectory.times, trajectory.positions, trajectory.velocities,
+                        samples_per_segment=20)
+    return min(arm.clearance(chain.joint_names, q, obstacles) for q in run.q)
+
+
+def test_a_cubic_cutting_a_corner_is_timed_to_rest_there_and_keeps_the_clearance(shipped, arm):
+    # Bug tried: time_clear_of returning the first timing (4.0 mm along the replay).
+    chain, accelerations, path, scene, obstacles = corner_case(shipped)
+    timing, limits = TimingConfig(), (chain.lower, chain.upper)
+    straight = min(arm.clearance(chain.joint_names, q, obstacles) for q in densify(path, 0.002))
+    plain = time_parametrize(path, chain.velocity_limits, accelerations, timing, limits)
+    assert straight > FLOOR + 0.002 and replayed(arm, chain, plain, obstacles) < FLOOR - 0.0003
+    queries = shipped[2].scene(scene)
+    timed = time_clear_of(path, chain.velocity_limits, accelerations, timing, limits, queries,
+                          FLOOR)
+    assert replayed(arm, chain, timed, obstacles) >= FLOOR - 1e-5
+    # The path is kept: its points, in order, and points on its straight segments between.
+    kept = [next(i for i, q in enumerate(timed.positions) if np.array_equal(q, p))
+            for p in plain.positions]
+    assert kept == sorted(kept) and kept[0] == 0 and kept[-1] == len(timed.positions) - 1
+    for a, b in zip(kept[:-1], kept[1:]):
+        chord = timed.positions[b] - timed.positions[a]
+        for q in timed.positions[a + 1:b]:
+            s = (q - timed.positions[a]) @ chord / (chord @ chord)
+            np.testing.assert_allclose(q, timed.positions[a] + s * chord, atol=1e-12)
+    rests = np.flatnonzero(~np.abs(timed.velocities[1:-1]).any(axis=1))
+    assert 1 <= len(rests) <= 4  # it stops only where the cubic cut the corner
+    assert timed.duration < 1.5 * plain.duration
+    check_trajectory(chain.joint_names, timed.times, timed.positions, timed.velocities,
+                     np.zeros((len(timed.times), 0)),
+                     Limits(chain.lower, chain.upper,
+                            chain.velocity_limits * timing.velocity_scaling,
+                            accelerations * timing.acceleration_scaling),
+                     queries, FLOOR)

@@ -295,3 +295,99 @@ def test_a_screw_the_contract_refuses_falls_back_to_joint_space(panda, arm):
     pose[:3, 3] = centre
     obstacle = [(coal.Box(0.15, 0.25, 0.02), pose)]
     assert replayed_clearance(arm, answer.trajectory, obstacle) > 0.0
+
+
+# Scenes where the screw detour runs close along an obstacle, found by a seeded search
+# (on the shipped Panda from home) in which the timed cubic of the old code came closer
+# than the 5 mm safety distance less its 0.5 mm tolerance between points (3.7-4.4 mm by the
+# project's own model). Objects: (id, shape, dimensions as SolidPrimitive, centre in
+# panda_link0, orientation wxyz); the goal: TCP position and xyzw; collision settings.
+ADVERSARIAL = {
+    'narrow gap': {
+        'objects': [('wall0', 'box', (0.1, 0.1, 0.3), (0.310603, -0.135765, 0.408442),
+                     None),
+                    ('wall1', 'box', (0.1, 0.1, 0.3), (0.308274, 0.137649, 0.408442), None)],
+        'goal': ((0.204146, -0.002396, 0.350863), (0.998724, -0.007292, 0.049978, -0.000365)),
+        'influence': 0.05},
+    'gap, small influence distance': {
+        'objects': [('wall0', 'box', (0.1, 0.1, 0.3), (0.273691, -0.090616, 0.522555),
+                     None),
+                    ('wall1', 'box', (0.1, 0.1, 0.3), (0.360282, 0.194251, 0.522555), None)],
+        'goal': ((0.150095, 0.101931, 0.524665), (0.975288, -0.163862, 0.144612, 0.032395)),
+        'influence': 0.02},
+    'tilted post': {
+        'objects': [('post', 'cylinder', (0.4, 0.02), (0.306725, -0.100844, 0.492438),
+                     (0.308331, -0.014983, -0.029072, 0.950717))],
+        'goal': ((0.111782, -0.197671, 0.477213), (0.998724, -0.007292, 0.049978, -0.000365)),
+        'influence': 0.05},
+    'wall moved in beside the arm': {
+        'objects': [('moved', 'box', (0.5, 0.05, 0.3), (0.398218, -0.190699, 0.404245),
+                     None)],
+        'goal': ((0.492341, -0.378081, 0.31745), (0.998724, -0.007292, 0.049978, -0.000365)),
+        'influence': 0.02, 'moved_from': (0.398218, -0.190699, 1.5)},
+}
+
+
+def primitive_object(object_id, shape, dimensions, centre, wxyz=None, operation=None):
+    """A CollisionObject of one box or cylinder at ``centre`` (panda_link0), turned by wxyz."""
+    kind = {'box': SolidPrimitive.BOX, 'cylinder': SolidPrimitive.CYLINDER}[shape]
+    obj = CollisionObject(id=object_id, primitives=[SolidPrimitive(
+        type=kind, dimensions=list(dimensions))], primitive_poses=[Pose()])
+    if operation is not None:
+        obj.operation = operation
+    obj.header.frame_id = 'panda_link0'
+    obj.pose.position.x, obj.pose.position.y, obj.pose.position.z = (float(v) for v in centre)
+    w, x, y, z = (1.0, 0.0, 0.0, 0.0) if wxyz is None else np.array(wxyz) / np.linalg.norm(wxyz)
+    o = obj.pose.orientation
+    o.w, o.x, o.y, o.z = float(w), float(x), float(y), float(z)
+    return obj
+
+
+def obstacle_of(shape, dimensions, centre, wxyz=None):
+    """The test's own coal shape and 4x4 pose of a primitive_object."""
+    pose = np.eye(4)
+    if wxyz is not None:
+        w, x, y, z = wxyz
+        pose[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
+    pose[:3, 3] = centre
+    shape = (coal.Box(*dimensions) if shape == 'box'
+             else coal.Cylinder(dimensions[1], dimensions[0]))  # (height, radius)
+    return shape, pose
+
+
+@pytest.mark.parametrize('name', list(ADVERSARIAL))
+def test_adversarial_scenes_keep_the_safety_distance_along_the_replay(panda, arm, name):
+    # The published trajectory keeps collision.safety_distance (5 mm) less the documented
+    # 0.5 mm tolerance along the controller's cubic, by the test's own model. Bugs tried:
+    # the core's timing without the rests (plain time_parametrize) and the contract's
+    # clearance set to 0 (3.7-4.4 mm: fails); the loop's step halving removed (fails).
+    spec = ADVERSARIAL[name]
+    objects = [primitive_object(*o) for o in spec['objects']]
+    if 'moved_from' in spec:  # added away from the arm, then MOVEd in beside it
+        oid, shape, dims, centre, wxyz = spec['objects'][0]
+        assert apply(panda, primitive_object(oid, shape, dims, spec['moved_from'])).success
+        objects = [primitive_object(oid, shape, dims, centre, wxyz, CollisionObject.MOVE)]
+    response = apply(panda, *objects)
+    assert response.success, response.message
+    obstacles = [obstacle_of(*o[1:]) for o in spec['objects']]
+    goal = np.eye(4)
+    goal[:3, 3] = spec['goal'][0]
+    goal[:3, :3] = Rotation.from_quat(spec['goal'][1]).as_matrix()
+    assert all(r.successful for r in panda.set_parameters(
+        collision__influence_distance=spec['influence']))
+    try:
+        before = len(panda.trajectories)
+        panda.goal_pub.publish(stamped(goal, 'panda_link0'))
+        published = panda.wait_trajectory(before + 1)
+        answer = panda.call('plan_to_pose', PlanToPose.Request(
+            goal=stamped(goal, 'panda_link0'), timeout=2.0))
+    finally:
+        panda.set_parameters(collision__influence_distance=0.05)
+    assert answer.success, answer.message
+    floor = 0.005 - 0.0005
+    for msg in (published, answer.trajectory):
+        assert_controller_contract(msg, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
+        end = tcp_pose(np.array(msg.points[-1].positions))
+        assert np.linalg.norm(end[:3, 3] - goal[:3, 3]) < 1e-3
+        clearance = replayed_clearance(arm, msg, obstacles)
+        assert clearance >= floor - 2e-5, f'{name}: {clearance * 1e3:.3f} mm'

@@ -66,6 +66,7 @@ class CheckedPlan:
     # What it was checked against.
     limits: Limits
     scene: PlanningScene
+    clearance: float  # [m], every pair of the scene along the controller's replay
     motion: Motion = Motion.SCREW
 
 
@@ -195,7 +196,7 @@ class RequestPipeline:
     def check(self, runtime: RobotRuntime, plan: CheckedPlan) -> None:
         """Raise UNSAFE_TRAJECTORY unless the message itself meets the trajectory contract.
 
-        Collisions included: against the scene the plan was made in.
+        Collisions included: every pair keeps the plan's clearance in the scene it was made in.
         """
         msg = plan.trajectory
         chain = runtime.chain
@@ -204,7 +205,7 @@ class RequestPipeline:
                 raise UnsafeTrajectoryError(f'joint_names {list(msg.joint_names)} are not the '
                                             f'chain joints {list(chain.joint_names)}')
             check_trajectory(chain.joint_names, *conv.trajectory_arrays(msg), plan.limits,
-                             runtime.collision_scene(plan.scene))
+                             runtime.collision_scene(plan.scene), plan.clearance)
         except UnsafeTrajectoryError as error:
             self._log.error(str(error))
             raise RequestError(PlannerErrorCode.UNSAFE_TRAJECTORY, str(error)) from None
@@ -321,7 +322,8 @@ class RequestPipeline:
                                f'node.max_trajectory_points = {cap}')
         plan = CheckedPlan(result, conv.trajectory_message(chain.joint_names, trajectory),
                            conv.path_message(result.poses, chain.base_link, self._stamp()),
-                           _limits(chain, runtime, settings, timing), scene)
+                           _limits(chain, runtime, settings, timing), scene,
+                           settings.collision.trajectory_clearance)
         self.check(runtime, plan)
         return plan
 

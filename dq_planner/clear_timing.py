@@ -1,0 +1,85 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Timing that keeps the clearance along the controller's cubic, not only at the points.
+
+The planners keep every pair at least the safety distance apart at their points and the
+trajectory clearance (``CollisionConfig.trajectory_clearance``) along the straight
+joint-space segments between them. The controller's cubic between two points leaves the
+straight segment: near an obstacle it can come closer (by 1.6 mm at 5 mm measured on the
+shipped robots). :func:`time_clear_of` times the path
+(:func:`~dq_planner.timing.time_parametrize`), finds the segments whose cubic comes closer
+than the clearance
+(:func:`~dq_planner.trajectory_contract.closer_segments`), and times the path again coming
+to rest at both ends of each: a cubic at rest at both ends runs along the straight
+segment (every joint is ``p0 + (p1 - p0) s(tau)`` with one s). Only those stops cost time.
+"""
+
+from __future__ import annotations
+
+from dq_planner.collision import CollisionScene
+from dq_planner.config import TimingConfig
+from dq_planner.timing import time_parametrize, TimedTrajectory
+from dq_planner.trajectory_contract import closer_segments, UnsafeTrajectoryError
+import numpy as np
+
+
+def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
+                  acceleration_limits: np.ndarray, config: TimingConfig,
+                  position_limits: tuple[np.ndarray, np.ndarray], scene: CollisionScene,
+                  clearance: float, stop_at_corners: bool = False) -> TimedTrajectory:
+    """Return the path timed as time_parametrize does, its cubic ``clearance`` [m] clear.
+
+    After the first pass only the segments the new stops changed are checked again (the
+    pieces between two stops are timed on their own). Raises UnsafeTrajectoryError, naming
+    the pair, when a segment at rest at both ends still comes closer (the straight segment
+    itself does).
+    """
+    trajectory = time_parametrize(path, velocity_limits, acceleration_limits, config,
+                                  position_limits, stop_at_corners)
+    changed = np.ones(len(trajectory.times) - 1, dtype=bool)
+    for _ in range(len(trajectory.times)):
+        times, positions, velocities = (trajectory.times, trajectory.positions,
+                                        trajectory.velocities)
+        closer = [(a + segment, at, contact) for a, b in _runs(changed)
+                  for segment, at, contact in closer_segments(
+                      times[a:b + 1], positions[a:b + 1], velocities[a:b + 1], scene,
+                      clearance)]
+        if not closer:
+            return trajectory
+        at_rest = ~np.abs(velocities).any(axis=1)
+        for segment, at, contact in closer:
+            if at_rest[segment] and at_rest[segment + 1]:
+                raise UnsafeTrajectoryError(
+                    f'in collision at t = {at:.4g} s even along the straight segment between '
+                    f'points {segment} and {segment + 1}: {contact.describe()} (closer than '
+                    f'{clearance * 1e3:.3g} mm)')
+        rests = set(np.flatnonzero(at_rest)) | {i for s, _, _ in closer for i in (s, s + 1)}
+        retimed = time_parametrize(positions, velocity_limits, acceleration_limits, config,
+                                   position_limits, rests=tuple(sorted(rests)))
+        changed = ~_kept_segments(trajectory, retimed)
+        trajectory = retimed
+    raise UnsafeTrajectoryError('no timing keeps the clearance')  # each pass adds a stop
+
+
+def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """Return (first point, last point) of each run of consecutive flagged segments."""
+    edges = np.diff(np.concatenate(([0], flags.astype(int), [0])))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def _kept_segments(old: TimedTrajectory, new: TimedTrajectory) -> np.ndarray:
+    """Return per segment of ``new`` whether its cubic is one of ``old``'s.
+
+    The same two points, consecutive in both, with the same end tangents (velocity times
+    the segment's duration): the cubic's curve, whatever the time it starts at.
+    """
+    index = {row.tobytes(): i for i, row in enumerate(old.positions)}
+    j = np.array([index.get(row.tobytes(), -1) for row in new.positions])
+    same = (j[:-1] >= 0) & (j[1:] == j[:-1] + 1)
+    first = np.where(same, j[:-1], 0)
+    old_h, new_h = np.diff(old.times)[first, None], np.diff(new.times)[:, None]
+    for end in (0, 1):
+        same &= np.isclose(new.velocities[end:len(new_h) + end] * new_h,
+                           old.velocities[first + end] * old_h, rtol=1e-9,
+                           atol=1e-12).all(axis=1)
+    return same
