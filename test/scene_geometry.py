@@ -47,6 +47,10 @@ class ArmGeometry:
                     raise AssertionError(f'{link.name}: only primitives are modelled here')
                 self.shapes.append((link.name, shape, origin))
 
+    def attach(self, link: str, shape: coal.CollisionGeometry, origin: np.ndarray) -> None:
+        """Add a held part: ``shape`` at the 4x4 ``origin`` in ``link``'s frame, moving with it."""
+        self.shapes.append((link, shape, np.asarray(origin, dtype=float)))
+
     def placed(self, joint_names, q) -> list[tuple[str, coal.CollisionGeometry, np.ndarray]]:
         """Return (link, shape, 4x4 pose in the base frame) of every shape at q."""
         cfg = dict(zip(joint_names, np.asarray(q, dtype=float)))

@@ -391,3 +391,38 @@ def test_adversarial_scenes_keep_the_safety_distance_along_the_replay(panda, arm
         assert np.linalg.norm(end[:3, 3] - goal[:3, 3]) < 1e-3
         clearance = replayed_clearance(arm, msg, obstacles)
         assert clearance >= floor - 2e-5, f'{name}: {clearance * 1e3:.3f} mm'
+
+
+def test_a_held_part_is_carried_over_a_box_the_hand_alone_would_pass(panda):
+    # A 10 cm bar held below the hand; a table 5 cm under the bar and, between start and
+    # goal, a block the hand clears but the bar would sweep through. Judged along the
+    # replay by the tests' own model with the bar on panda_hand. Bug tried: attached
+    # objects frozen in the world at their start pose (the bar crosses the block: fails).
+    start = home_tcp()
+    bar_size, bar_in_tcp = (0.02, 0.02, 0.1), np.array([0.0, 0.0, 0.05])
+    bar = box_object('bar', bar_size, bar_in_tcp, frame='panda_hand_tcp',
+                     attach_link='panda_hand', touch_links=['panda_hand'])
+    table_centre = start[:3, 3] + [0.0, 0.15, -0.17]
+    block_size, block_centre = (0.12, 0.06, 0.1), start[:3, 3] + [0.0, 0.15, -0.1]
+    response = apply(panda, bar, box_object('table', (0.6, 0.8, 0.04), table_centre),
+                     box_object('block', block_size, block_centre))
+    assert response.success, response.message
+    goal = start.copy()
+    goal[1, 3] += 0.3
+    answer = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, 'panda_link0'),
+                                                           timeout=3.0))
+    assert answer.success, answer.message
+    model = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    hand_from_tcp = np.array(model.robot.get_transform('panda_hand_tcp', 'panda_hand'))
+    tcp_from_bar = np.eye(4)
+    tcp_from_bar[:3, 3] = bar_in_tcp
+    model.attach('panda_hand', coal.Box(*bar_size), hand_from_tcp @ tcp_from_bar)
+    obstacles = [box((0.6, 0.8, 0.04), table_centre), box(block_size, block_centre)]
+    floor = 0.005 - 0.0005
+    assert replayed_clearance(model, answer.trajectory, obstacles) >= floor - 2e-5
+    # The scene is what it says: the straight TCP line passes over the block, the bar's
+    # lower end (10 cm under the TCP) below the block's top.
+    top = block_centre[2] + block_size[2] / 2
+    line = [start[:3, 3] + s * (goal[:3, 3] - start[:3, 3]) for s in np.linspace(0, 1, 21)]
+    over = [p for p in line if abs(p[1] - block_centre[1]) < block_size[1] / 2]
+    assert over and all(p[2] > top + 0.03 and p[2] - 0.1 < top - 0.02 for p in over)
