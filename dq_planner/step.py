@@ -82,16 +82,20 @@ def _within(motion: np.ndarray, step: np.ndarray, lower: np.ndarray, upper: np.n
     """Return ``alpha * motion``, the largest alpha in [0, 1] keeping step + it feasible.
 
     Feasible: inside the box, and ``rows @ (step + alpha motion) <= bounds`` when given.
+    Only the constraints the whole motion would cross are divided by their rate: a rate
+    of 1e-300 (a damper row almost orthogonal to the motion) overflowed and warned.
     """
-    with np.errstate(divide='ignore', invalid='ignore'):
-        room = np.where(motion > 0, (upper - step) / motion,
-                        np.where(motion < 0, (lower - step) / motion, np.inf))
-        alpha = float(np.min(room))
-        if rows is not None:
-            rate = rows @ motion
-            slack = bounds - rows @ step
-            alpha = min(alpha, float(np.min(np.where(rate > 0, slack / rate, np.inf))))
-    return max(0.0, min(1.0, alpha)) * motion
+    rates, slacks = [motion, -motion], [upper - step, step - lower]
+    if rows is not None:
+        rates.append(rows @ motion)
+        slacks.append(bounds - rows @ step)
+    alpha = 1.0
+    for rate, slack in zip(rates, slacks):
+        crossed = (rate > 0.0) & (rate > slack)  # slack / rate < 1
+        if crossed.any():
+            with np.errstate(over='ignore'):  # a negative slack over a tiny rate: -inf, 0
+                alpha = min(alpha, float(np.min(slack[crossed] / rate[crossed])))
+    return max(0.0, alpha) * motion
 
 
 def null_space_projection(jacobian: np.ndarray, step: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ quadprog; the contract's sampling with the motion of the shapes themselves.
 """
 
 import pickle
+import warnings
 
 from conftest import ARMS, ERD, URDF_DIR
 import daqp  # noqa: F401 (the step's solver must be installed)
@@ -20,7 +21,7 @@ from dq_planner.ik import solve_ik
 from dq_planner.joint_space import path_is_clear
 from dq_planner.planner import Avoidance, plan_to_pose
 from dq_planner.scene import ObjectChange, Operation, PlanningScene, Pose, Primitive, SceneObject
-from dq_planner.step import constrained_step
+from dq_planner.step import _within, constrained_step
 from dq_planner.timing import time_parametrize
 from dq_planner.trajectory_contract import (check_trajectory, COLLISION_SAMPLE_MOTION,
                                             collision_samples, Limits, UnsafeTrajectoryError)
@@ -311,6 +312,33 @@ def test_the_posture_pull_keeps_the_dampers_and_the_task(panda):
     # Mostly a row is active at the optimum and blocks the pull; in 6 of these 50 it moves
     # the step (the others check that a blocked pull adds nothing).
     assert pulled >= 5
+
+
+def test_the_posture_scaling_is_exact_for_rates_too_small_to_divide_by():
+    # A damper row or box side the posture motion barely moves along (rate 1e-310):
+    # slack / rate overflowed ("RuntimeWarning: overflow encountered in divide", seen in
+    # the node log on xArm7). Bug tried: the division over every constraint, as before
+    # (the warning, raised as an error here).
+    rng = np.random.default_rng(5)
+    for case in range(200):
+        motion, step = rng.normal(size=4) * 0.1, rng.normal(size=4) * 0.01
+        motion[case % 4] = 1e-310 if case % 2 else -1e-310
+        lower, upper = np.full(4, -0.05), np.full(4, 0.05)
+        rows = rng.normal(size=(3, 4))
+        rows[0] = 0.0
+        rows[0, case % 4] = 1.0  # a row along the tiny component: rate 1e-310
+        bounds = rows @ step + np.abs(rng.normal(size=3)) * 0.01
+        with warnings.catch_warnings():
+            warnings.simplefilter('error')
+            scaled = _within(motion, step, lower, upper, rows, bounds)
+        # Independently: the largest alpha on a fine grid keeping everything feasible.
+        grid = np.linspace(0.0, 1.0, 2001)
+        feasible = [a for a in grid if np.all(step + a * motion <= upper + 1e-15)
+                    and np.all(step + a * motion >= lower - 1e-15)
+                    and np.all(rows @ (step + a * motion) <= bounds + 1e-15)]
+        alpha = float(scaled @ motion / (motion @ motion))
+        assert feasible[-1] - 1e-9 <= alpha < feasible[-1] + 1.0 / 2000
+        assert np.all(rows @ (step + scaled) <= bounds + 1e-12)
 
 
 def box_scene(centre, size=(0.1, 0.05, 0.1)):
