@@ -232,6 +232,16 @@ def test_each_cartesian_stop_reason_through_the_node(panda):
     late = panda.call('plan_cartesian_path', _square_request(timeout=0.002))
     assert late.stop_reason == PlanCartesianPath.Response.CANCELLED, late.message
     assert late.fraction < 1.0 and not late.success
+    # A path tolerance the tip cannot hold between points even at the shortest step (it
+    # leaves the straight line by 10-30 nm between two points): PATH_DEVIATION.
+    assert all(r.successful for r in panda.set_parameters(planner__path_position_tolerance=2e-8))
+    try:
+        tight = panda.call('plan_cartesian_path', _square_request())
+    finally:
+        panda.set_parameters(planner__path_position_tolerance=5e-4)
+    assert tight.stop_reason == PlanCartesianPath.Response.PATH_DEVIATION, tight.message
+    assert not tight.success and tight.fraction < 1.0 and 'leave the path' in tight.message
+    assert tight.max_position_deviation <= 2e-8
 
 
 def _distance_to_segment(point, a, b):
