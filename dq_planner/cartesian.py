@@ -18,7 +18,9 @@ joint-space distance (the sum of the joints' absolute changes) exceeds ``jump_th
 times the mean step (MoveIt warns that fewer than JUMP_MIN_POINTS points say little, and
 runs the test anyway, as here); the absolute test (MoveIt 2) cuts it before the first step
 in which a revolute joint changes more than ``revolute_jump_threshold`` or a prismatic one
-more than ``prismatic_jump_threshold``. A threshold of 0 turns its test off.
+more than ``prismatic_jump_threshold``. A threshold of 0 turns its test off. Unlike
+MoveIt 2, both tests run when both are set (MoveIt runs only the relative one), and a
+continuous joint's change is not wrapped: the controller moves it the whole way.
 """
 
 from __future__ import annotations

@@ -121,9 +121,16 @@ def test_the_jump_tests_cut_the_path_where_moveits_do(panda):
     for options, expected in (
             ({'jump_threshold': 1.5}, moveit_relative_cut(free.plan.path, 1.5)),
             ({'jump_threshold': 0.0, 'revolute_jump_threshold': revolute},
-             _moveit_absolute_cut(free.plan.path, revolute))):
+             _moveit_absolute_cut(free.plan.path, revolute)),
+            # Both set: both run, the earlier cut wins (MoveIt 2 would run the relative
+            # test alone; the README says why not).
+            ({'jump_threshold': 1.5, 'revolute_jump_threshold': revolute},
+             min(moveit_relative_cut(free.plan.path, 1.5),
+                 _moveit_absolute_cut(free.plan.path, revolute)))):
         cut = plan_cartesian_path(panda, panda.center, corners, PlannerConfig(**options))
         assert 1 < expected < len(free.plan.path), options  # the test exercises a cut
+        if len(options) == 2 and options['jump_threshold']:
+            assert expected < moveit_relative_cut(free.plan.path, 1.5)  # not MoveIt's cut
         assert cut.stop_reason is StopReason.JOINT_JUMP and 'joint-space jump' in cut.message
         assert np.array_equal(cut.plan.path, free.plan.path[:expected])
         assert 0.0 < cut.fraction < 1.0
