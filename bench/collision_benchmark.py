@@ -32,6 +32,7 @@ import time
 
 from common import ROOT, stats_ms, write_table
 from dq_planner import planner as planner_module
+from dq_planner.clear_timing import time_clear_of
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import densify, rrt_connect
@@ -40,7 +41,6 @@ from dq_planner.params_file import chain_from_params_file, geometry_from_params_
 from dq_planner.planner import Avoidance, plan_to_pose
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 from dq_planner.step import constrained_step
-from dq_planner.timing import time_parametrize
 from dq_planner.trajectory_contract import (check_trajectory, collision_samples, Limits,
                                             UnsafeTrajectoryError)
 import numpy as np
@@ -97,20 +97,25 @@ def deadline_after(budget: float):
 
 
 def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float]:
-    """Time a path, check it with the contract; return (passed, check time [s], clearance [m])."""
-    timed = time_parametrize(path, robot.chain.velocity_limits, robot.accelerations, TIMING,
-                             (robot.chain.lower, robot.chain.upper))
+    """Time a path as the node does, check it with the contract.
+
+    Returns (passed, check time [s], clearance [m]): timed by
+    clear_timing.time_clear_of (rests where the cubic comes closer than the trajectory
+    clearance), checked against that clearance, as the node publishes.
+    """
+    clearance = COLLISION.trajectory_clearance
     started = time.perf_counter()
     try:
+        timed = time_clear_of(path, robot.chain.velocity_limits, robot.accelerations, TIMING,
+                              (robot.chain.lower, robot.chain.upper), queries, clearance)
         check_trajectory(robot.chain.joint_names, timed.times, timed.positions,
-                         timed.velocities, np.zeros((0,)), robot.limits, queries)
-        passed = True
+                         timed.velocities, np.zeros((0,)), robot.limits, queries, clearance)
     except UnsafeTrajectoryError:
-        passed = False
+        return False, time.perf_counter() - started, np.nan
     elapsed = time.perf_counter() - started
     _, samples, _ = collision_samples(timed.times, timed.positions, timed.velocities,
                                       queries.motion_rates)
-    return passed, elapsed, min(queries.clearance(q) for q in samples)
+    return True, elapsed, min(queries.clearance(q) for q in samples)
 
 
 class DamperClock:
@@ -142,7 +147,7 @@ def run_dq(robot, q0, goal, queries, budget):
         return False, time.perf_counter() - started, np.nan, np.nan, clock.seconds, \
             clock.calls, 0.0
     passed, check, clearance = checked(robot, plan.path, queries)
-    return (passed, time.perf_counter() - started - 0.0, clearance, plan.screw_deviation,
+    return (passed, time.perf_counter() - started, clearance, plan.screw_deviation,
             clock.seconds, clock.calls, check)
 
 
@@ -281,9 +286,11 @@ def main() -> None:
     notes = f"""
 {args.scenes} seeded scenes per robot and box count (seed {args.seed}); each planner has a
 budget of {args.budget:g} s and succeeds only with a trajectory that passes the trajectory
-contract, collision check included (timed at full scaling). Times include timing and the
-check. Clearance: the smallest distance between any pair, over the trajectory replayed as
-the controller's cubic, sampled so that no link point moves more than 1 cm between samples
+contract, collision check included (timed at full scaling as the node times them: coming
+to rest where the controller's cubic would come closer than the trajectory clearance,
+{1e3 * COLLISION.trajectory_clearance:g} mm). Times include timing and the check.
+Clearance: the smallest distance between any pair, over the trajectory replayed as the
+controller's cubic, sampled so that no link point moves more than 1 cm between samples
 (safety distance {1e3 * COLLISION.safety_distance:g} mm; dq_planner's IK and OMPL's state
 checks reject configurations closer than it). Deviation: the median over successful plans
 of the largest distance of the tip from the straight screw. Without the boxes: the same start
