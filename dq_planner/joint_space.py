@@ -133,11 +133,16 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
         min(0.01, 4.0 * CHECK_MOTION / (rates * space.getMaximumExtent())))
     setup.setPlanner(og.RRTConnect(information))
     deadline = time.perf_counter() + budget
-    condition = ob.PlannerTerminationCondition(
-        lambda: time.perf_counter() > deadline or (should_stop is not None and should_stop()))
-    if not setup.solve(condition) or not setup.haveExactSolutionPath():
+
+    def until(end: float) -> ob.PlannerTerminationCondition:
+        return ob.PlannerTerminationCondition(
+            lambda: time.perf_counter() > end or (should_stop is not None and should_stop()))
+
+    if not setup.solve(until(deadline)) or not setup.haveExactSolutionPath():
         return None
-    setup.simplifySolution(max(0.0, SIMPLIFY_SHARE * (deadline - time.perf_counter())))
+    # A duration of 0 would mean no limit to OMPL: a condition bounds it (and cancels it).
+    now = time.perf_counter()
+    setup.simplifySolution(until(now + max(0.0, SIMPLIFY_SHARE * (deadline - now))))
     solution = setup.getSolutionPath()
     return np.array([[solution.getState(k)[i] for i in range(dof)]
                      for k in range(solution.getStateCount())])
