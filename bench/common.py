@@ -115,7 +115,7 @@ def write_table(name: str, title: str, header: list[str], rows: list[list], note
     """Print a Markdown table and write it to bench/results/NAME.md; return the text."""
     lines = [f'## {title}', '', f'_{time.strftime("%Y-%m-%d %H:%M")} UTC, '
              f'{platform.machine()}, {platform.python_implementation()} '
-             f'{platform.python_version()}_', '',
+             f'{platform.python_version()}, commit {source_commit()}_', '',
              '| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
     for row in rows:
         lines.append('| ' + ' | '.join(_cell(v) for v in row) + ' |')
@@ -124,6 +124,15 @@ def write_table(name: str, title: str, header: list[str], rows: list[list], note
     (RESULTS / f'{name}.md').write_text(text)
     print(text)
     return text
+
+
+def source_commit() -> str:
+    """Return the checked-out commit (short), with '+changes' when the tree differs from it."""
+    def git(*args: str) -> str:
+        return subprocess.run(['git', *args], cwd=ROOT, capture_output=True, text=True,
+                              check=False).stdout.strip()
+    commit = git('rev-parse', '--short', 'HEAD') or 'unknown'
+    return commit + ('+changes' if git('status', '--porcelain', '--untracked-files=no') else '')
 
 
 def _cell(value) -> str:
