@@ -165,6 +165,30 @@ def test_a_stopped_child_fails_the_call_at_its_budget_and_is_replaced(core, pand
     assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
 
 
+def test_a_killed_server_is_started_again_when_a_core_must_be_replaced(panda):
+    # Issue 20: the server that forks the cores is killed (OOM killer, a stray kill), then
+    # a core dies: the next call starts a new server, loads the robot and forks a core.
+    # Bug tried: spawn without the restart (the call fails with the server's EOF).
+    own = CoreServer()
+    own.load(panda, None)
+    process = CoreProcess(own, 'orphan')
+    try:
+        process.wait_ready()
+        first_server, first_core = own.pid, process.pid
+        os.kill(first_server, signal.SIGKILL)
+        psutil.Process(first_server).wait(timeout=5)
+        target = panda.forward_kinematics(panda.center)
+        # The running core still serves: it does not need its server.
+        assert process.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
+        os.kill(first_core, signal.SIGKILL)
+        psutil.Process(first_core).wait(timeout=5)
+        assert process.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
+        assert own.pid != first_server and process.pid not in (None, first_core)
+    finally:
+        process.close()
+        own.close()
+
+
 def test_close_ends_the_child_and_a_server_that_cannot_warm_up_says_why(server, panda):
     process = CoreProcess(server, 'short-lived')
     process.wait_ready()
