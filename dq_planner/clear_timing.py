@@ -23,6 +23,11 @@ from dq_planner.trajectory_contract import closer_segments, UnsafeTrajectoryErro
 import numpy as np
 
 
+# Timings tried at most: each finds every segment that comes too close and stops at its
+# ends; the next finds those that retiming made too close [-].
+MAX_PASSES = 5
+
+
 def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
                   acceleration_limits: np.ndarray, config: TimingConfig,
                   position_limits: tuple[np.ndarray, np.ndarray], scene: CollisionScene,
@@ -37,7 +42,7 @@ def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
     trajectory = time_parametrize(path, velocity_limits, acceleration_limits, config,
                                   position_limits, stop_at_corners)
     changed = np.ones(len(trajectory.times) - 1, dtype=bool)
-    for _ in range(len(trajectory.times)):
+    for _ in range(MAX_PASSES):
         times, positions, velocities = (trajectory.times, trajectory.positions,
                                         trajectory.velocities)
         closer = [(a + segment, at, contact) for a, b in _runs(changed)
@@ -58,7 +63,9 @@ def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
                                    position_limits, rests=tuple(sorted(rests)))
         changed = ~_kept_segments(trajectory, retimed)
         trajectory = retimed
-    raise UnsafeTrajectoryError('no timing keeps the clearance')  # each pass adds a stop
+    raise UnsafeTrajectoryError(f'the timing did not keep the clearance of '
+                                f'{clearance * 1e3:.3g} mm along the cubic in {MAX_PASSES} '
+                                f'passes (each stops where the last cut too close)')
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
