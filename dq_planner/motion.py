@@ -8,7 +8,8 @@
 2. Otherwise, with ``planner.fallback = 'joint'``: a collision-free IK solution for the goal
    closest to the start, then a joint-space motion to it (straight when clear, else OMPL's
    RRTConnect, :mod:`dq_planner.joint_space`): a ``JOINT`` motion. A goal whose every IK
-   solution found collides reports the closest pair.
+   solution found collides reports the closest pair; with collision checking and the
+   fallback on, that is looked for first (FALLBACK_IK_TIMEOUT), before the screw.
 """
 
 from __future__ import annotations
@@ -92,6 +93,16 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
     """
     config = config or PlannerConfig()
     target = as_goal(goal)
+    settings = replace(ik or IkConfig(), mode='distance', timeout=FALLBACK_IK_TIMEOUT)
+    if avoidance is not None and config.fallback == 'joint':
+        avoidance.check_start(chain.check_configuration(q_start, field='q_start'))
+        # A goal whose IK solutions all collide is found out before the screw spends its
+        # share of the budget (about 1 s) on it: the first collision-free one ends this.
+        probe = solve_ik(chain, target, q_start, config=replace(settings, mode='speed'),
+                         avoidance=avoidance)
+        if not probe.success and probe.contact is not None:
+            return MotionPlan(_goal_in_collision(chain, q_start, target, probe.contact),
+                              Motion.SCREW, goal_contact=probe.contact)
     screw_end = None
     if deadline is not None and config.fallback == 'joint':
         # A screw that stalls late must leave the joint-space planner its share.
@@ -121,7 +132,6 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         return MotionPlan(screw, Motion.SCREW_DETOUR if screw.detours else Motion.SCREW)
     if config.fallback == 'none' or screw.status is PlanStatus.CANCELLED:
         return MotionPlan(screw, Motion.SCREW)
-    settings = replace(ik or IkConfig(), mode='distance', timeout=FALLBACK_IK_TIMEOUT)
     solution = solve_ik(chain, target, q_start, config=settings, avoidance=avoidance)
     if not solution.success:
         screw.message += f'; no joint-space fallback: {solution.message}'
@@ -148,3 +158,16 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         path, poses, position_error, orientation_error, screw.iterations,
         screw.reanchors, np.linspace(0.0, 1.0, len(path)), deviation)
     return MotionPlan(result, Motion.JOINT, screw=screw)
+
+
+def _goal_in_collision(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
+                       contact: Contact) -> PlanResult:
+    """Return the failed plan of a goal whose every IK solution found collides."""
+    q = chain.clip(np.asarray(q_start, dtype=float))
+    pose = chain.tip_pose(q)
+    position_error, orientation_error = pose_error(pose, target)
+    return PlanResult(
+        False, PlanStatus.STALLED,
+        f'the goal is in collision: every IK solution found in {FALLBACK_IK_TIMEOUT * 1e3:g} ms '
+        f'collides ({contact.describe()}); no motion was planned',
+        q[None, :], [pose], position_error, orientation_error, 0, 0, np.zeros(1), 0.0, contact)

@@ -228,6 +228,11 @@ def test_a_plan_to_a_goal_inside_an_object_is_goal_in_collision(panda):
                                                              timeout=2.0))
     assert response.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, response.message
     assert "'ball'" in response.message
+    # Found out before planning (issue 22: the screw ran half the budget first) and said
+    # first. Bug tried: the IK probe before the screw removed (the message then begins
+    # with the screw's stall).
+    assert response.message.startswith('the goal is in collision'), response.message
+    assert 'no motion was planned' in response.message
 
 
 def test_a_cartesian_path_stops_before_a_collision(panda, arm):
