@@ -115,7 +115,7 @@ def write_table(name: str, title: str, header: list[str], rows: list[list], note
     """Print a Markdown table and write it to bench/results/NAME.md; return the text."""
     lines = [f'## {title}', '', f'_{time.strftime("%Y-%m-%d %H:%M")} UTC, '
              f'{platform.machine()}, {platform.python_implementation()} '
-             f'{platform.python_version()}, commit {source_commit()}_', '',
+             f'{platform.python_version()}, commit {COMMIT}_', '',
              '| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
     for row in rows:
         lines.append('| ' + ' | '.join(_cell(v) for v in row) + ' |')
@@ -133,6 +133,10 @@ def source_commit() -> str:
                               check=False).stdout.strip()
     commit = git('rev-parse', '--short', 'HEAD') or 'unknown'
     return commit + ('+changes' if git('status', '--porcelain', '--untracked-files=no') else '')
+
+
+# The code a benchmark measures: taken when it starts, not when it writes its table.
+COMMIT = source_commit()
 
 
 def _cell(value) -> str:
