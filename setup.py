@@ -35,6 +35,7 @@ setup(
             f'dq_planner_node = {PACKAGE}.ros.node:main',
             f'dq_planner_demo = {PACKAGE}.ros.demo:main',
             f'dq_planner_plot = {PACKAGE}.plot:main',
+            f'dq_planner_srdf = {PACKAGE}.srdf_tool:main',
         ],
     },
 )
