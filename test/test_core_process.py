@@ -102,7 +102,7 @@ def test_a_bug_in_the_child_arrives_as_an_internal_error_with_its_traceback(core
 def test_a_killed_child_is_replaced_on_the_next_call(core, panda):
     old = core.pid
     os.kill(old, signal.SIGKILL)
-    psutil.Process(old).wait(timeout=5)
+    assert reaped(old)  # the server may reap it before psutil looks
     target = panda.forward_kinematics(panda.center)
     assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
     assert core.pid not in (None, old)
@@ -176,12 +176,12 @@ def test_a_killed_server_is_started_again_when_a_core_must_be_replaced(panda):
         process.wait_ready()
         first_server, first_core = own.pid, process.pid
         os.kill(first_server, signal.SIGKILL)
-        psutil.Process(first_server).wait(timeout=5)
+        psutil.Process(first_server).wait(timeout=5)  # a child of this process
         target = panda.forward_kinematics(panda.center)
         # The running core still serves: it does not need its server.
         assert process.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
         os.kill(first_core, signal.SIGKILL)
-        psutil.Process(first_core).wait(timeout=5)
+        assert reaped(first_core)  # the server may reap it before psutil looks
         assert process.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
         assert own.pid != first_server and process.pid not in (None, first_core)
     finally:
@@ -210,7 +210,7 @@ def test_a_replacement_is_a_warm_fork_that_shares_the_servers_pages(server, core
     target = panda.forward_kinematics(panda.center)
     old = core.pid
     os.kill(old, signal.SIGKILL)
-    psutil.Process(old).wait(timeout=5)
+    assert reaped(old)  # the server may reap it before psutil looks
     started = time.monotonic()
     assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
     assert time.monotonic() - started < 1.0  # tens of ms on a quiet machine
