@@ -12,6 +12,7 @@ python bench/ik_benchmark.py "$@"
 python bench/plan_benchmark.py
 python bench/timing_benchmark.py
 python bench/collision_benchmark.py
+python bench/containment.py
 python bench/pipeline_benchmark.py
 python bench/screw_benchmark.py
 python bench/goal_latency.py
