@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dq_planner.collision import CollisionScene
 from dq_planner.config import TimingConfig
-from dq_planner.timing import time_parametrize, TimedTrajectory
+from dq_planner.timing import time_parametrize, TimedTrajectory, TimingError
 from dq_planner.trajectory_contract import closer_segments, UnsafeTrajectoryError
 import numpy as np
 
@@ -37,7 +37,7 @@ def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
     After the first pass only the segments the new stops changed are checked again (the
     pieces between two stops are timed on their own). Raises UnsafeTrajectoryError, naming
     the pair, when a segment at rest at both ends still comes closer (the straight segment
-    itself does).
+    itself does), when a timing with stops fails, or after MAX_PASSES timings.
     """
     trajectory = time_parametrize(path, velocity_limits, acceleration_limits, config,
                                   position_limits, stop_at_corners)
@@ -59,8 +59,14 @@ def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
                     f'points {segment} and {segment + 1}: {contact.describe()} (closer than '
                     f'{clearance * 1e3:.3g} mm)')
         rests = set(np.flatnonzero(at_rest)) | {i for s, _, _ in closer for i in (s, s + 1)}
-        retimed = time_parametrize(positions, velocity_limits, acceleration_limits, config,
-                                   position_limits, rests=tuple(sorted(rests)))
+        try:
+            retimed = time_parametrize(positions, velocity_limits, acceleration_limits, config,
+                                       position_limits, rests=tuple(sorted(rests)))
+        except TimingError as error:  # a piece between two stops toppra cannot time
+            raise UnsafeTrajectoryError(
+                f'the cubic comes closer than {clearance * 1e3:.3g} mm at t = {closer[0][1]:.4g} '
+                f's ({closer[0][2].describe()}) and the timing that stops there failed: '
+                f'{error}') from None
         changed = ~_kept_segments(trajectory, retimed)
         trajectory = retimed
     raise UnsafeTrajectoryError(f'the timing did not keep the clearance of '
