@@ -35,7 +35,7 @@ from dq_planner import planner as planner_module
 from dq_planner.clear_timing import time_clear_of
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
-from dq_planner.joint_space import densify, rrt_connect
+from dq_planner.joint_space import densify, path_is_clear, rrt_connect
 from dq_planner.motion import plan_motion
 from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
 from dq_planner.planner import Avoidance, plan_to_pose
@@ -105,6 +105,9 @@ def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float
     """
     clearance = COLLISION.trajectory_clearance
     started = time.perf_counter()
+    if not path_is_clear(Avoidance(queries, COLLISION), path, clearance):
+        # As the pipeline: a path whose straight segments come too close is not timed.
+        return False, time.perf_counter() - started, np.nan
     try:
         timed = time_clear_of(path, robot.chain.velocity_limits, robot.accelerations, TIMING,
                               (robot.chain.lower, robot.chain.upper), queries, clearance)
