@@ -54,7 +54,7 @@ class IkResult:
         attempts: starts tried (the seed, then random restarts).
         message: what happened, in words.
         contact: with collision avoidance, when every solution found collided: the
-            closest pair of the last one (else None).
+            closest pair of the first one, found from the seed (else None).
         solutions: (k, dof) the distinct solutions found, nearest the seed first (distance
             mode finds several: other branches of the arm; speed mode at most one).
     """
@@ -109,7 +109,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         if converged and avoidance is not None:
             collides = avoidance.scene.closest(q, within=avoidance.config.safety_distance)
             if collides is not None:
-                converged, contact = False, collides
+                converged, contact = False, contact or collides  # the seed's branch first
         if converged:
             q = chain.turned_towards(q, start)
             distance = float(np.linalg.norm(q - start))
@@ -130,7 +130,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
     if not found and contact is not None:
         result.contact = contact
         result.message = (f'every solution found within {config.timeout:.3g} s is in collision; '
-                          f'the closest pair of the last one: {contact.describe()}')
+                          f'the closest pair of the first one: {contact.describe()}')
     return result
 
 

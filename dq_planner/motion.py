@@ -59,7 +59,7 @@ class MotionPlan:
         motion: SCREW, SCREW_DETOUR or JOINT.
         screw: the screw attempt when the result is a joint motion (else None).
         goal_contact: when every IK solution found for the goal collides, the closest pair
-            of the last one.
+            of the first one (found from the start).
     """
 
     result: PlanResult
