@@ -20,10 +20,12 @@ setup(
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
         (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf') + glob('urdf/*.srdf')),
     ],
-    # The IK's inner loop, compiled: see dq_planner/step_kernel.pyx. setuptools runs
-    # Cython on a .pyx source at build time (not when colcon reads this file's metadata).
-    ext_modules=[Extension(f'{PACKAGE}.step_kernel', [f'{PACKAGE}/step_kernel.pyx'],
-                           extra_compile_args=['-O3'])],
+    # The IK's inner loop and the collision bounds, compiled: see dq_planner/*.pyx.
+    # setuptools runs Cython on a .pyx source at build time (not when colcon reads this
+    # file's metadata).
+    ext_modules=[Extension(f'{PACKAGE}.{name}', [f'{PACKAGE}/{name}.pyx'],
+                           extra_compile_args=['-O3'])
+                 for name in ('step_kernel', 'collision_kernel')],
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='dq_planner developers',

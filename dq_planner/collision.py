@@ -10,6 +10,11 @@ pairs never or always in collision over random configurations. :meth:`RobotGeome
 adds a planning scene's objects and gives a :class:`CollisionScene`, which answers
 distances, the closest pair and the velocity-damper rows of a planning step.
 
+Every query starts from the compiled kernel (:mod:`dq_planner.collision_kernel`): the
+bodies as spheres that contain them, all pairs bounded from below in one call per
+configuration (or per batch). Only the pairs the bounds cannot clear get coal's exact
+distance, so every answer is the exact one.
+
 Distances are signed clearances [m] after padding: negative in penetration. Everything is
 in Pinocchio's world frame (the reduced model's root); the damper rows are frame-free.
 """
@@ -23,10 +28,12 @@ from pathlib import Path
 import re
 
 import coal
+from dq_planner import collision_kernel
 from dq_planner.config import CollisionConfig
 from dq_planner.errors import UrdfError
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene, Primitive
+from dq_planner.sphere_fit import body_spheres, Spheres
 from lxml import etree
 import numpy as np
 import pinocchio as pin
@@ -34,8 +41,6 @@ import pinocchio as pin
 
 # Random configurations are drawn with this seed when pairs are sampled at load.
 SAMPLE_SEED = 0
-# first_contact computes exact distances for pairs whose bounding spheres are this close [m].
-ADVANCE_EXACT = 0.1
 _PACKAGE_URI = re.compile(r'^package://([^/]+)/(.*)$')
 
 
@@ -125,6 +130,13 @@ def shape_of(primitive: Primitive) -> coal.CollisionGeometry:
     return coal.Cylinder(d[1], d[0])  # SolidPrimitive stores (height, radius)
 
 
+def placed_spheres(geometry: coal.CollisionGeometry, placement: pin.SE3) -> Spheres:
+    """Return the spheres covering a shape placed at ``placement`` (in its joint's frame)."""
+    fitted = body_spheres(geometry)
+    centres = fitted.centres @ placement.rotation.T + placement.translation
+    return Spheres(centres, fitted.radii, fitted.overshoot)
+
+
 def body_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
                padding: float) -> np.ndarray:
     """Return (bodies, dof): how far [m] any point of each body moves per unit of each joint.
@@ -149,6 +161,65 @@ def body_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
     return rates
 
 
+def sphere_kernel(model: pin.Model, geometry: pin.GeometryModel, spheres: dict[int, Spheres],
+                  first: np.ndarray, second: np.ndarray, pad: np.ndarray
+                  ) -> collision_kernel.SphereKernel:
+    """Return the compiled bounds of the pairs (first[k], second[k]) less pad[k].
+
+    Bodies in ``spheres`` (index -> spheres in the joint's frame) are sphere sets; every
+    other body must be a box, sphere or cylinder fixed in the world.
+    """
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    axis, prismatic = [np.zeros(3)], [0]
+    for j in range(1, model.njoints):
+        motion = np.asarray(data.joints[j].S).reshape(6, -1)[:, 0]
+        prismatic.append(int(np.linalg.norm(motion[:3]) > 0))
+        axis.append(motion[:3] if prismatic[-1] else motion[3:])
+    placement = [np.concatenate([m.rotation.ravel(), m.translation])
+                 for m in model.jointPlacements]
+    kind, joint, frame, dims, centre, radius, ranges = [], [], [], [], [], [], []
+    centres, radii = [np.zeros((0, 3))], [np.zeros(0)]
+    count = 0
+    for i, obj in enumerate(geometry.geometryObjects):
+        m = obj.placement
+        frame.append(np.concatenate([m.rotation.ravel(), m.translation]))
+        joint.append(obj.parentJoint)
+        if i in spheres:
+            c, r = spheres[i].centres, spheres[i].radii
+            middle = (c.min(axis=0) + c.max(axis=0)) / 2
+            kind.append(collision_kernel.SPHERES)
+            dims.append(np.zeros(3))
+            centre.append(middle)
+            radius.append(float((np.linalg.norm(c - middle, axis=1) + r).max()))
+            ranges.append((count, count + len(r)))
+            centres.append(c)
+            radii.append(r)
+            count += len(r)
+            continue
+        shape = obj.geometry
+        if obj.parentJoint != 0:
+            raise ValueError(f'{obj.name}: a moving body must be covered by spheres')
+        if isinstance(shape, coal.Box):
+            kind.append(collision_kernel.BOX)
+            dims.append(np.asarray(shape.halfSide))
+        elif isinstance(shape, coal.Sphere):
+            kind.append(collision_kernel.BALL)
+            dims.append(np.array([shape.radius, 0.0, 0.0]))
+        elif isinstance(shape, coal.Cylinder):
+            kind.append(collision_kernel.CYLINDER)
+            dims.append(np.array([shape.radius, shape.halfLength, 0.0]))
+        else:
+            raise ValueError(f'{obj.name}: a world body must be a box, sphere or cylinder')
+        centre.append(m.translation)
+        radius.append(_bounding_sphere(shape)[1])
+        ranges.append((count, count))
+    return collision_kernel.SphereKernel(
+        list(model.parents), placement, axis, prismatic, kind, joint,
+        [a for a, _ in ranges], [b for _, b in ranges], frame, dims, centre, radius,
+        np.vstack(centres), np.concatenate(radii), first, second, pad)
+
+
 class RobotGeometry:
     """The chain's collision bodies and self-collision pairs, fixed once built.
 
@@ -158,10 +229,12 @@ class RobotGeometry:
 
     def __init__(self, chain: RobotChain, config: CollisionConfig = CollisionConfig(),
                  srdf_xml: str = '', package_dirs: list[str] | None = None,
-                 disabled: set[frozenset[str]] | None = None) -> None:
+                 disabled: set[frozenset[str]] | None = None,
+                 spheres: list[Spheres] | None = None) -> None:
         """Build the geometry; raises UrdfError for a mesh that cannot be found.
 
-        ``disabled`` (body-name pairs) replaces the SRDF and sampling, for unpickling.
+        ``disabled`` (body-name pairs) replaces the SRDF and sampling, and ``spheres``
+        (per body, in its joint's frame) the fitting, for unpickling.
         """
         self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
         self.package_dirs = package_directories() if package_dirs is None else package_dirs
@@ -179,6 +252,8 @@ class RobotGeometry:
         self.names = [link if self.links.count(link) == 1
                       else f'{link}[{self.links[:i].count(link)}]'
                       for i, link in enumerate(self.links)]
+        self.spheres = spheres if spheres is not None else [
+            placed_spheres(o.geometry, o.placement) for o in self.geometry.geometryObjects]
         sample = disabled is None and config.self_collision and config.sampled_pairs > 0
         if disabled is None:
             link_pairs = disabled_pairs_of_srdf(srdf_xml) if srdf_xml else set()
@@ -194,8 +269,8 @@ class RobotGeometry:
 
     def __reduce__(self) -> tuple:
         """Rebuild from the URDF in the receiving process, with the same pairs."""
-        return (RobotGeometry,
-                (self.chain, self.config, self.srdf_xml, self.package_dirs, self.disabled))
+        return (RobotGeometry, (self.chain, self.config, self.srdf_xml, self.package_dirs,
+                                self.disabled, self.spheres))
 
     def _candidate_pairs(self) -> list[tuple[int, int]]:
         """Return the body pairs on different, non-adjacent joints."""
@@ -241,6 +316,7 @@ class CollisionScene:
         moving = [i for i in robot_bodies if geometry.geometryObjects[i].parentJoint != 0]
         world_from_base = np.linalg.inv(self.chain.base_from_world)
         attached, world, touching = [], [], {}
+        spheres = dict(enumerate(robot.spheres))
         for obj in scene.objects:
             if obj.attach_link:
                 frame = self.model.frames[self.model.getFrameId(obj.attach_link, pin.BODY)]
@@ -255,6 +331,8 @@ class CollisionScene:
                 names.append(name)
                 links.append(obj.attach_link)
                 if obj.attach_link:
+                    spheres[index] = placed_spheres(geometry.geometryObjects[index].geometry,
+                                                    geometry.geometryObjects[index].placement)
                     attached.append(index)
                     touching[index] = {obj.attach_link, *obj.touch_links}
                 else:
@@ -274,12 +352,9 @@ class CollisionScene:
         self._pad = robot.config.padding * np.array([n for _, _, n in pairs], dtype=float)
         for a, b, _ in pairs:
             geometry.addCollisionPair(pin.CollisionPair(a, b))
-        spheres = [_bounding_sphere(o.geometry) for o in geometry.geometryObjects]
-        self._centres = [c for c, _ in spheres]
-        self._offset_centres = [i for i, c in enumerate(self._centres) if np.any(c)]
-        radii = np.array([r for _, r in spheres])
-        self._radius_sum = (radii[self._pair_first] + radii[self._pair_second]
-                            if pairs else np.zeros(0))
+        self._centres = [_bounding_sphere(o.geometry)[0] for o in geometry.geometryObjects]
+        self.kernel = sphere_kernel(self.model, geometry, spheres, self._pair_first,
+                                    self._pair_second, self._pad)
         self._self_count = len(robot.self_pairs)
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
@@ -302,15 +377,6 @@ class CollisionScene:
         pin.forwardKinematics(self.model, self.data, self.chain.pinocchio_configuration(q))
         pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
 
-    def _gaps(self) -> np.ndarray:
-        """Return lower bounds of the pairs' clearances from bounding spheres (placed)."""
-        placements = self.geometry_data.oMg
-        centres = np.array([m.translation for m in placements])
-        for i in self._offset_centres:
-            centres[i] = placements[i].act(self._centres[i])
-        return (np.linalg.norm(centres[self._pair_first] - centres[self._pair_second], axis=1)
-                - self._radius_sum - self._pad)
-
     def _distance(self, k: int) -> coal.DistanceResult:
         return pin.computeDistance(self.geometry, self.geometry_data, int(k))
 
@@ -323,15 +389,19 @@ class CollisionScene:
     def closest(self, q: np.ndarray, within: float = np.inf) -> Contact | None:
         """Return the closest pair at q, or None when no pair is closer than ``within`` [m].
 
-        Pairs whose bounding spheres are farther apart than ``within`` are not computed.
+        Pairs the kernel's bounds clear by ``within`` (or by the best so far) get no exact
+        query.
         """
         if not self.pair_count:
             return None
+        # The bounds hold for separated bodies: below 0 they do not order penetrations.
+        bounds = self.kernel.bounds(q, max(within, 0.0))
+        if bounds.min() >= max(within, 0.0):
+            return None
         self._place(q)
-        gaps = self._gaps()
         best, best_k = np.inf, -1
-        for k in np.argsort(gaps):
-            if gaps[k] >= min(best, within):
+        for k in np.argsort(bounds):
+            if bounds[k] >= max(min(best, within), 0.0):
                 break
             d = self._distance(k).min_distance - self._pad[k]
             if d < best:
@@ -345,26 +415,29 @@ class CollisionScene:
                       within: float = 0.0) -> tuple[int, Contact] | None:
         """Return (index, pair) of the first sample closer than ``within`` [m], or None.
 
-        ``joint_steps`` (dof,) bounds how far each joint moves from one sample to the next
-        [rad or m]. A pair's bodies then close in by at most ``s_k`` per sample (its rates
-        of the joints between them times the steps), so a sample where pair k has clearance
-        at least c_k lets the next ``min_k floor((c_k - within) / s_k)`` samples pass
-        unchecked (conservative advancement): the answer is that of checking every sample,
-        at a fraction of the queries. The clearance bound is exact for pairs within
-        ADVANCE_EXACT of each other and the bounding spheres' gap for the others.
+        The kernel bounds every pair at every sample in one call; only pairs it cannot
+        clear by ``within`` get an exact query. ``joint_steps`` (dof,) bounds how far each
+        joint moves from one sample to the next [rad or m]: a pair's bodies then close in
+        by at most ``s_k`` per sample (its rates of the joints between them times the
+        steps), so an exact clearance c_k lets the pair skip its exact queries for the next
+        ``floor((c_k - within) / s_k)`` samples (conservative advancement). The answer is
+        that of checking every sample exactly.
         """
-        if not self.pair_count:
+        if not self.pair_count or not len(samples):
             return None
+        clear = max(within, 0.0)  # a bound proves clearances from 0 up
+        bounds = self.kernel.bounds_batch(samples, clear)
         closing = np.maximum(self._pair_rates @ np.abs(joint_steps), 1e-12)
-        i = 0
-        while i < len(samples):
-            self._place(samples[i])
-            bounds = self._gaps()
-            for k in np.flatnonzero(bounds < max(within, ADVANCE_EXACT)):
-                bounds[k] = self._distance(k).min_distance - self._pad[k]
-                if bounds[k] < within:
-                    return i, self.closest(samples[i], within)
-            i += 1 + int(min(float(((bounds - within) / closing).min()), len(samples)))
+        due_from = np.zeros(self.pair_count, dtype=int)  # the next sample to check exactly
+        for i in np.flatnonzero(bounds.min(axis=1) < clear):
+            due = np.flatnonzero((bounds[i] < clear) & (due_from <= i))
+            if len(due):
+                self._place(samples[i])
+            for k in due:
+                d = self._distance(k).min_distance - self._pad[k]
+                if d < within:
+                    return int(i), self.closest(samples[i], within)
+                due_from[k] = i + 1 + int(min((d - within) / closing[k], len(samples)))
         return None
 
     def clearance(self, q: np.ndarray) -> float:
@@ -384,9 +457,11 @@ class CollisionScene:
         dof = self.chain.dof
         if not self.pair_count:
             return np.zeros((0, dof)), np.zeros(0), None
+        near = np.flatnonzero(self.kernel.bounds(q, config.influence_distance)
+                              < config.influence_distance)
+        if not len(near):
+            return np.zeros((0, dof)), np.zeros(0), None
         self._place(q)
-        gaps = self._gaps()
-        near = np.flatnonzero(gaps < config.influence_distance)
         rows, bounds, closest = [], [], None
         jacobians = {}
         for k in near:

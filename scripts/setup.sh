@@ -66,8 +66,8 @@ colcon --log-base "$ROOT/log" build --base-paths "$ROOT" "$ROOT/dq_planner_inter
     echo "setup: colcon build failed; see $ROOT/log/latest_build" >&2; exit 1; }
 test -x "$ROOT/install/dq_planner/lib/dq_planner/dq_planner_node" || {
   echo "setup: the build did not install lib/dq_planner/dq_planner_node" >&2; exit 1; }
-# The compiled step kernel next to the sources too (what 'build_ext --inplace' does), so
+# The compiled kernels next to the sources too (what 'build_ext --inplace' does), so
 # that 'import dq_planner' also works from the source tree, e.g. a Python shell in $ROOT.
-cp "$ROOT"/install/dq_planner/lib/python3.12/site-packages/dq_planner/step_kernel.*.so \
+cp "$ROOT"/install/dq_planner/lib/python3.12/site-packages/dq_planner/*_kernel.*.so \
    "$ROOT/dq_planner/"
 echo "setup: ready. 'source env.sh' for a shell with the venv, the build and localhost-only DDS."

@@ -1,0 +1,294 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
+# cython: initializedcheck=False
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Lower bounds of every pair's clearance, compiled: forward kinematics and sphere distances.
+
+The robot's bodies (and attached objects) are sets of spheres that contain them
+(:mod:`dq_planner.sphere_fit`); the scene's bodies are its primitives (box, sphere,
+cylinder), placed in the world. For one configuration, :meth:`SphereKernel.bounds` places
+the joints along the chain (a serial tree of revolute and prismatic joints, as Pinocchio's
+model), moves every sphere, and gives each pair the smallest distance between its spheres
+(or between its spheres and the primitive, in closed form), less the pair's padding. A
+pair whose bounding spheres are at least ``cap`` apart gets that gap instead, and a pair
+whose spheres are all at least ``cap`` apart gets ``cap``. Each is never larger than the
+bodies' exact distance: a bound of at least c proves the pair clear by c, and only pairs
+below need an exact query. A body's spheres come in groups of GROUP with a bounding
+sphere each, and a group too far to beat the closest pair found so far is skipped.
+
+Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centres in
+their joint's frame, primitives in the world [m].
+"""
+
+from libc.math cimport cos, fabs, fmax, fmin, INFINITY, sin, sqrt
+
+import numpy as np
+
+cdef enum:
+    _SPHERES = 0
+    _BOX = 1
+    _BALL = 2
+    _CYLINDER = 3
+
+# Spheres per group: a pair's sphere loops skip groups whose bounding spheres are too far.
+GROUP = 6
+# Body kinds, for the builder.
+SPHERES, BOX, BALL, CYLINDER = _SPHERES, _BOX, _BALL, _CYLINDER
+
+
+cdef inline void _apply(const double* m, const double* x, double* out) noexcept nogil:
+    """out = R x + t for m = (R row-major, t), 12 doubles."""
+    out[0] = m[0] * x[0] + m[1] * x[1] + m[2] * x[2] + m[9]
+    out[1] = m[3] * x[0] + m[4] * x[1] + m[5] * x[2] + m[10]
+    out[2] = m[6] * x[0] + m[7] * x[1] + m[8] * x[2] + m[11]
+
+
+cdef inline void _compose(const double* a, const double* b, double* out) noexcept nogil:
+    """out = a * b for rigid transforms (R row-major, t)."""
+    cdef int i, j
+    for i in range(3):
+        for j in range(3):
+            out[3 * i + j] = (a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j]
+                              + a[3 * i + 2] * b[6 + j])
+    _apply(a, b + 9, out + 9)
+
+
+cdef inline double _point_box(const double* p, const double* half) noexcept nogil:
+    """Signed distance of a point (box frame) to a box of half sides ``half``."""
+    cdef double dx = fabs(p[0]) - half[0], dy = fabs(p[1]) - half[1]
+    cdef double dz = fabs(p[2]) - half[2]
+    cdef double ox = fmax(dx, 0.0), oy = fmax(dy, 0.0), oz = fmax(dz, 0.0)
+    return sqrt(ox * ox + oy * oy + oz * oz) + fmin(fmax(dx, fmax(dy, dz)), 0.0)
+
+
+cdef inline double _point_cylinder(const double* p, const double* dims) noexcept nogil:
+    """Signed distance of a point (cylinder frame, axis z) to (radius, half height)."""
+    cdef double dr = sqrt(p[0] * p[0] + p[1] * p[1]) - dims[0]
+    cdef double dz = fabs(p[2]) - dims[1]
+    cdef double orr = fmax(dr, 0.0), oz = fmax(dz, 0.0)
+    return sqrt(orr * orr + oz * oz) + fmin(fmax(dr, dz), 0.0)
+
+
+cdef class SphereKernel:
+    """Spheres, primitives and pairs of one collision scene; scratch for one thread."""
+
+    cdef int dof, joints, bodies, pairs
+    cdef int[::1] parent, prismatic, body_kind, body_joint, body_first, body_last
+    cdef int[::1] sphere_joint, first, second, group_first, group_joint
+    cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
+    cdef double[:, ::1] group_centre
+    cdef double[::1] bound_radius, sphere_radius, pad, group_radius
+    cdef double[:, ::1] world, sphere_world, bound_world, group_world
+
+    def __init__(self, parent, placement, axis, prismatic, body_kind, body_joint,
+                 body_first, body_last, body_frame, body_dims, bound_centre, bound_radius,
+                 sphere_centre, sphere_radius, first, second, pad):
+        """Take the arrays (see the module docstring); joint 0 is the world.
+
+        parent (J,), placement (J, 12) joint placement in its parent as (R row-major, t),
+        axis (J, 3) unit joint axis, prismatic (J,) 1 for prismatic; per body: kind,
+        joint, sphere range [first, last), frame (12) of a primitive in its joint, dims
+        (box half sides; ball radius; cylinder radius and half height), bounding sphere
+        (centre in the joint frame, radius); per sphere: centre (joint frame), radius; per
+        pair: the bodies (the second may be a primitive) and the padding to subtract.
+        """
+        as_int = lambda a: np.ascontiguousarray(a, dtype=np.intc)
+        as_float = lambda a, width: np.ascontiguousarray(a, dtype=float).reshape(-1, width)
+        self.parent, self.prismatic = as_int(parent), as_int(prismatic)
+        self.placement, self.axis = as_float(placement, 12), as_float(axis, 3)
+        self.joints = len(self.parent)
+        self.dof = self.joints - 1
+        self.body_kind, self.body_joint = as_int(body_kind), as_int(body_joint)
+        self.body_first, self.body_last = as_int(body_first), as_int(body_last)
+        self.body_frame, self.body_dims = as_float(body_frame, 12), as_float(body_dims, 3)
+        self.bound_centre = as_float(bound_centre, 3)
+        self.bound_radius = np.ascontiguousarray(bound_radius, dtype=float)
+        self.bodies = len(self.body_kind)
+        self.sphere_centre = as_float(sphere_centre, 3)
+        self.sphere_radius = np.ascontiguousarray(sphere_radius, dtype=float)
+        joint_of = np.zeros(len(self.sphere_radius), dtype=np.intc)
+        for body in range(self.bodies):
+            joint_of[self.body_first[body]:self.body_last[body]] = self.body_joint[body]
+        self.sphere_joint = joint_of
+        self.first, self.second = as_int(first), as_int(second)
+        self.pad = np.ascontiguousarray(pad, dtype=float)
+        self._group(joint_of)
+        self.pairs = len(self.first)
+        self.world = np.zeros((self.joints, 12))
+        self.sphere_world = np.zeros((len(self.sphere_radius), 3))
+        self.bound_world = np.zeros((self.bodies, 3))
+
+    def _group(self, joint_of) -> None:
+        """Cut each body's spheres into runs of GROUP with a bounding sphere each.
+
+        A body's spheres keep their order; bodies' ranges become ranges of groups.
+        """
+        first, centres, radii = [], [], []
+        body_first, body_last = np.asarray(self.body_first), np.asarray(self.body_last)
+        centre, radius = np.asarray(self.sphere_centre), np.asarray(self.sphere_radius)
+        for body in range(self.bodies):
+            start = len(first)
+            for a in range(body_first[body], body_last[body], GROUP):
+                b = min(a + GROUP, body_last[body])
+                middle = (centre[a:b].min(axis=0) + centre[a:b].max(axis=0)) / 2
+                first.append(a)
+                centres.append(middle)
+                radii.append(float((np.linalg.norm(centre[a:b] - middle, axis=1)
+                                    + radius[a:b]).max()))
+            body_first[body], body_last[body] = start, len(first)
+        first.append(len(radius))
+        self.group_first = np.array(first, dtype=np.intc)
+        self.group_centre = np.array(centres, dtype=float).reshape(-1, 3)
+        self.group_radius = np.array(radii, dtype=float)
+        self.group_joint = np.ascontiguousarray(joint_of[first[:len(radii)]] if len(radii) else
+                                                np.zeros(0), dtype=np.intc)
+        self.group_world = np.zeros((len(radii), 3))
+        self.body_first, self.body_last = (np.ascontiguousarray(body_first, dtype=np.intc),
+                                           np.ascontiguousarray(body_last, dtype=np.intc))
+
+    @property
+    def pair_count(self) -> int:
+        """Number of pairs bounded."""
+        return self.pairs
+
+    cdef void _place(self, const double* q) noexcept nogil:
+        """Place every joint (``world``), sphere and bounding sphere at q."""
+        cdef int j, s, b
+        cdef double local[12]
+        cdef double motion[12]
+        cdef double a0, a1, a2, c, si, v
+        cdef double* m
+        cdef double* w = &self.world[0, 0]
+        for j in range(12):
+            w[j] = 0.0
+        w[0] = w[4] = w[8] = 1.0
+        for j in range(1, self.joints):
+            m = &self.placement[j, 0]
+            a0, a1, a2 = self.axis[j, 0], self.axis[j, 1], self.axis[j, 2]
+            for s in range(12):
+                motion[s] = 0.0
+            if self.prismatic[j]:
+                motion[0] = motion[4] = motion[8] = 1.0
+                motion[9], motion[10], motion[11] = a0 * q[j - 1], a1 * q[j - 1], a2 * q[j - 1]
+            else:  # Rodrigues: R = c I + (1 - c) a a^T + s [a]x
+                c, si = cos(q[j - 1]), sin(q[j - 1])
+                v = 1.0 - c
+                motion[0], motion[1], motion[2] = c + v * a0 * a0, v * a0 * a1 - si * a2, \
+                    v * a0 * a2 + si * a1
+                motion[3], motion[4], motion[5] = v * a0 * a1 + si * a2, c + v * a1 * a1, \
+                    v * a1 * a2 - si * a0
+                motion[6], motion[7], motion[8] = v * a0 * a2 - si * a1, \
+                    v * a1 * a2 + si * a0, c + v * a2 * a2
+            _compose(m, motion, local)
+            _compose(&self.world[self.parent[j], 0], local, &self.world[j, 0])
+        for s in range(self.sphere_radius.shape[0]):
+            _apply(&self.world[self.sphere_joint[s], 0], &self.sphere_centre[s, 0],
+                   &self.sphere_world[s, 0])
+        for b in range(self.bodies):
+            _apply(&self.world[self.body_joint[b], 0], &self.bound_centre[b, 0],
+                   &self.bound_world[b, 0])
+        for b in range(self.group_radius.shape[0]):
+            _apply(&self.world[self.group_joint[b], 0], &self.group_centre[b, 0],
+                   &self.group_world[b, 0])
+
+    cdef inline double _gap(self, double[:, ::1] x, int i, double[:, ::1] y, int k
+                            ) noexcept nogil:
+        cdef double dx = x[i, 0] - y[k, 0], dy = x[i, 1] - y[k, 1], dz = x[i, 2] - y[k, 2]
+        return sqrt(dx * dx + dy * dy + dz * dz)
+
+    cdef double _spheres_to_spheres(self, int a, int b, double best) noexcept nogil:
+        """Return min(best, the smallest distance between the spheres of bodies a and b)."""
+        cdef int g, h, i, k
+        cdef double d
+        for g in range(self.body_first[a], self.body_last[a]):
+            for h in range(self.body_first[b], self.body_last[b]):
+                if (self._gap(self.group_world, g, self.group_world, h)
+                        - self.group_radius[g] - self.group_radius[h] >= best):
+                    continue
+                for i in range(self.group_first[g], self.group_first[g + 1]):
+                    for k in range(self.group_first[h], self.group_first[h + 1]):
+                        d = self._gap(self.sphere_world, i, self.sphere_world, k) \
+                            - self.sphere_radius[i] - self.sphere_radius[k]
+                        if d < best:
+                            best = d
+        return best
+
+    cdef double _spheres_to_primitive(self, int a, int b, double best) noexcept nogil:
+        """Return min(best, the smallest distance of body a's spheres to primitive b)."""
+        cdef int g, i, kind = self.body_kind[b]
+        cdef double d, x, y, z
+        cdef double local[3]
+        cdef double* f = &self.body_frame[b, 0]
+        cdef double* dims = &self.body_dims[b, 0]
+        for g in range(self.body_first[a], self.body_last[a]):
+            if (self._gap(self.group_world, g, self.bound_world, b) - self.group_radius[g]
+                    - self.bound_radius[b] >= best):
+                continue
+            for i in range(self.group_first[g], self.group_first[g + 1]):
+                x = self.sphere_world[i, 0] - f[9]
+                y = self.sphere_world[i, 1] - f[10]
+                z = self.sphere_world[i, 2] - f[11]
+                local[0] = f[0] * x + f[3] * y + f[6] * z  # R^T (p - t)
+                local[1] = f[1] * x + f[4] * y + f[7] * z
+                local[2] = f[2] * x + f[5] * y + f[8] * z
+                if kind == _BOX:
+                    d = _point_box(local, dims)
+                elif kind == _BALL:
+                    d = sqrt(local[0] * local[0] + local[1] * local[1]
+                             + local[2] * local[2]) - dims[0]
+                else:
+                    d = _point_cylinder(local, dims)
+                d -= self.sphere_radius[i]
+                if d < best:
+                    best = d
+        return best
+
+    cdef void _bounds(self, const double* q, double cap, double* out) noexcept nogil:
+        cdef int k, a, b
+        cdef double dx, dy, dz, gap
+        self._place(q)
+        for k in range(self.pairs):
+            a, b = self.first[k], self.second[k]
+            dx = self.bound_world[a, 0] - self.bound_world[b, 0]
+            dy = self.bound_world[a, 1] - self.bound_world[b, 1]
+            dz = self.bound_world[a, 2] - self.bound_world[b, 2]
+            gap = sqrt(dx * dx + dy * dy + dz * dz) - self.bound_radius[a] \
+                - self.bound_radius[b] - self.pad[k]
+            if gap >= cap:
+                out[k] = gap
+            elif self.body_kind[b] == _SPHERES:
+                out[k] = self._spheres_to_spheres(a, b, cap + self.pad[k]) - self.pad[k]
+            else:
+                out[k] = self._spheres_to_primitive(a, b, cap + self.pad[k]) - self.pad[k]
+
+    def bounds(self, q, double cap=INFINITY):
+        """Return (pairs,) lower bounds of the pairs' clearances at q (dof,) [m]."""
+        cdef double[::1] qv = np.ascontiguousarray(q, dtype=float)
+        out = np.empty(self.pairs)
+        cdef double[::1] ov = out
+        if qv.shape[0] != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
+        if self.pairs:
+            self._bounds(&qv[0], cap, &ov[0])
+        return out
+
+    def bounds_batch(self, qs, double cap=INFINITY):
+        """Return (n, pairs) lower bounds at each of the n configurations qs (n, dof)."""
+        cdef double[:, ::1] qv = np.ascontiguousarray(qs, dtype=float).reshape(-1, self.dof)
+        out = np.empty((qv.shape[0], self.pairs))
+        cdef double[:, ::1] ov = out
+        cdef Py_ssize_t i
+        if self.pairs:
+            with nogil:
+                for i in range(qv.shape[0]):
+                    self._bounds(&qv[i, 0], cap, &ov[i, 0])
+        return out
+
+    def joint_placements(self, q):
+        """Return (joints, 3, 4) world placements [R | t] of every joint at q."""
+        cdef double[::1] qv = np.ascontiguousarray(q, dtype=float)
+        if qv.shape[0] != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
+        self._place(&qv[0])
+        w = np.asarray(self.world)
+        return np.concatenate([w[:, :9].reshape(-1, 3, 3), w[:, 9:, None]], axis=2)

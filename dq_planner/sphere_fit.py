@@ -1,0 +1,219 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Spheres that contain a collision body, for the compiled distance kernel.
+
+A body covered by spheres is never farther from anything than its spheres are, so a
+distance between sphere sets is a lower bound of the bodies' exact distance: the kernel
+(:mod:`dq_planner.collision_kernel`) answers "clear by at least c" from spheres alone and
+leaves only the pairs it cannot clear to coal's exact query.
+
+Capsules become chains of spheres (closed form). Every other shape (boxes, cylinders,
+meshes) is covered through its convex hull H = {x : A x <= b}: a sphere centred at an
+interior point p with radius ``d_in(p) + overshoot`` (d_in the distance to H's boundary)
+reaches at most ``overshoot`` beyond H, and spheres are chosen greedily until they cover
+dense samples of H's surface and interior. Last, every triangle of the body is made to lie
+in one sphere (cut into smaller triangles where none holds it, and a sphere grown where a
+small piece is still out), so the spheres contain the body's surface exactly. Centres and
+radii are in the shape's own frame [m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial.distance import cdist
+
+
+# How far [m] the spheres may reach beyond the body they cover, before the final check.
+OVERSHOOT = 0.004
+# The same for shapes covered through their hull (boxes, cylinders, meshes): fewer spheres.
+HULL_OVERSHOOT = 0.01
+# Sample spacing [m] over the hull's surface; the interior is sampled at twice this.
+PITCH = 0.008
+# Candidate centres per body at most: the interior grid is coarsened until it fits.
+MAX_CANDIDATES = 3000
+# Random surface points to cover per body at most.
+MAX_SURFACE_SAMPLES = 4000
+# Halvings of a triangle no single sphere holds before a sphere grows to hold it.
+SUBDIVISIONS = 5
+# Sides of the polygon that stands in for a cylinder's rims (circumscribed).
+CYLINDER_SIDES = 32
+SEED = 0
+
+
+@dataclass(frozen=True)
+class Spheres:
+    """Sphere centres (n, 3) and radii (n,) [m] in a body's frame, with their overshoot.
+
+    ``overshoot`` [m] bounds how far any sphere reaches beyond the body's convex hull (for
+    capsules and spheres, beyond the body itself).
+    """
+
+    centres: np.ndarray
+    radii: np.ndarray
+    overshoot: float
+
+
+def capsule_spheres(radius: float, half_length: float,
+                    overshoot: float = OVERSHOOT) -> Spheres:
+    """Return spheres covering a capsule along z (segment [-h, h], radius r).
+
+    n + 1 centres spaced 2h/n along the axis, each of radius sqrt(r^2 + (h/n)^2): every
+    point within r of the segment is within that of its nearest centre.
+    """
+    reach = np.sqrt((radius + overshoot) ** 2 - radius ** 2)
+    segments = max(1, int(np.ceil(half_length / reach))) if half_length > 0 else 0
+    z = np.linspace(-half_length, half_length, segments + 1)
+    big = float(np.hypot(radius, half_length / segments)) if segments else radius
+    centres = np.column_stack((np.zeros_like(z), np.zeros_like(z), z))
+    return Spheres(centres, np.full(len(z), big), big - radius)
+
+
+def shape_points(geometry: coal.CollisionGeometry) -> np.ndarray:
+    """Return points (n, 3) whose convex hull contains the shape (its own frame)."""
+    if isinstance(geometry, coal.Box):
+        corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        return corners * np.asarray(geometry.halfSide)
+    if isinstance(geometry, coal.Cylinder):
+        angles = np.linspace(0, 2 * np.pi, CYLINDER_SIDES, endpoint=False)
+        rim = geometry.radius / np.cos(np.pi / CYLINDER_SIDES)
+        ring = np.column_stack((rim * np.cos(angles), rim * np.sin(angles)))
+        h = geometry.halfLength
+        return np.vstack([np.column_stack((ring, np.full(len(ring), z))) for z in (-h, h)])
+    if isinstance(geometry, coal.Sphere | coal.Capsule):
+        raise TypeError('spheres and capsules are covered in closed form')
+    return np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
+
+
+def _hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (A, b, triangles (m, 3, 3)) of the hull A x <= b of the points.
+
+    A flat or degenerate point set is replaced by its bounding box, thickened to 1 mm.
+    """
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        low, high = points.min(axis=0) - 5e-4, points.max(axis=0) + 5e-4
+        corners = np.array(np.meshgrid(*zip(low, high))).reshape(3, -1).T
+        hull = ConvexHull(corners)
+    return hull.equations[:, :3], -hull.equations[:, 3], hull.points[hull.simplices]
+
+
+def _random_surface(triangles: np.ndarray, count: int,
+                    rng: np.random.Generator) -> np.ndarray:
+    """Return ``count`` points uniform over the triangles' area."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    pick = rng.choice(len(triangles), count, p=area / area.sum())
+    u, v = rng.random(count), rng.random(count)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    return a[pick] + u[:, None] * (b - a)[pick] + v[:, None] * (c - a)[pick]
+
+
+def _interior_grid(low: np.ndarray, high: np.ndarray, pitch: float, inside) -> np.ndarray:
+    axes = [np.arange(lo + pitch / 2, hi, pitch) if hi - lo > pitch else
+            np.array([(lo + hi) / 2]) for lo, hi in zip(low, high)]
+    grid = np.array(np.meshgrid(*axes, indexing='ij')).reshape(3, -1).T
+    return grid[inside(grid) > 0]
+
+
+def hull_spheres(points: np.ndarray, overshoot: float = HULL_OVERSHOOT,
+                 pitch: float = PITCH, body: np.ndarray | None = None) -> Spheres:
+    """Return spheres covering the convex hull of ``points`` (n, 3) [m].
+
+    ``body`` (m, 3, 3): the body's own triangles (a mesh's), which the spheres must
+    contain; by default the hull's. A concave mesh has parts inside its hull that the
+    hull's samples miss.
+    """
+    normals, offsets, triangles = _hull(points)
+
+    def depth(x: np.ndarray) -> np.ndarray:  # distance inside the hull (< 0 outside)
+        return (offsets - x @ normals.T).min(axis=1)
+
+    low, high = points.min(axis=0), points.max(axis=0)
+    step = pitch
+    candidates = _interior_grid(low, high, step, depth)
+    while len(candidates) > MAX_CANDIDATES:
+        step *= 1.25
+        candidates = _interior_grid(low, high, step, depth)
+    rng = np.random.default_rng(SEED)
+    area = float(np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
+                                         triangles[:, 2] - triangles[:, 0]), axis=1).sum())
+    own = (np.zeros((0, 3)) if body is None
+           else _random_surface(body, MAX_SURFACE_SAMPLES, rng))
+    samples = np.vstack([triangles.reshape(-1, 3), _random_surface(
+        triangles, int(min(MAX_SURFACE_SAMPLES, 2 * area / pitch ** 2)), rng),
+        own[:MAX_SURFACE_SAMPLES], _interior_grid(low, high, 2 * pitch, depth)])
+    # Centres just inside surface samples reach them: added where the grid's miss one.
+    inward = points.mean(axis=0) - samples
+    inward *= 0.5 * overshoot / np.maximum(np.linalg.norm(inward, axis=1, keepdims=True),
+                                           1e-12)
+    chosen_centres, chosen_radii = [], []
+    uncovered = np.ones(len(samples), dtype=bool)
+    while uncovered.any():
+        radii = np.maximum(depth(candidates), 0.0) + overshoot
+        todo = samples[uncovered]
+        covers = (cdist(candidates, todo) <= radii[:, None]).astype(np.float32)
+        left = np.ones(len(todo), dtype=np.float32)
+        gain = covers @ left
+        while gain.max(initial=0.0) > 0:
+            best = int(np.argmax(gain))
+            chosen_centres.append(candidates[best])
+            chosen_radii.append(radii[best])
+            newly = covers[best] * left
+            left -= newly
+            gain -= covers @ newly
+        index = np.flatnonzero(uncovered)
+        uncovered[index[left == 0]] = False
+        missed = np.flatnonzero(uncovered)
+        candidates = samples[missed] + inward[missed]
+    centres, radii = np.array(chosen_centres), np.array(chosen_radii)
+    radii = _contain_triangles(centres, radii, triangles if body is None else body)
+    reach_out = float((radii - depth(centres)).max())
+    return Spheres(centres, radii, reach_out)
+
+
+def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
+                       triangles: np.ndarray) -> np.ndarray:
+    """Return radii grown so that the spheres' union contains every triangle (m, 3, 3).
+
+    A triangle lies in a sphere that holds its three corners (a sphere is convex); one
+    that no sphere holds is cut into four, down to SUBDIVISIONS levels, and a piece still
+    unheld then grows the sphere that holds it with the least growth.
+    """
+    radii = radii.copy()
+    pending = triangles
+    for level in range(SUBDIVISIONS + 1):
+        worst = (np.linalg.norm(pending[:, :, None] - centres[None, None], axis=3)
+                 - radii).max(axis=1)  # (m, spheres): the farthest corner's excess
+        pending, worst = pending[(worst > 0).all(axis=1)], worst[(worst > 0).all(axis=1)]
+        if not len(pending):
+            break
+        if level == SUBDIVISIONS:
+            least = worst.argmin(axis=1)
+            np.maximum.at(radii, least, radii[least] + worst[np.arange(len(least)), least]
+                          + 1e-9)
+            break
+        a, b, c = pending[:, 0], pending[:, 1], pending[:, 2]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        pending = np.concatenate([np.stack(t, axis=1) for t in
+                                  ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    return radii
+
+
+def body_spheres(geometry: coal.CollisionGeometry, overshoot: float = OVERSHOOT) -> Spheres:
+    """Return spheres covering a coal shape, in the shape's frame."""
+    if isinstance(geometry, coal.Sphere):
+        return Spheres(np.zeros((1, 3)), np.array([geometry.radius]), 0.0)
+    if isinstance(geometry, coal.Capsule):
+        return capsule_spheres(geometry.radius, geometry.halfLength, overshoot)
+    points = shape_points(geometry)
+    if isinstance(geometry, coal.Box | coal.Cylinder):
+        return hull_spheres(points)
+    triangles = np.array([[geometry.tri_indices(i)[k] for k in range(3)]
+                          for i in range(geometry.num_tris)])
+    return hull_spheres(points, body=points[triangles])

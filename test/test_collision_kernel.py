@@ -1,0 +1,184 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The compiled collision kernel and its spheres, checked against independent models.
+
+Forward kinematics against Pinocchio; the spheres' containment by points the test draws on
+each body's own surface (capsule, box, mesh triangles); the kernel's bounds against the
+tests' coal model (:mod:`scene_geometry`, yourdfpy's FK) on the shipped robots and against
+coal's exact distances on mesh robots: never larger, and on the shipped robots within
+15 mm of it.
+"""
+
+import coal
+from conftest import ERD, URDF_DIR
+from dq_planner.collision import RobotGeometry
+from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
+from dq_planner.sphere_fit import body_spheres, OVERSHOOT
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_collision import checked_pairs, SHIPPED
+
+
+MESH_ARMS = ('erd_panda', 'erd_ur5')
+# How much lower than the exact distance the shipped robots' bounds may be [m] (issue 22).
+TIGHT = 0.015
+
+
+@pytest.fixture(scope='module')
+def geometries(chains):
+    """Collision geometry of the shipped robots (with SRDFs) and of two mesh robots."""
+    found = {name: RobotGeometry(chains[name], srdf_xml=(URDF_DIR / f'{name}.srdf').read_text())
+             for name in SHIPPED}
+    found.update({name: RobotGeometry(chains[name], package_dirs=[str(ERD.parent)])
+                  for name in MESH_ARMS})
+    return found
+
+
+def random_scene(rng, count):
+    """Boxes, balls and cylinders around the base: three of each, every pose random."""
+    kinds = [('box', lambda: tuple(rng.uniform(0.02, 0.3, 3))),
+             ('sphere', lambda: (rng.uniform(0.02, 0.1),)),
+             ('cylinder', lambda: (rng.uniform(0.05, 0.4), rng.uniform(0.02, 0.08)))]
+    objects = []
+    for i, (shape, dimensions) in zip(range(count), kinds * count):
+        x, y, z, w = pin.Quaternion(pin.exp3(rng.normal(size=3))).coeffs()
+        objects.append(SceneObject(
+            f'o{i}', Pose(tuple(rng.uniform((-0.7, -0.7, 0.0), (0.7, 0.7, 1.0))),
+                          (float(w), float(x), float(y), float(z))),
+            (Primitive(shape, dimensions()),)))
+    return PlanningScene(tuple(objects))
+
+
+def coal_obstacles(scene):
+    """The scene's primitives as the test's own coal shapes with 4x4 poses (base frame)."""
+    found = []
+    for obj in scene.objects:
+        (primitive,) = obj.primitives
+        d = primitive.dimensions
+        shape = {'box': lambda: coal.Box(*d), 'sphere': lambda: coal.Sphere(d[0]),
+                 'cylinder': lambda: coal.Cylinder(d[1], d[0])}[primitive.shape]()
+        w, x, y, z = obj.pose.orientation
+        pose = np.eye(4)
+        pose[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        pose[:3, 3] = obj.pose.position
+        found.append((shape, pose))
+    return found
+
+
+@pytest.mark.parametrize('name', list(SHIPPED) + list(MESH_ARMS))
+def test_joint_placements_match_pinocchio(geometries, name):
+    scene = geometries[name].scene(PlanningScene())
+    model, data = scene.model, scene.model.createData()
+    chain = geometries[name].chain
+    for q in chain.random_configuration(np.random.default_rng(1), 50):
+        placements = scene.kernel.joint_placements(q)
+        pin.forwardKinematics(model, data, chain.pinocchio_configuration(q))
+        for j in range(model.njoints):
+            assert placements[j, :, :3] == pytest.approx(data.oMi[j].rotation, abs=1e-12)
+            assert placements[j, :, 3] == pytest.approx(data.oMi[j].translation, abs=1e-12)
+
+
+def capsule_surface(shape, rng, count):
+    """Points on a capsule's surface (its frame): cylinder wall and both caps."""
+    direction = rng.normal(size=(count, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    axis = rng.uniform(-shape.halfLength, shape.halfLength, count)
+    wall = direction.copy()
+    wall[:, 2] = 0.0
+    wall /= np.maximum(np.linalg.norm(wall, axis=1, keepdims=True), 1e-12)
+    points = shape.radius * wall + np.outer(axis, [0, 0, 1])
+    cap = rng.random(count) < 0.3
+    points[cap] = (shape.radius * direction[cap]
+                   + np.outer(np.sign(direction[cap, 2]) * shape.halfLength, [0, 0, 1]))
+    return points
+
+
+def triangle_surface(vertices, triangles, rng, count):
+    """Points uniform on the triangles (vertices (n, 3), triangles (m, 3) indices)."""
+    a, b, c = (vertices[triangles[:, i]] for i in range(3))
+    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    pick = rng.choice(len(a), count, p=area / area.sum())
+    u, v = rng.random((2, count))
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    return a[pick] + u[:, None] * (b - a)[pick] + v[:, None] * (c - a)[pick]
+
+
+def surface_points(shape, rng, count=20000):
+    """Points on the body's surface in its own frame, drawn by the test."""
+    if isinstance(shape, coal.Capsule):
+        return capsule_surface(shape, rng, count)
+    if isinstance(shape, coal.Box):
+        h = np.asarray(shape.halfSide)
+        points = rng.uniform(-h, h, (count, 3))
+        face = rng.integers(0, 3, count)
+        points[np.arange(count), face] = np.where(rng.random(count) < 0.5, -1, 1) * h[face]
+        return points
+    vertices = np.asarray(shape.vertices())
+    triangles = np.array([[shape.tri_indices(i)[k] for k in range(3)]
+                          for i in range(shape.num_tris)])
+    return np.vstack([vertices, triangle_surface(vertices, triangles, rng, count)])
+
+
+@pytest.mark.parametrize('name', list(SHIPPED) + list(MESH_ARMS))
+def test_spheres_contain_every_body(geometries, name):
+    rng = np.random.default_rng(2)
+    for obj in geometries[name].geometry.geometryObjects:
+        fitted = body_spheres(obj.geometry)
+        points = surface_points(obj.geometry, rng)
+        reach = np.linalg.norm(points[:, None] - fitted.centres[None], axis=2) - fitted.radii
+        assert reach.min(axis=1).max() <= 1e-9, obj.name
+        if isinstance(obj.geometry, coal.Capsule):  # a chain reaches at most OVERSHOOT out
+            axial = np.clip(fitted.centres[:, 2], -obj.geometry.halfLength,
+                            obj.geometry.halfLength)
+            beyond = (np.linalg.norm(fitted.centres - np.outer(axial, [0, 0, 1]), axis=1)
+                      + fitted.radii - obj.geometry.radius)
+            assert beyond.max() <= OVERSHOOT + 1e-12, obj.name
+
+
+@pytest.mark.parametrize('name', list(SHIPPED))
+def test_bounds_are_below_and_near_the_independent_distance(geometries, name):
+    joints = SHIPPED[name][0]
+    rng = np.random.default_rng(4)
+    scene_spec = random_scene(rng, 10)
+    scene = geometries[name].scene(scene_spec)
+    robot_pairs = len(geometries[name].self_pairs)
+    arm, pairs = checked_pairs(name)
+    obstacles = coal_obstacles(scene_spec)
+    fixed = {link for link, obj in zip(geometries[name].links,
+                                       geometries[name].geometry.geometryObjects)
+             if obj.parentJoint == 0}  # the planner leaves the base to the world
+    near = 0
+    for q in geometries[name].chain.random_configuration(rng, 150):
+        bounds = scene.kernel.bounds(q)
+        for ours, theirs in ((bounds[:robot_pairs].min(), arm.self_clearance(joints, q, pairs)),
+                             (bounds[robot_pairs:].min(),
+                              arm.clearance(joints, q, obstacles, exclude=fixed))):
+            if theirs > 0:
+                assert ours <= theirs + 1e-9
+            if 0 < theirs < 0.1:
+                near += 1
+                assert ours >= theirs - TIGHT
+    assert near > 50  # the tight side was tried on close pairs
+
+
+@pytest.mark.parametrize('name', MESH_ARMS)
+def test_bounds_never_exceed_coal_on_mesh_robots(geometries, name):
+    rng = np.random.default_rng(5)
+    scene = geometries[name].scene(random_scene(rng, 10))
+    for q in geometries[name].chain.random_configuration(rng, 40):
+        bounds = scene.kernel.bounds(q)
+        scene._place(q)
+        exact = np.array([scene._distance(k).min_distance for k in range(scene.pair_count)])
+        separated = exact > 0
+        assert np.all(bounds[separated] <= exact[separated] + 1e-9)
+
+
+def test_a_batch_is_the_configurations_one_by_one(geometries):
+    rng = np.random.default_rng(6)
+    scene = geometries['panda'].scene(random_scene(rng, 10))
+    qs = np.array(geometries['panda'].chain.random_configuration(rng, 64))
+    for cap in (np.inf, 0.005):
+        batch = scene.kernel.bounds_batch(qs, cap)
+        assert batch == pytest.approx(np.array([scene.kernel.bounds(q, cap) for q in qs]))
