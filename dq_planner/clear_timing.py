@@ -16,29 +16,39 @@ segment (every joint is ``p0 + (p1 - p0) s(tau)`` with one s). Only those stops 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+import time
+
 from dq_planner.collision import CollisionScene
 from dq_planner.config import TimingConfig
 from dq_planner.timing import time_parametrize, TimedTrajectory, TimingError
-from dq_planner.trajectory_contract import closer_segments, UnsafeTrajectoryError
+from dq_planner.trajectory_contract import closer_segments, closer_than, UnsafeTrajectoryError
 import numpy as np
 
 
 # Timings tried at most: each finds every segment that comes too close and stops at its
 # ends; the next finds those that retiming made too close [-].
 MAX_PASSES = 5
+# Wall time [s] the passes may take together: a path through an obstacle can have hundreds
+# of segments that come too close, and each pass then times hundreds of pieces. Below the
+# core's allowance for timing (core_process.TIMING_ALLOWANCE), so the call answers.
+MAX_SECONDS = 4.0
 
 
 def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
                   acceleration_limits: np.ndarray, config: TimingConfig,
                   position_limits: tuple[np.ndarray, np.ndarray], scene: CollisionScene,
-                  clearance: float, stop_at_corners: bool = False) -> TimedTrajectory:
+                  clearance: float, stop_at_corners: bool = False,
+                  should_stop: Callable[[], bool] = lambda: False) -> TimedTrajectory:
     """Return the path timed as time_parametrize does, its cubic ``clearance`` [m] clear.
 
     After the first pass only the segments the new stops changed are checked again (the
     pieces between two stops are timed on their own). Raises UnsafeTrajectoryError, naming
     the pair, when a segment at rest at both ends still comes closer (the straight segment
-    itself does), when a timing with stops fails, or after MAX_PASSES timings.
+    itself does), when a timing with stops fails, after MAX_PASSES timings, or when a pass
+    would start after MAX_SECONDS or once ``should_stop()`` (a cancelled call).
     """
+    deadline = time.monotonic() + MAX_SECONDS
     trajectory = time_parametrize(path, velocity_limits, acceleration_limits, config,
                                   position_limits, stop_at_corners)
     changed = np.ones(len(trajectory.times) - 1, dtype=bool)
@@ -56,22 +66,28 @@ def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
             if at_rest[segment] and at_rest[segment + 1]:
                 raise UnsafeTrajectoryError(
                     f'in collision at t = {at:.4g} s even along the straight segment between '
-                    f'points {segment} and {segment + 1}: {contact.describe()} (closer than '
-                    f'{clearance * 1e3:.3g} mm)')
+                    f'points {segment} and {segment + 1}: {contact.describe()} '
+                    f'({closer_than(clearance)})')
+        if should_stop() or time.monotonic() > deadline:
+            raise UnsafeTrajectoryError(
+                f'the cubic comes {closer_than(clearance)} at {len(closer)} segments '
+                f'({closer[0][2].describe()} at t = {closer[0][1]:.4g} s) and the timing '
+                f'that stops there was '
+                f'{"cancelled" if should_stop() else f"out of time ({MAX_SECONDS:g} s)"}')
         rests = set(np.flatnonzero(at_rest)) | {i for s, _, _ in closer for i in (s, s + 1)}
         try:
             retimed = time_parametrize(positions, velocity_limits, acceleration_limits, config,
                                        position_limits, rests=tuple(sorted(rests)))
         except TimingError as error:  # a piece between two stops toppra cannot time
             raise UnsafeTrajectoryError(
-                f'the cubic comes closer than {clearance * 1e3:.3g} mm at t = {closer[0][1]:.4g} '
-                f's ({closer[0][2].describe()}) and the timing that stops there failed: '
+                f'the cubic comes {closer_than(clearance)} at t = {closer[0][1]:.4g} s '
+                f'({closer[0][2].describe()}) and the timing that stops there failed: '
                 f'{error}') from None
         changed = ~_kept_segments(trajectory, retimed)
         trajectory = retimed
-    raise UnsafeTrajectoryError(f'the timing did not keep the clearance of '
-                                f'{clearance * 1e3:.3g} mm along the cubic in {MAX_PASSES} '
-                                f'passes (each stops where the last cut too close)')
+    raise UnsafeTrajectoryError(f'the cubic still comes {closer_than(clearance)} after '
+                                f'{MAX_PASSES} timings (each stops where the last cut too '
+                                f'close)')
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:

@@ -187,7 +187,8 @@ def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
     def time_path(path: np.ndarray) -> TimedTrajectory:
         if id(path) not in timed:
             inbox.timing(len(path))
-            timed[id(path)] = _timed(chain, path, timing, accelerations, avoidance)
+            timed[id(path)] = _timed(chain, path, timing, accelerations, avoidance,
+                                     should_stop=inbox.should_stop)
         return timed[id(path)]
 
     def breaks_contract(result: PlanResult) -> str | None:
@@ -227,15 +228,19 @@ def _plan(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
 
 def _timed(chain: RobotChain, path: np.ndarray, timing: TimingConfig,
            accelerations: np.ndarray, avoidance: Avoidance | None,
-           stop_at_corners: bool = False) -> TimedTrajectory:
-    """Return the path timed within the limits, its cubic kept clear of ``avoidance``."""
+           stop_at_corners: bool = False,
+           should_stop: Callable[[], bool] = lambda: False) -> TimedTrajectory:
+    """Return the path timed within the limits, its cubic kept clear of ``avoidance``.
+
+    ``should_stop``: the call was cancelled (the clearance's retiming then stops).
+    """
     limits = (chain.lower, chain.upper)
     if avoidance is None:
         return time_parametrize(path, chain.velocity_limits, accelerations, timing, limits,
                                 stop_at_corners)
     return time_clear_of(path, chain.velocity_limits, accelerations, timing, limits,
                          avoidance.scene, avoidance.config.trajectory_clearance,
-                         stop_at_corners)
+                         stop_at_corners, should_stop)
 
 
 def _cartesian(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
@@ -254,7 +259,7 @@ def _cartesian(robot: Robot, inbox: _Inbox, q_start: np.ndarray,
         inbox.timing(len(result.plan.path))
         try:
             trajectory = _timed(chain, result.plan.path, timing, accelerations, avoidance,
-                                stop_at_corners=True)
+                                stop_at_corners=True, should_stop=inbox.should_stop)
         except UnsafeTrajectoryError as error:
             return TimedCartesianPath(result, None, str(error))
     return TimedCartesianPath(result, trajectory)

@@ -275,6 +275,11 @@ def collision_samples(times: np.ndarray, positions: np.ndarray, velocities: np.n
             np.vstack((q, positions[-1])), steps)
 
 
+def closer_than(clearance: float) -> str:
+    """Return the words for a clearance not kept, e.g. ``closer than 4.5 mm``."""
+    return f'closer than {clearance * 1e3:.3g} mm'
+
+
 def _check_collisions(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
                       scene: CollisionScene, clearance: float) -> None:
     """Raise unless every sample of the interpolated trajectory keeps ``clearance`` [m]."""
@@ -282,7 +287,7 @@ def _check_collisions(times: np.ndarray, positions: np.ndarray, velocities: np.n
     if found is not None:
         at, contact = found
         raise UnsafeTrajectoryError(f'in collision at t = {at:.4g} s: {contact.describe()}'
-                                    + (f' (closer than {clearance * 1e3:.3g} mm)'
+                                    + (f' ({closer_than(clearance)})'
                                        if clearance > 0.0 else ''))
 
 

@@ -16,7 +16,7 @@ from dq_planner.params_file import chain_from_params_file, geometry_from_params_
 from dq_planner.planner import Avoidance, plan_to_pose
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 from dq_planner.timing import time_parametrize
-from dq_planner.trajectory_contract import check_trajectory, Limits
+from dq_planner.trajectory_contract import check_trajectory, Limits, UnsafeTrajectoryError
 import numpy as np
 import pytest
 from scene_geometry import ArmGeometry, box
@@ -125,3 +125,17 @@ def test_a_cubic_cutting_a_corner_is_timed_to_rest_there_and_keeps_the_clearance
                             chain.velocity_limits * timing.velocity_scaling,
                             accelerations * timing.acceleration_scaling),
                      queries, FLOOR)
+
+
+@pytest.mark.parametrize('stop', ['cancelled', 'out of time'])
+def test_the_clearance_retiming_stops_when_cancelled_or_out_of_time(shipped, monkeypatch, stop):
+    # Bug tried: the stop check removed (the retiming runs on; on a path through a box it
+    # ran for minutes): the corner case is then timed and returned.
+    from dq_planner import clear_timing
+    chain, accelerations, path, scene, _ = corner_case(shipped)
+    if stop == 'out of time':
+        monkeypatch.setattr(clear_timing, 'MAX_SECONDS', 0.0)
+    with pytest.raises(UnsafeTrajectoryError, match=f'stops there was {stop}'):
+        time_clear_of(path, chain.velocity_limits, accelerations, TimingConfig(),
+                      (chain.lower, chain.upper), shipped[2].scene(scene), FLOOR,
+                      should_stop=lambda: stop == 'cancelled')
