@@ -9,9 +9,9 @@ The robot's bodies (and attached objects) are sets of spheres that contain them
 cylinder), placed in the world. For one configuration, :meth:`SphereKernel.bounds` places
 the joints along the chain (a serial tree of revolute and prismatic joints, as Pinocchio's
 model), moves every sphere, and gives each pair the smallest distance between its spheres
-(or between its spheres and the primitive, in closed form), less the pair's padding. A
-pair whose bounding spheres are at least ``cap`` apart gets that gap instead, and a pair
-whose spheres are all at least ``cap`` apart gets ``cap``. Each is never larger than the
+(or between its spheres and the primitive, in closed form), less the pair's padding; a
+pair whose spheres are all at least ``cap`` apart gets ``cap`` (no root is taken for
+those). Each is never larger than the
 bodies' exact distance: a bound of at least c proves the pair clear by c, and only pairs
 below need an exact query. A body's spheres come in groups of GROUP with a bounding
 sphere each, and a group too far to beat the closest pair found so far is skipped.
@@ -191,26 +191,33 @@ cdef class SphereKernel:
             _apply(&self.world[self.group_joint[b], 0], &self.group_centre[b, 0],
                    &self.group_world[b, 0])
 
-    cdef inline double _gap(self, double[:, ::1] x, int i, double[:, ::1] y, int k
-                            ) noexcept nogil:
+    cdef inline double _square(self, double[:, ::1] x, int i, double[:, ::1] y, int k
+                               ) noexcept nogil:
+        """Return the squared distance between the points x[i] and y[k]."""
         cdef double dx = x[i, 0] - y[k, 0], dy = x[i, 1] - y[k, 1], dz = x[i, 2] - y[k, 2]
-        return sqrt(dx * dx + dy * dy + dz * dz)
+        return dx * dx + dy * dy + dz * dz
+
+    cdef inline bint _apart(self, double[:, ::1] x, int i, double[:, ::1] y, int k,
+                            double reach) noexcept nogil:
+        """Return whether x[i] and y[k] are at least ``reach`` apart (no root taken)."""
+        return reach <= 0.0 or self._square(x, i, y, k) >= reach * reach
 
     cdef double _spheres_to_spheres(self, int a, int b, double best) noexcept nogil:
         """Return min(best, the smallest distance between the spheres of bodies a and b)."""
         cdef int g, h, i, k
-        cdef double d
+        cdef double radii
         for g in range(self.body_first[a], self.body_last[a]):
             for h in range(self.body_first[b], self.body_last[b]):
-                if (self._gap(self.group_world, g, self.group_world, h)
-                        - self.group_radius[g] - self.group_radius[h] >= best):
+                if self._apart(self.group_world, g, self.group_world, h,
+                               best + self.group_radius[g] + self.group_radius[h]):
                     continue
                 for i in range(self.group_first[g], self.group_first[g + 1]):
                     for k in range(self.group_first[h], self.group_first[h + 1]):
-                        d = self._gap(self.sphere_world, i, self.sphere_world, k) \
-                            - self.sphere_radius[i] - self.sphere_radius[k]
-                        if d < best:
-                            best = d
+                        radii = self.sphere_radius[i] + self.sphere_radius[k]
+                        if not self._apart(self.sphere_world, i, self.sphere_world, k,
+                                           best + radii):
+                            best = sqrt(self._square(self.sphere_world, i, self.sphere_world,
+                                                     k)) - radii
         return best
 
     cdef double _spheres_to_primitive(self, int a, int b, double best) noexcept nogil:
@@ -221,8 +228,8 @@ cdef class SphereKernel:
         cdef double* f = &self.body_frame[b, 0]
         cdef double* dims = &self.body_dims[b, 0]
         for g in range(self.body_first[a], self.body_last[a]):
-            if (self._gap(self.group_world, g, self.bound_world, b) - self.group_radius[g]
-                    - self.bound_radius[b] >= best):
+            if self._apart(self.group_world, g, self.bound_world, b,
+                           best + self.group_radius[g] + self.bound_radius[b]):
                 continue
             for i in range(self.group_first[g], self.group_first[g + 1]):
                 x = self.sphere_world[i, 0] - f[9]
@@ -245,17 +252,12 @@ cdef class SphereKernel:
 
     cdef void _bounds(self, const double* q, double cap, double* out) noexcept nogil:
         cdef int k, a, b
-        cdef double dx, dy, dz, gap
         self._place(q)
         for k in range(self.pairs):
             a, b = self.first[k], self.second[k]
-            dx = self.bound_world[a, 0] - self.bound_world[b, 0]
-            dy = self.bound_world[a, 1] - self.bound_world[b, 1]
-            dz = self.bound_world[a, 2] - self.bound_world[b, 2]
-            gap = sqrt(dx * dx + dy * dy + dz * dz) - self.bound_radius[a] \
-                - self.bound_radius[b] - self.pad[k]
-            if gap >= cap:
-                out[k] = gap
+            if self._apart(self.bound_world, a, self.bound_world, b,
+                           cap + self.bound_radius[a] + self.bound_radius[b] + self.pad[k]):
+                out[k] = cap
             elif self.body_kind[b] == _SPHERES:
                 out[k] = self._spheres_to_spheres(a, b, cap + self.pad[k]) - self.pad[k]
             else:
