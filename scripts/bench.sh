@@ -11,6 +11,7 @@ set +u; source env.sh; set -u
 python bench/ik_benchmark.py "$@"
 python bench/plan_benchmark.py
 python bench/timing_benchmark.py
+python bench/collision_kernel.py
 python bench/collision_benchmark.py
 python bench/containment.py
 python bench/pipeline_benchmark.py
