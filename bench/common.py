@@ -127,12 +127,15 @@ def write_table(name: str, title: str, header: list[str], rows: list[list], note
 
 
 def source_commit() -> str:
-    """Return the checked-out commit (short), with '+changes' when the tree differs from it."""
+    """Return the checked-out commit (short), '+changes' when the code differs from it."""
     def git(*args: str) -> str:
         return subprocess.run(['git', *args], cwd=ROOT, capture_output=True, text=True,
                               check=False).stdout.strip()
     commit = git('rev-parse', '--short', 'HEAD') or 'unknown'
-    return commit + ('+changes' if git('status', '--porcelain', '--untracked-files=no') else '')
+    # The tables the benchmarks write are not the code they measure.
+    changed = git('status', '--porcelain', '--untracked-files=no', '--', '.',
+                  ':(exclude)bench/results')
+    return commit + ('+changes' if changed else '')
 
 
 # The code a benchmark measures: taken when it starts, not when it writes its table.

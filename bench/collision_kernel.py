@@ -1,0 +1,134 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""What one collision check costs: the compiled kernel against coal's exact distances.
+
+For each robot (the shipped capsule robots and example-robot-data's mesh robots), with no
+obstacles and with 10 random boxes, balls and cylinders, over random configurations
+within the limits: the kernel's bounds of every pair for one configuration and for a
+batch of 64, ``CollisionScene.closest(q, within=5 mm)`` (the planner's "is it clear"
+query: the kernel, then coal only for the pairs it cannot clear), ``clearance(q)`` (the
+exact smallest distance), and, as the baseline in the same run, coal's exact distance of
+every pair (``pinocchio.computeDistances``). The bounds' quality against coal on the
+same configurations: how much lower than the exact distance they are for pairs closer
+than 0.1 m, and how often they are higher (never, if the spheres contain the bodies).
+Usage: python bench/collision_kernel.py [--configurations N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from common import ERD, Robot, ROOT, write_table
+from dq_planner.collision import RobotGeometry
+from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
+import numpy as np
+import pinocchio as pin
+
+
+ROBOTS = (
+    (Robot('panda (shipped, capsules)', ROOT / 'urdf/panda.urdf', 'panda_link0',
+           'panda_hand_tcp'), ROOT / 'urdf/panda.srdf'),
+    (Robot('ur5e (shipped, capsules)', ROOT / 'urdf/ur5e.urdf', 'base_link', 'tool0'),
+     ROOT / 'urdf/ur5e.srdf'),
+    (Robot('panda (example-robot-data, meshes)', ERD / 'panda_description/urdf/panda.urdf',
+           'panda_link0', 'panda_link8'), None),
+    (Robot('xarm7 (example-robot-data, meshes)', ERD / 'xarm_description/urdf/xarm7.urdf',
+           'link_base', 'link7'), None),
+    (Robot('ur5 (example-robot-data, meshes)', ERD / 'ur_description/urdf/ur5_robot.urdf',
+           'base_link', 'tool0'), None),
+)
+SAFETY = 0.005
+
+
+def random_scene(rng: np.random.Generator, count: int) -> PlanningScene:
+    """Boxes, balls and cylinders at random poses around the base (base frame)."""
+    objects = []
+    for i in range(count):
+        shape = ('box', 'sphere', 'cylinder')[i % 3]
+        dimensions = {'box': tuple(rng.uniform(0.02, 0.3, 3)),
+                      'sphere': (rng.uniform(0.02, 0.1),),
+                      'cylinder': (rng.uniform(0.05, 0.4), rng.uniform(0.02, 0.08))}[shape]
+        orientation = rng.normal(size=4)
+        objects.append(SceneObject(
+            f'o{i}', Pose(tuple(rng.uniform([-0.7, -0.7, 0.0], [0.7, 0.7, 1.0])),
+                          tuple(orientation / np.linalg.norm(orientation))),
+            (Primitive(shape, dimensions),)))
+    return PlanningScene(tuple(objects))
+
+
+def per_call_us(function, items) -> float:
+    """Return the mean wall time [us] of ``function(item)`` over the items."""
+    start = time.perf_counter()
+    for item in items:
+        function(item)
+    return (time.perf_counter() - start) / len(items) * 1e6
+
+
+def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray) -> list:
+    """Return the row's timings and bound quality for one robot and scene."""
+    scene = geometry.scene(scene_spec)
+    kernel = scene.kernel
+    batches = qs[:len(qs) // 64 * 64].reshape(-1, 64, qs.shape[1])
+
+    def exact(q):
+        scene._place(q)
+        pin.computeDistances(scene.geometry, scene.geometry_data)
+
+    one = per_call_us(lambda q: kernel.bounds(q, SAFETY), qs)
+    batch = per_call_us(lambda b: kernel.bounds_batch(b, SAFETY), batches)
+    closest = per_call_us(lambda q: scene.closest(q, within=SAFETY), qs)
+    clearance = per_call_us(scene.clearance, qs)
+    coal_all = per_call_us(exact, qs[:100])
+    below, above = [], 0
+    for q in qs[:100]:
+        bounds = kernel.bounds(q)
+        exact(q)
+        distances = np.array([r.min_distance for r in scene.geometry_data.distanceResults])
+        separated = distances > 0
+        above += int((bounds[separated] > distances[separated] + 1e-9).sum())
+        below.append((distances - bounds)[separated & (distances < 0.1)])
+    below = np.concatenate(below) * 1e3
+    return [kernel.pair_count, one, batch, closest, clearance, coal_all,
+            coal_all / closest, np.median(below), below.max(), above]
+
+
+def main() -> None:
+    """Measure every robot with and without obstacles and write the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--configurations', type=int, default=640)
+    args = parser.parse_args()
+    rows = []
+    for robot, srdf in ROBOTS:
+        chain = robot.chain()
+        start = time.perf_counter()
+        geometry = RobotGeometry(chain, srdf_xml=srdf.read_text() if srdf else '',
+                                 package_dirs=[str(ERD.parent.parent)])
+        build = time.perf_counter() - start
+        spheres = sum(len(s.radii) for s in geometry.spheres)
+        overshoot = max(s.overshoot for s in geometry.spheres) * 1e3
+        rng = np.random.default_rng(0)
+        qs = np.array(chain.random_configuration(rng, args.configurations))
+        for obstacles in (0, 10):
+            rows.append([robot.name, len(geometry.names), spheres, overshoot, build, obstacles,
+                         *measure(geometry, random_scene(rng, obstacles), qs)])
+    write_table(
+        'collision_kernel', 'Collision checks: the compiled kernel against coal',
+        ['robot', 'bodies', 'spheres', 'largest overshoot [mm]', 'geometry built [s]',
+         'obstacles', 'pairs', 'kernel, 1 config [us]', 'kernel, batch of 64 [us]',
+         'closest(q, 5 mm) [us]', 'clearance(q) [us]', 'coal, every pair [us]',
+         'coal / closest', 'bound below exact, p50 [mm]', 'bound below exact, max [mm]',
+         'bounds above exact'],
+        rows,
+        f'{args.configurations} random configurations per row (coal and the bound quality: '
+        'the first 100). "Largest overshoot": how far a sphere reaches beyond its body '
+        "(beyond a mesh's convex hull, for meshes). \"Bound below exact\": coal's exact "
+        "distance minus the kernel's bound, for separated pairs closer than 0.1 m: on "
+        'meshes it includes the space between a concave mesh and its hull. '
+        '"Bounds above exact" counts separated pairs whose bound exceeds the exact distance '
+        '(0 when the spheres contain the bodies). "Geometry built": reading the URDF, '
+        'fitting the spheres and choosing the pairs (the node does this once at start-up).')
+
+
+if __name__ == '__main__':
+    main()
