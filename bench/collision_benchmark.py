@@ -27,10 +27,12 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import sys
+import tempfile
 import time
 
-from common import ROOT, stats_ms, write_table
+from common import ERD, ROOT, stats_ms, write_table
 from dq_planner import planner as planner_module
 from dq_planner.clear_timing import time_clear_of
 from dq_planner.config import CollisionConfig, TimingConfig
@@ -44,9 +46,26 @@ from dq_planner.step import constrained_step
 from dq_planner.trajectory_contract import (check_trajectory, collision_samples, Limits,
                                             UnsafeTrajectoryError)
 import numpy as np
+import yaml
 
 
 PARAMS = {'panda': ROOT / 'config/panda.yaml', 'ur5e': ROOT / 'config/ur5e.yaml'}
+# example-robot-data's Panda: the same arm with its collision meshes and its own SRDF, the
+# shipped Panda's accelerations; a params file of the node's format written at start.
+MESH_PANDA = 'panda (example-robot-data, meshes)'
+
+
+def mesh_panda_params(directory: Path) -> Path:
+    """Write the params file of example-robot-data's Panda; its meshes found by package."""
+    os.environ['ROS_PACKAGE_PATH'] = str(ERD.parent)  # holds the example-robot-data package
+    shipped = yaml.safe_load((ROOT / 'config/panda.yaml').read_text())['/**']['ros__parameters']
+    params = {'urdf_path': str(ERD / 'panda_description/urdf/panda.urdf'),
+              'srdf_path': str(ERD / 'panda_description/srdf/panda.srdf'),
+              'base_link': 'panda_link0', 'tip_link': 'panda_hand_tcp',
+              'acceleration_limits': shipped['acceleration_limits']}
+    path = directory / 'erd_panda.yaml'
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
+    return path
 BOX_COUNTS = (1, 3, 8)
 COLLISION = CollisionConfig()
 TIMING = TimingConfig(velocity_scaling=1.0, acceleration_scaling=1.0)
@@ -55,11 +74,11 @@ TIMING = TimingConfig(velocity_scaling=1.0, acceleration_scaling=1.0)
 class Robot:
     """A shipped robot with its geometry and limits."""
 
-    def __init__(self, name: str) -> None:
-        """Load the robot of the shipped params file."""
+    def __init__(self, name: str, params: Path) -> None:
+        """Load the robot of a params file."""
         self.name = name
-        self.chain, self.accelerations = chain_from_params_file(PARAMS[name])
-        self.geometry = geometry_from_params_file(PARAMS[name], self.chain)
+        self.chain, self.accelerations = chain_from_params_file(params)
+        self.geometry = geometry_from_params_file(params, self.chain)
         self.limits = Limits(self.chain.lower, self.chain.upper, self.chain.velocity_limits,
                              self.accelerations)
         self.free = self.geometry.scene(PlanningScene())
@@ -254,8 +273,9 @@ def main() -> None:
     parser.add_argument('--budget', type=float, default=1.0, help='planning budget [s]')
     args = parser.parse_args()
     rows, cost_rows, problems = [], [], []
-    for name in PARAMS:
-        robot = Robot(name)
+    params = {**PARAMS, MESH_PANDA: mesh_panda_params(Path(tempfile.mkdtemp()))}
+    for name, path in params.items():
+        robot = Robot(name, path)
         for boxes in BOX_COUNTS:
             rng = np.random.default_rng(args.seed + boxes)
             scenes = [random_scene(robot, boxes, rng) for _ in range(args.scenes)]
@@ -284,7 +304,7 @@ def main() -> None:
             cost_rows.append([name, boxes, 1e6 * damper_s / max(calls, 1),
                               f'{100 * damper_s / plan_s:.0f} %',
                               f'{100 * check_s / plan_s:.0f} %'])
-            if boxes == 3:
+            if boxes == 3 and name in PARAMS:
                 problems += record_problems(robot, scenes)
     notes = f"""
 {args.scenes} seeded scenes per robot and box count (seed {args.seed}); each planner has a
@@ -303,7 +323,8 @@ issue adds a joint-space fallback for them). Blind in collision: scenes where th
 collision-blind loop reaches the goal through a box (the contract refuses those now).
 OMPL: RRTConnect (dq_planner.joint_space.rrt_connect: motions checked at a few cm of link
 motion), then simplifySolution, to the one collision-free IK solution closest to the start
-(dq_planner's IK, distance mode, 50 ms)."""
+(dq_planner's IK, distance mode, 50 ms). The mesh Panda: example-robot-data's, with its
+collision meshes and its SRDF (the same arm; its fingers shut, at zero)."""
     write_table('collision', 'Collision avoidance: damped screw loop against IK + RRTConnect',
                 ['robot', 'boxes', 'planner', 'success', 'without the boxes', 'median [ms]',
                  'p95 [ms]',
