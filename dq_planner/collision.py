@@ -130,11 +130,10 @@ def shape_of(primitive: Primitive) -> coal.CollisionGeometry:
     return coal.Cylinder(d[1], d[0])  # SolidPrimitive stores (height, radius)
 
 
-def placed_spheres(geometry: coal.CollisionGeometry, placement: pin.SE3) -> Spheres:
-    """Return the spheres covering a shape placed at ``placement`` (in its joint's frame)."""
-    fitted = body_spheres(geometry)
-    centres = fitted.centres @ placement.rotation.T + placement.translation
-    return Spheres(centres, fitted.radii, fitted.overshoot)
+def placed(spheres: Spheres, placement: pin.SE3) -> Spheres:
+    """Return a body's spheres (its own frame) in its joint's frame, the body at ``placement``."""
+    return Spheres(spheres.centres @ placement.rotation.T + placement.translation,
+                   spheres.radii, spheres.overshoot)
 
 
 def body_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
@@ -234,7 +233,7 @@ class RobotGeometry:
         """Build the geometry; raises UrdfError for a mesh that cannot be found.
 
         ``disabled`` (body-name pairs) replaces the SRDF and sampling, and ``spheres``
-        (per body, in its joint's frame) the fitting, for unpickling.
+        (per body, in its own frame) the fitting, for unpickling.
         """
         self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
         self.package_dirs = package_directories() if package_dirs is None else package_dirs
@@ -245,7 +244,10 @@ class RobotGeometry:
                                                self.package_dirs)
         except ValueError as error:
             raise UrdfError(f'cannot build the collision geometry: {error}') from error
+        self._full = full
         self.model, self.geometry = chain.reduce_geometry(full)
+        self._placements: tuple[tuple[tuple[str, float], ...],
+                                tuple[pin.Model, list[pin.SE3]]] | None = None
         self.links = [self.model.frames[o.parentFrame].name
                       for o in self.geometry.geometryObjects]
         # A body is named by its link, with its index when the link has several.
@@ -253,7 +255,7 @@ class RobotGeometry:
                       else f'{link}[{self.links[:i].count(link)}]'
                       for i, link in enumerate(self.links)]
         self.spheres = spheres if spheres is not None else [
-            placed_spheres(o.geometry, o.placement) for o in self.geometry.geometryObjects]
+            body_spheres(o.geometry) for o in self.geometry.geometryObjects]
         sample = disabled is None and config.self_collision and config.sampled_pairs > 0
         if disabled is None:
             link_pairs = disabled_pairs_of_srdf(srdf_xml) if srdf_xml else set()
@@ -272,6 +274,21 @@ class RobotGeometry:
         return (RobotGeometry, (self.chain, self.config, self.srdf_xml, self.package_dirs,
                                 self.disabled, self.spheres))
 
+    def placed_at(self, joint_positions: tuple[tuple[str, float], ...]
+                  ) -> tuple[pin.Model, list[pin.SE3]]:
+        """Return the chain's model and every body's placement, outside joints as given.
+
+        ``joint_positions``: (name, value) of joints outside the chain (fingers), as
+        :class:`~dq_planner.scene.PlanningScene` holds them. The model's frames (a finger's
+        link) and the placements (in each body's joint frame) follow them; its joints do
+        not change. The last answer is kept.
+        """
+        if self._placements is None or self._placements[0] != joint_positions:
+            model, geometry = self.chain.reduce_geometry(self._full, dict(joint_positions))
+            self._placements = (joint_positions, (model, [o.placement.copy()
+                                                          for o in geometry.geometryObjects]))
+        return self._placements[1]
+
     def _candidate_pairs(self) -> list[tuple[int, int]]:
         """Return the body pairs on different, non-adjacent joints."""
         parents = self.model.parents
@@ -286,7 +303,7 @@ class RobotGeometry:
         rng = np.random.default_rng(SAMPLE_SEED)
         hits = np.zeros(len(self.self_pairs), dtype=int)
         for q in self.chain.random_configuration(rng, count):
-            hits += scene.self_distances(q) < 0.0
+            hits += scene.self_collisions(q)
         for (a, b), n in zip(self.self_pairs, hits):
             if n in (0, count):
                 self.disabled.add(frozenset((self.names[a], self.names[b])))
@@ -310,16 +327,22 @@ class CollisionScene:
         self.chain = robot.chain
         self.model = robot.model
         geometry = robot.geometry.copy()
+        frames = self.model  # where the links are, for attached objects
+        if scene.joint_positions:  # fingers where the robot's state has them
+            frames, placements = robot.placed_at(scene.joint_positions)
+            for obj, placement in zip(geometry.geometryObjects, placements):
+                obj.placement = placement
         names = list(robot.names)
         links = list(robot.links)
         robot_bodies = list(range(len(names)))
         moving = [i for i in robot_bodies if geometry.geometryObjects[i].parentJoint != 0]
         world_from_base = np.linalg.inv(self.chain.base_from_world)
         attached, world, touching = [], [], {}
-        spheres = dict(enumerate(robot.spheres))
+        spheres = {i: placed(robot.spheres[i], geometry.geometryObjects[i].placement)
+                   for i in robot_bodies}
         for obj in scene.objects:
             if obj.attach_link:
-                frame = self.model.frames[self.model.getFrameId(obj.attach_link, pin.BODY)]
+                frame = frames.frames[frames.getFrameId(obj.attach_link, pin.BODY)]
                 joint, placement = frame.parentJoint, frame.placement.homogeneous
             else:
                 joint, placement = 0, world_from_base
@@ -331,8 +354,8 @@ class CollisionScene:
                 names.append(name)
                 links.append(obj.attach_link)
                 if obj.attach_link:
-                    spheres[index] = placed_spheres(geometry.geometryObjects[index].geometry,
-                                                    geometry.geometryObjects[index].placement)
+                    spheres[index] = placed(body_spheres(shape_of(primitive)),
+                                            geometry.geometryObjects[index].placement)
                     attached.append(index)
                     touching[index] = {obj.attach_link, *obj.touch_links}
                 else:
@@ -380,11 +403,17 @@ class CollisionScene:
     def _distance(self, k: int) -> coal.DistanceResult:
         return pin.computeDistance(self.geometry, self.geometry_data, int(k))
 
-    def self_distances(self, q: np.ndarray) -> np.ndarray:
-        """Return the clearance [m] of every self-collision pair at q (exact, no culling)."""
-        self._place(q)
-        return np.array([self._distance(k).min_distance - self._pad[k]
-                         for k in range(self._self_count)])
+    def self_collisions(self, q: np.ndarray) -> np.ndarray:
+        """Return whether each self-collision pair is in collision (clearance below 0) at q.
+
+        Exact: the kernel clears most pairs, coal decides the others.
+        """
+        hits = self.kernel.bounds(q, 0.0)[:self._self_count] < 0.0
+        if hits.any():
+            self._place(q)
+            for k in np.flatnonzero(hits):
+                hits[k] = self._distance(k).min_distance - self._pad[k] < 0.0
+        return hits
 
     def closest(self, q: np.ndarray, within: float = np.inf) -> Contact | None:
         """Return the closest pair at q, or None when no pair is closer than ``within`` [m].

@@ -98,6 +98,40 @@ def _chain_joints(robot: yourdfpy.URDF, base_link: str, tip_link: str) -> list[C
     return chain
 
 
+@dataclass(frozen=True)
+class OutsideJoint:
+    """A movable joint outside the chain (a finger): its limits and what it mimics.
+
+    A mimic joint is at ``multiplier * q[mimics] + offset`` (URDF ``<mimic>``).
+    """
+
+    name: str
+    lower: float
+    upper: float
+    mimics: str = ''
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+def _outside_joints(robot: yourdfpy.URDF, chain: tuple[str, ...]) -> tuple[OutsideJoint, ...]:
+    found = []
+    for joint in robot.robot.joints:
+        if joint.type in ('fixed', 'floating', 'planar') or joint.name in chain:
+            continue
+        limit = joint.limit
+        lower = -np.inf if limit is None or limit.lower is None else float(limit.lower)
+        upper = np.inf if limit is None or limit.upper is None else float(limit.upper)
+        if joint.type == 'continuous':
+            lower, upper = -np.inf, np.inf
+        mimic = joint.mimic
+        found.append(OutsideJoint(joint.name, lower, upper) if mimic is None else
+                     OutsideJoint(joint.name, lower, upper, mimic.joint,
+                                  float(mimic.multiplier if mimic.multiplier is not None
+                                        else 1.0),
+                                  float(mimic.offset if mimic.offset is not None else 0.0)))
+    return tuple(found)
+
+
 def _chain_joint(joint: yourdfpy.Joint) -> ChainJoint:
     limit = joint.limit
     velocity = None if limit is None else limit.velocity
@@ -123,6 +157,7 @@ class RobotChain:
         self.joints = tuple(_chain_joints(robot, base_link, tip_link))
         self.base_link, self.tip_link = base_link, tip_link
         self.joint_names = tuple(j.name for j in self.joints)
+        self.outside_joints = _outside_joints(robot, self.joint_names)
         self.lower = np.array([j.lower for j in self.joints])
         self.upper = np.array([j.upper for j in self.joints])
         self.velocity_limits = np.array([j.velocity for j in self.joints])
@@ -175,14 +210,35 @@ class RobotChain:
         twin._full_data = self._full_model.createData()
         return twin
 
-    def reduce_geometry(self, geometry: pin.GeometryModel) -> tuple[pin.Model, pin.GeometryModel]:
+    def reduce_geometry(self, geometry: pin.GeometryModel,
+                        outside: dict[str, float] | None = None
+                        ) -> tuple[pin.Model, pin.GeometryModel]:
         """Return the chain's model and ``geometry`` (built on the full URDF) reduced to it.
 
         Geometry on a joint outside the chain moves to the nearest chain joint (or to the
-        root), placed as at zero: links fixed to the chain, such as a hand, move with it.
+        root), placed with that joint at ``outside_positions(outside)``: links fixed to the
+        chain, such as a hand and its fingers, move with it.
         """
-        return pin.buildReducedModel(self._full_model, geometry, self._locked,
-                                     pin.neutral(self._full_model))
+        reference = pin.neutral(self._full_model)
+        for name, value in self.outside_positions(outside or {}).items():
+            joint = self._full_model.getJointId(name)
+            if joint < self._full_model.njoints and self._full_model.nqs[joint] == 1:
+                reference[self._full_model.idx_qs[joint]] = value
+        return pin.buildReducedModel(self._full_model, geometry, self._locked, reference)
+
+    def outside_positions(self, given: dict[str, float]) -> dict[str, float]:
+        """Return every outside joint's position [rad or m] from ``given`` (name: value).
+
+        A joint not given is at zero; a mimic joint follows the joint it mimics (unless
+        given itself); every value is clipped to the joint's limits. Names that are not
+        outside joints are ignored.
+        """
+        values = {j.name: float(given.get(j.name, 0.0)) for j in self.outside_joints}
+        for j in self.outside_joints:
+            if j.mimics and j.name not in given and j.mimics in values:
+                values[j.name] = j.multiplier * values[j.mimics] + j.offset
+        return {j.name: float(np.clip(values[j.name], j.lower, j.upper))
+                for j in self.outside_joints}
 
     @property
     def full_model(self) -> pin.Model:

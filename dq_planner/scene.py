@@ -119,9 +119,15 @@ class SceneLimits:
 
 @dataclass(frozen=True)
 class PlanningScene:
-    """The objects of the scene, in the order they were first added."""
+    """The objects of the scene, in the order they were first added, and the robot's state.
+
+    ``joint_positions``: (name, value [rad or m]) of joints outside the planned chain, such
+    as fingers: where their links are (a joint not named is at zero; see
+    :meth:`~dq_planner.robot.RobotChain.outside_positions`).
+    """
 
     objects: tuple[SceneObject, ...] = field(default=())
+    joint_positions: tuple[tuple[str, float], ...] = field(default=())
 
     @property
     def ids(self) -> tuple[str, ...]:
@@ -157,7 +163,7 @@ class PlanningScene:
         if primitives > limits.max_primitives:
             raise InvalidInputError(field_name, f'the scene would hold {primitives} primitives, '
                                     f'more than node.max_primitives = {limits.max_primitives}')
-        return PlanningScene(tuple(objects.values()))
+        return PlanningScene(tuple(objects.values()), self.joint_positions)
 
 
 def _apply_one(objects: dict[str, SceneObject], change: ObjectChange, where: str) -> None:
