@@ -7,7 +7,8 @@ disables it, and a mesh robot checks each pair at mesh cost. A pair of links is 
 when it is ``Adjacent`` (bodies on the same or adjacent joints: never checked anyway),
 in collision at the ``Default`` pose (the middle of the limits, where the node's tests
 start), in collision in every random configuration drawn (``Always``), or in none of
-them (``Never``). Sampled with the node's own collision model (the URDF's collision
+them (``Never``); joints outside the chain (fingers) are sampled at their limits and
+between. Sampled with the node's own collision model (the URDF's collision
 geometry on Pinocchio and coal), so the SRDF matches what the node would check.
 Usage: ``dq_planner_srdf ROBOT.urdf BASE_LINK TIP_LINK [--samples N] [--output FILE]``.
 """
@@ -38,10 +39,17 @@ def disabled_link_pairs(chain: RobotChain, samples: int = DEFAULT_SAMPLES,
                         seed: int = SAMPLE_SEED) -> dict[tuple[str, str], str]:
     """Return the link pairs to disable and why ('Adjacent', 'Default', 'Always', 'Never').
 
-    A link pair is in collision when any pair of their bodies is (clearance below 0).
+    A link pair is in collision when any pair of their bodies is (clearance below 0). The
+    joints outside the chain (fingers) take a third of the samples each at their lower
+    limits, in the middle and at their upper limits (at zero where a limit is missing).
     """
     geometry = RobotGeometry(chain, CollisionConfig(sampled_pairs=0), disabled=set())
     scene = CollisionScene(geometry, PlanningScene())
+    ends = [(j.lower, j.upper) if np.isfinite([j.lower, j.upper]).all() else (0.0, 0.0)
+            for j in chain.outside_joints]
+    outside = [PlanningScene((), tuple((j.name, float(low + share * (high - low)))
+                                       for j, (low, high) in zip(chain.outside_joints, ends)))
+               for share in (0.0, 0.5, 1.0)]
     links = geometry.links
     checked = {(a, b) for a, b in geometry.self_pairs}
     by_links = defaultdict(list)
@@ -53,10 +61,12 @@ def disabled_link_pairs(chain: RobotChain, samples: int = DEFAULT_SAMPLES,
         if pair[0] != pair[1] and (a, b) not in checked and pair not in by_links:
             reasons[pair] = 'Adjacent'
     rng = np.random.default_rng(seed)
-    default = scene.self_distances(chain.center) < 0.0
+    default = scene.self_collisions(chain.center)
     hits = np.zeros(len(geometry.self_pairs), dtype=int)
-    for q in chain.random_configuration(rng, samples):
-        hits += scene.self_distances(q) < 0.0
+    for i, part in enumerate(np.array_split(chain.random_configuration(rng, samples), 3)):
+        posed = CollisionScene(geometry, outside[i]) if chain.outside_joints else scene
+        for q in part:
+            hits += posed.self_collisions(q)
     for pair, bodies in by_links.items():
         if default[bodies].any():
             reasons[pair] = 'Default'

@@ -24,8 +24,12 @@ def _transform(matrix: np.ndarray) -> coal.Transform3s:
 class ArmGeometry:
     """The arm's collision shapes by link, placed at joint positions by yourdfpy."""
 
-    def __init__(self, urdf_path, base_link: str) -> None:
-        """Read the URDF's collision shapes (boxes, spheres, cylinders, capsules)."""
+    def __init__(self, urdf_path, base_link: str, others: dict | None = None) -> None:
+        """Read the URDF's collision shapes (boxes, spheres, cylinders, capsules).
+
+        ``others``: positions of joints the queries do not name (fingers; else zero).
+        """
+        self.others = dict(others or {})
         self.robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False,
                                         build_collision_scene_graph=False)
         self.base_link = base_link
@@ -53,7 +57,7 @@ class ArmGeometry:
 
     def placed(self, joint_names, q) -> list[tuple[str, coal.CollisionGeometry, np.ndarray]]:
         """Return (link, shape, 4x4 pose in the base frame) of every shape at q."""
-        cfg = dict(zip(joint_names, np.asarray(q, dtype=float)))
+        cfg = {**self.others, **dict(zip(joint_names, np.asarray(q, dtype=float)))}
         self.robot.update_cfg({n: cfg.get(n, 0.0) for n in self.robot.actuated_joint_names})
         return [(link, shape, np.array(self.robot.get_transform(link, self.base_link)) @ origin)
                 for link, shape, origin in self.shapes]

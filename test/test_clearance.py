@@ -73,18 +73,30 @@ def test_the_loop_keeps_the_trajectory_clearance_at_every_point(shipped, arm, na
     assert worst >= FLOOR - 1e-6, f'{worst * 1e3:.3f} mm at a point of the loop'
 
 
+# The fingers' opening [m] each of the corner case: a finger's tip cuts the corner.
+CORNER_FINGERS = 0.035
+
+
+@pytest.fixture(scope='module')
+def open_arm():
+    """The tests' own model of the shipped Panda, its fingers open as in the corner case."""
+    return ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0',
+                       {'panda_finger_joint1': CORNER_FINGERS})
+
+
 def corner_case(shipped):
     """A joint path turning at a corner, and a ball that only its timed cubic comes near.
 
     The ball (1 cm) was placed where the controller's cubic through toppra's velocities
-    cuts the corner: 4.0 mm from the hand along the cubic, 7.0 mm along the straight
-    segments (both by the project's model when the case was made).
+    cuts the corner: with the fingers open by CORNER_FINGERS, 3.8 mm from the left finger
+    along the cubic, 6.9 mm along the straight segments (by the tests' model).
     """
     chain, accelerations, _ = shipped
     turn = HOME + np.array([0.6, 0, 0, 0, 0, 0, 0])
     path = densify(np.array([HOME, turn, turn + np.array([0, 0.5, 0, 0.5, 0, 0, 0])]))
     centre, radius = (0.37128, 0.3354, 0.4914), 0.01
-    scene = PlanningScene((SceneObject('ball', Pose(centre), (Primitive('sphere', (radius,)),)),))
+    scene = PlanningScene((SceneObject('ball', Pose(centre), (Primitive('sphere', (radius,)),)),),
+                          (('panda_finger_joint1', CORNER_FINGERS),))
     pose = np.eye(4)
     pose[:3, 3] = centre
     return chain, accelerations, path, scene, [(coal.Sphere(radius), pose)]
@@ -96,8 +108,11 @@ def replayed(arm, chain, trajectory, obstacles):
     return min(arm.clearance(chain.joint_names, q, obstacles) for q in run.q)
 
 
-def test_a_cubic_cutting_a_corner_is_timed_to_rest_there_and_keeps_the_clearance(shipped, arm):
-    # Bug tried: time_clear_of returning the first timing (4.0 mm along the replay).
+def test_a_cubic_cutting_a_corner_is_timed_to_rest_there_and_keeps_the_clearance(
+        shipped, open_arm):
+    # Bug tried: time_clear_of returning the first timing (3.8 mm along the replay); the
+    # fingers placed shut whatever the scene says (the ball is then 23 mm away).
+    arm = open_arm
     chain, accelerations, path, scene, obstacles = corner_case(shipped)
     timing, limits = TimingConfig(), (chain.lower, chain.upper)
     straight = min(arm.clearance(chain.joint_names, q, obstacles) for q in densify(path, 0.002))

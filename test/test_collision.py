@@ -135,6 +135,26 @@ def test_clearance_to_a_box_agrees_with_an_independent_coal_model(geometries):
         assert scene.clearance(q) == pytest.approx(expected, abs=1e-6)
 
 
+@pytest.mark.parametrize('opening', [0.0, 0.013, 0.04])
+def test_the_fingers_are_placed_where_the_scene_says(geometries, opening):
+    # Bug tried: the scene's joint_positions ignored (the fingers stay shut): every opening
+    # but 0 disagrees with the tests' model, which opens its own fingers by yourdfpy's FK.
+    tcp = geometries['panda'].chain.forward_kinematics(PANDA_READY)
+    cube = PlanningScene((SceneObject('cube', Pose(tuple(tcp[:3, 3])),
+                                      (Primitive('box', (0.02, 0.02, 0.02)),)),),
+                         (('panda_finger_joint1', opening),))
+    scene = RobotGeometry(geometries['panda'].chain,
+                          CollisionConfig(self_collision=False)).scene(cube)
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0', {'panda_finger_joint1': opening})
+    obstacle = [box((0.02, 0.02, 0.02), tcp[:3, 3])]
+    rng = np.random.default_rng(5)
+    near = PANDA_READY + rng.normal(scale=0.05, size=(40, 7))
+    for q in near:
+        expected = arm.clearance(PANDA_JOINTS, q, obstacle, exclude=('panda_link0',))
+        assert scene.clearance(q) == pytest.approx(expected, abs=1e-6)
+    assert (scene.clearance(PANDA_READY) > 0.02) == (opening == 0.04)  # open: 2 cm around
+
+
 @pytest.mark.parametrize('name', list(SHIPPED))
 def test_first_contact_finds_the_first_sample_in_collision(geometries, name):
     # Conservative advancement skips samples; its answer must be the first sample whose
@@ -204,7 +224,7 @@ def test_sampled_pairs_disable_only_pairs_never_or_always_in_collision(chains):
     rng = np.random.default_rng(0)
     hits = np.zeros(len(everything.self_pairs), dtype=int)
     for q in chain.random_configuration(rng, 500):
-        hits += scene.self_distances(q) < 0.0
+        hits += scene.self_collisions(q)
     kept = {frozenset((everything.names[a], everything.names[b])) for a, b in sampled.self_pairs}
     for (a, b), n in zip(everything.self_pairs, hits):
         pair = frozenset((everything.names[a], everything.names[b]))

@@ -28,9 +28,9 @@ def run(tmp_path, *args):
 
 def test_the_srdf_is_read_by_the_node_and_never_disables_a_pair_that_collides(tmp_path):
     # Bug tried: every sampled pair written as 'Never' (the hits ignored): the folded
-    # elbow's pair is disabled and this fails.
-    code, out = run(tmp_path, URDF_DIR / 'panda.urdf', 'panda_link0', 'panda_hand_tcp',
-                    '--samples', 1000)
+    # elbow's pair is disabled and this fails. With 1000 samples the fingers against link3
+    # (in collision at the folded elbow) were never hit: the default 10 000 are needed.
+    code, out = run(tmp_path, URDF_DIR / 'panda.urdf', 'panda_link0', 'panda_hand_tcp')
     assert code == 0
     root = etree.parse(str(out)).getroot()
     reasons = {frozenset((e.get('link1'), e.get('link2'))): e.get('reason')

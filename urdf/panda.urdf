@@ -14,7 +14,10 @@
        flange 0        0.107   0
      and its published limits: position [rad], velocity [rad/s]; joint effort [Nm].
      The hand frame is rotated -pi/4 about the flange axis; the TCP lies 0.1034 m beyond it.
-     Acceleration limits are not URDF attributes: see config/panda.yaml. -->
+     The two fingers slide 0 to 0.04 m each along the hand's y axis (the second mimics the
+     first); their collision boxes are franka_description's (Apache-2.0), as
+     example-robot-data ships them. Acceleration limits are not URDF attributes: see
+     config/panda.yaml. -->
 <robot name="panda">
   <link name="panda_link0">
     <collision name="panda_link0_capsule">
@@ -104,15 +107,47 @@
       <origin xyz="0 0 0.03" rpy="1.5707963267948966 0 0"/>
       <geometry><cylinder length="0.15" radius="0.04"/></geometry>
     </collision>
-    <collision name="panda_fingers_box">
-      <origin xyz="0 0 0.085" rpy="0 0 0"/>
-      <geometry><box size="0.03 0.1 0.055"/></geometry>
-    </collision>
     <collision_checking>
       <capsule name="panda_hand_capsule"/>
     </collision_checking>
   </link>
   <link name="panda_hand_tcp"/>
+  <link name="panda_leftfinger">
+    <collision name="panda_leftfinger_mount">
+      <origin xyz="0 0.0185 0.011" rpy="0 0 0"/>
+      <geometry><box size="0.022 0.015 0.02"/></geometry>
+    </collision>
+    <collision name="panda_leftfinger_sledge">
+      <origin xyz="0 0.0068 0.0022" rpy="0 0 0"/>
+      <geometry><box size="0.022 0.0088 0.0038"/></geometry>
+    </collision>
+    <collision name="panda_leftfinger_diagonal">
+      <origin xyz="0 0.0159 0.02835" rpy="0.5236 0 0"/>
+      <geometry><box size="0.0175 0.007 0.0235"/></geometry>
+    </collision>
+    <collision name="panda_leftfinger_tip">
+      <origin xyz="0 0.00758 0.04525" rpy="0 0 0"/>
+      <geometry><box size="0.0175 0.0152 0.0185"/></geometry>
+    </collision>
+  </link>
+  <link name="panda_rightfinger">
+    <collision name="panda_rightfinger_mount">
+      <origin xyz="0 -0.0185 0.011" rpy="0 0 0"/>
+      <geometry><box size="0.022 0.015 0.02"/></geometry>
+    </collision>
+    <collision name="panda_rightfinger_sledge">
+      <origin xyz="0 -0.0068 0.0022" rpy="0 0 0"/>
+      <geometry><box size="0.022 0.0088 0.0038"/></geometry>
+    </collision>
+    <collision name="panda_rightfinger_diagonal">
+      <origin xyz="0 -0.0159 0.02835" rpy="-0.5236 0 0"/>
+      <geometry><box size="0.0175 0.007 0.0235"/></geometry>
+    </collision>
+    <collision name="panda_rightfinger_tip">
+      <origin xyz="0 -0.00758 0.04525" rpy="0 0 0"/>
+      <geometry><box size="0.0175 0.0152 0.0185"/></geometry>
+    </collision>
+  </link>
   <joint name="panda_joint1" type="revolute">
     <parent link="panda_link0"/><child link="panda_link1"/>
     <origin xyz="0 0 0.333" rpy="0 0 0"/><axis xyz="0 0 1"/>
@@ -159,5 +194,16 @@
   <joint name="panda_hand_tcp_joint" type="fixed">
     <parent link="panda_hand"/><child link="panda_hand_tcp"/>
     <origin xyz="0 0 0.1034" rpy="0 0 0"/>
+  </joint>
+  <joint name="panda_finger_joint1" type="prismatic">
+    <parent link="panda_hand"/><child link="panda_leftfinger"/>
+    <origin xyz="0 0 0.0584" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="0.0" upper="0.04" velocity="0.2" effort="100"/>
+  </joint>
+  <joint name="panda_finger_joint2" type="prismatic">
+    <parent link="panda_hand"/><child link="panda_rightfinger"/>
+    <origin xyz="0 0 0.0584" rpy="0 0 0"/><axis xyz="0 -1 0"/>
+    <limit lower="0.0" upper="0.04" velocity="0.2" effort="100"/>
+    <mimic joint="panda_finger_joint1"/>
   </joint>
 </robot>
