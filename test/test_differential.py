@@ -75,9 +75,11 @@ def pinocchio_spatial_jacobian(urdf, tip, q):
     """The notes' J_s from Pinocchio: the WORLD frame Jacobian, [v_s; omega_s] at the origin."""
     model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
+    arm = len(q)
+    q = np.concatenate([q, np.zeros(model.nq - arm)])  # the fingers (after the arm) shut
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    return pin.getFrameJacobian(model, data, model.getFrameId(tip), pin.WORLD)
+    return pin.getFrameJacobian(model, data, model.getFrameId(tip), pin.WORLD)[:, :arm]
 
 
 def test_unbounded_step_is_the_notes_pseudo_inverse(panda):

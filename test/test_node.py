@@ -25,10 +25,10 @@ PANDA_JOINTS = tuple(f'panda_joint{i}' for i in range(1, 8))
 PANDA_HOME = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
 
 
-def urdf_limits(path):
-    """(lower, upper, velocity) of the URDF's movable joints, read by yourdfpy."""
+def urdf_limits(path, names):
+    """(lower, upper, velocity) of the named joints of the URDF, read by yourdfpy."""
     robot = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False)
-    joints = [j for j in robot.robot.joints if j.type != 'fixed']
+    joints = [robot.joint_map[name] for name in names]
     return (np.array([j.limit.lower for j in joints]), np.array([j.limit.upper for j in joints]),
             np.array([j.limit.velocity for j in joints]))
 
@@ -42,7 +42,7 @@ def assert_controller_contract(msg, joint_names, urdf_path, accelerations=None,
     the URDF's limits read by yourdfpy and the params file's acceleration limits, each
     times the scaling the trajectory was asked for.
     """
-    lower, upper, velocity = urdf_limits(urdf_path)
+    lower, upper, velocity = urdf_limits(urdf_path, joint_names)
     if accelerations is None:
         accelerations = yaml_parameters(urdf_path)['acceleration_limits']
     assert tuple(msg.joint_names) == joint_names
@@ -131,7 +131,7 @@ def test_goal_in_another_link_frame_is_converted_with_the_joint_state(panda):
 
 def test_compute_ik_solutions_are_checked_by_forward_kinematics(panda):
     rng = np.random.default_rng(51)
-    lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf')
+    lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf', PANDA_JOINTS)
     for _ in range(5):
         target = tcp_pose(rng.uniform(lower, upper))
         # Random configurations self-collide at times: this test is about FK accuracy.
@@ -200,7 +200,7 @@ def test_cartesian_path_follows_the_waypoints(panda):
 
 def _square_request(side=0.1, **fields):
     """A 10 cm square of the TCP from the middle of the Panda's limits, as the core tests."""
-    lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf')
+    lower, upper, _ = urdf_limits(URDF_DIR / 'panda.urdf', PANDA_JOINTS)
     middle = 0.5 * (lower + upper)
     start = tcp_pose(middle)
     waypoints = []

@@ -431,3 +431,33 @@ def test_a_held_part_is_carried_over_a_box_the_hand_alone_would_pass(panda):
     line = [start[:3, 3] + s * (goal[:3, 3] - start[:3, 3]) for s in np.linspace(0, 1, 21)]
     over = [p for p in line if abs(p[1] - block_centre[1]) < block_size[1] / 2]
     assert over and all(p[2] > top + 0.03 and p[2] - 0.1 < top - 0.02 for p in over)
+
+
+def test_the_fingers_are_where_the_robot_state_says_and_a_cube_fits_between(panda):
+    # Issue 22 (a hand that can grasp). Bug tried: the node not passing the joints outside
+    # the chain (the fingers stay shut: GOAL_IN_COLLISION for the open hand).
+    goal = home_tcp()
+    goal[:3, 3] += [0.1, 0.0, -0.1]
+    size = (0.02, 0.02, 0.02)
+    assert apply(panda, box_object('cube', size, goal[:3, 3])).success
+    fingers = ('panda_finger_joint1', 'panda_finger_joint2')
+    open_arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0', {fingers[0]: 0.04})
+    request = PlanToPose.Request(goal=stamped(goal, ''), timeout=2.0)
+    try:
+        panda.play_state(PANDA_JOINTS + fingers, np.append(PANDA_HOME, [0.04, 0.04]))
+        answer = panda.call('plan_to_pose', request)
+        assert answer.success, answer.message
+        assert replayed_clearance(open_arm, answer.trajectory,
+                                  [box(size, goal[:3, 3])]) >= 0.0045 - 1e-6
+        panda.play_state(PANDA_JOINTS + fingers, np.append(PANDA_HOME, [0.0, 0.0]))
+        shut = panda.call('plan_to_pose', request)
+        assert shut.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, shut.message
+        assert 'finger' in shut.message and "'cube'" in shut.message, shut.message
+        request.start_state = conv.joint_state(PANDA_JOINTS + fingers,
+                                               np.append(PANDA_HOME, [0.04, 0.04]))
+        answer = panda.call('plan_to_pose', request)
+        assert answer.success, answer.message
+    finally:  # the fingers shut (zero, the default) for the module's other tests
+        panda.play_state(PANDA_JOINTS + fingers, np.append(PANDA_HOME, [0.0, 0.0]))
+        panda.play_state(PANDA_JOINTS, PANDA_HOME)
+

@@ -96,6 +96,7 @@ class RequestPipeline:
         chain, core = runtime.chain, runtime.core(role)
         timing = self._timing(settings, velocity, acceleration)
         q0 = self._start_state(chain, settings, start, 'start_state')
+        scene = self._posed(chain, scene, start, 'start_state')
         target = self.pose_in_base(chain, goal, 'goal', start, 'start_state')
         budget, note = self._budget(settings, timeout, settings.node.planning_timeout)
         with self._turn(role), _start_named('start_state'):
@@ -136,6 +137,7 @@ class RequestPipeline:
                                f'node.max_waypoints = {node.max_waypoints}')
         timing = self._timing(settings, request.velocity_scaling, request.acceleration_scaling)
         q0 = self._start_state(chain, settings, request.start_state, 'start_state')
+        scene = self._posed(chain, scene, request.start_state, 'start_state')
         poses = [self.pose_in_base(chain, w, f'waypoints[{i}]', request.start_state,
                                    'start_state') for i, w in enumerate(request.waypoints)]
         length = _path_length(chain.forward_kinematics(q0), poses)
@@ -178,6 +180,7 @@ class RequestPipeline:
                 seed = self._start_state(chain, settings, None, 'seed')
             except RequestError:
                 seed = chain.center
+        scene = self._posed(chain, scene, request.seed, 'seed')
         timeout, note = self._budget(settings, request.timeout, settings.ik.timeout)
         overrides = {'timeout': timeout,
                      'mode': 'distance' if request.closest_to_seed else 'speed'}
@@ -252,6 +255,30 @@ class RequestPipeline:
             return chain.check_configuration(q, node.start_state_tolerance, field)
         except (InvalidInputError, JointLimitError) as error:
             raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
+
+    def _posed(self, chain: RobotChain, scene: PlanningScene, given: JointState | None,
+               field: str) -> PlanningScene:
+        """Return the scene with the joints outside the chain (fingers) where they are.
+
+        From the request's own state when it names any of them, else from the latest joint
+        state; a joint named nowhere is at zero (RobotChain.outside_positions). A value
+        that is not finite is refused, the field named.
+        """
+        names = {j.name for j in chain.outside_joints}
+        if not names:
+            return scene
+        try:
+            positions = conv.joint_positions(given, field) if given is not None else {}
+        except InvalidInputError as error:
+            raise RequestError(PlannerErrorCode.INVALID_START_STATE, str(error)) from None
+        if not names & positions.keys():
+            positions, field = self._joint_states.positions()[0], 'joint_states'
+        outside = tuple(sorted((n, v) for n, v in positions.items() if n in names))
+        bad = [n for n, v in outside if not math.isfinite(v)]
+        if bad:
+            raise RequestError(PlannerErrorCode.INVALID_START_STATE,
+                               f'{field}: position of {", ".join(bad)} is not finite')
+        return replace(scene, joint_positions=outside)
 
     def pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str,
                      state: JointState | None, state_field: str) -> np.ndarray:
