@@ -337,7 +337,8 @@ class CollisionScene:
         robot_bodies = list(range(len(names)))
         moving = [i for i in robot_bodies if geometry.geometryObjects[i].parentJoint != 0]
         world_from_base = np.linalg.inv(self.chain.base_from_world)
-        attached, world, touching = [], [], {}
+        attached, world, touching, object_of = [], [], {}, {}
+        allowed = {frozenset(pair) for pair in scene.allowed_contacts}
         spheres = {i: placed(robot.spheres[i], geometry.geometryObjects[i].placement)
                    for i in robot_bodies}
         for obj in scene.objects:
@@ -353,6 +354,7 @@ class CollisionScene:
                     name, joint, pin.SE3(base @ primitive.pose.matrix()), shape_of(primitive)))
                 names.append(name)
                 links.append(obj.attach_link)
+                object_of[index] = obj.name
                 if obj.attach_link:
                     spheres[index] = placed(body_spheres(shape_of(primitive)),
                                             geometry.geometryObjects[index].placement)
@@ -364,9 +366,13 @@ class CollisionScene:
         joints = [o.parentJoint for o in geometry.geometryObjects]
         for item in attached:
             pairs += [(body, item, 2) for body in robot_bodies
-                      if joints[body] != joints[item] and links[body] not in touching[item]]
+                      if joints[body] != joints[item] and links[body] not in touching[item]
+                      and frozenset((links[body], object_of[item])) not in allowed]
         for item in world:
-            pairs += [(body, item, 1) for body in moving + attached]
+            pairs += [(body, item, 1) for body in moving
+                      if frozenset((links[body], object_of[item])) not in allowed]
+            pairs += [(part, item, 1) for part in attached
+                      if frozenset((object_of[part], object_of[item])) not in allowed]
         self.geometry = geometry
         self.names = names
         self._joints = np.array(joints)

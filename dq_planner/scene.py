@@ -123,11 +123,15 @@ class PlanningScene:
 
     ``joint_positions``: (name, value [rad or m]) of joints outside the planned chain, such
     as fingers: where their links are (a joint not named is at zero; see
-    :meth:`~dq_planner.robot.RobotChain.outside_positions`).
+    :meth:`~dq_planner.robot.RobotChain.outside_positions`). ``allowed_contacts``: pairs of
+    names (an object's id or a robot link) that may touch, as entries of MoveIt's allowed
+    collision matrix: the hand closing on the part it grasps, a held part set down on a
+    table. Both belong to one request, not to the scene kept by the node.
     """
 
     objects: tuple[SceneObject, ...] = field(default=())
     joint_positions: tuple[tuple[str, float], ...] = field(default=())
+    allowed_contacts: tuple[tuple[str, str], ...] = field(default=())
 
     @property
     def ids(self) -> tuple[str, ...]:
@@ -163,7 +167,8 @@ class PlanningScene:
         if primitives > limits.max_primitives:
             raise InvalidInputError(field_name, f'the scene would hold {primitives} primitives, '
                                     f'more than node.max_primitives = {limits.max_primitives}')
-        return PlanningScene(tuple(objects.values()), self.joint_positions)
+        return PlanningScene(tuple(objects.values()), self.joint_positions,
+                             self.allowed_contacts)
 
 
 def _apply_one(objects: dict[str, SceneObject], change: ObjectChange, where: str) -> None:

@@ -13,7 +13,7 @@ import coal
 from conftest import URDF_DIR
 from controller_replay import replay
 from dq_planner.ros import conversions as conv
-from dq_planner_interfaces.msg import CollisionObject, Motion, PlannerErrorCode
+from dq_planner_interfaces.msg import AllowedContact, CollisionObject, Motion, PlannerErrorCode
 from dq_planner_interfaces.srv import (ApplyPlanningScene, GetPlanningScene, PlanCartesianPath,
                                        PlanToPose)
 from geometry_msgs.msg import Pose, PoseStamped
@@ -461,3 +461,54 @@ def test_the_fingers_are_where_the_robot_state_says_and_a_cube_fits_between(pand
         panda.play_state(PANDA_JOINTS + fingers, np.append(PANDA_HOME, [0.0, 0.0]))
         panda.play_state(PANDA_JOINTS, PANDA_HOME)
 
+
+def fingers_allowed(object_id):
+    return [AllowedContact(first=object_id, second=f'panda_{side}finger')
+            for side in ('left', 'right')]
+
+
+def test_allowed_contacts_let_the_shut_fingers_close_on_a_cube_for_that_request_only(
+        panda, arm):
+    # Issue 23. Bug tried: the allowance ignored (GOAL_IN_COLLISION with it). The request
+    # after it must be refused again: the allowance belongs to its request.
+    goal = home_tcp()
+    goal[:3, 3] += [0.1, 0.0, -0.1]
+    size = (0.03, 0.03, 0.03)
+    block = (0.2, 0.2, 0.03)  # under the cube, 1.5 cm below the fingertips: kept clear
+    block_at = goal[:3, 3] + [0.0, 0.0, -0.04]
+    assert apply(panda, box_object('cube', size, goal[:3, 3]),
+                 box_object('block', block, block_at)).success
+    request = PlanToPose.Request(goal=stamped(goal, ''), timeout=2.0)
+    refused = panda.call('plan_to_pose', request)
+    assert refused.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, refused.message
+    request.allowed_contacts = fingers_allowed('cube')
+    answer = panda.call('plan_to_pose', request)
+    assert answer.success, answer.message
+    fingers = ('panda_leftfinger', 'panda_rightfinger')
+    assert replayed_clearance(arm, answer.trajectory, [box(size, goal[:3, 3])],
+                              ) < 0.0  # the fingers do touch the cube (the tests' model)
+    others = [box(size, goal[:3, 3]), box(block, block_at)]
+    run = replay(answer.trajectory, samples_per_segment=8)
+    assert min(arm.clearance(PANDA_JOINTS, q, others, exclude=fingers)
+               for q in run.q) >= 0.0045 - 1e-6  # every other link keeps its distance
+    assert min(arm.clearance(PANDA_JOINTS, q, [box(block, block_at)])
+               for q in run.q) >= 0.0045 - 1e-6  # and the fingers keep it from the block
+    again = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, ''), timeout=2.0))
+    assert again.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, again.message
+    path = panda.call('plan_cartesian_path', PlanCartesianPath.Request(
+        waypoints=[stamped(goal, '')], timeout=2.0, allowed_contacts=fingers_allowed('cube')))
+    assert path.success and path.fraction == 1.0, path.message
+
+
+@pytest.mark.parametrize('first, second, field', [
+    ('cube', 'no_such_link', 'allowed_contacts[0].second'),
+    ('panda_hand', 'panda_link3', 'allowed_contacts[0]'),
+    ('x' * 300, 'panda_hand', 'allowed_contacts[0].first'),
+])
+def test_a_bad_allowed_contact_is_refused_naming_the_field(panda, first, second, field):
+    assert apply(panda, box_object('cube', (0.03, 0.03, 0.03), home_tcp()[:3, 3] + 0.3)).success
+    answer = panda.call('plan_to_pose', PlanToPose.Request(
+        goal=stamped(home_tcp(), ''), allowed_contacts=[AllowedContact(first=first,
+                                                                       second=second)]))
+    assert answer.error_code.val == PlannerErrorCode.INVALID_REQUEST, answer.message
+    assert field in answer.message and len(answer.message) < 400, answer.message

@@ -23,6 +23,8 @@ MAX_NAME_LENGTH = 256
 QUOTE_LENGTH = 64
 # Most joints a JointState (a start state, a seed, a joint_states message) may name.
 MAX_JOINT_NAMES = 1024
+# Allowed contacts per request (the IDL's bound, checked again on the message).
+MAX_ALLOWED_CONTACTS = 64
 # Seconds between repeats of a log line about dropped topic messages.
 LOG_EVERY = 5.0
 

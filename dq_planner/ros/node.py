@@ -250,7 +250,8 @@ class PlannerNode(Node):
         runtime, settings, scene = self._robot()
         return self._pipeline.plan_to_pose(
             runtime, settings, scene, 'plan', goal.goal, goal.start_state, goal.timeout,
-            goal.velocity_scaling, goal.acceleration_scaling, cancelled, report)
+            goal.velocity_scaling, goal.acceleration_scaling, cancelled, report,
+            goal.allowed_contacts)
 
     def _publish(self, plan: CheckedPlan) -> bool:
         """Publish a plan for execution (its message passed the contract check when made)."""
@@ -286,7 +287,8 @@ class PlannerNode(Node):
         runtime, settings, scene = self._robot()
         plan, note = self._pipeline.plan_to_pose(
             runtime, settings, scene, 'plan', request.goal, request.start_state, request.timeout,
-            request.velocity_scaling, request.acceleration_scaling, lambda: False)
+            request.velocity_scaling, request.acceleration_scaling, lambda: False,
+            allowed=request.allowed_contacts)
         if request.execute:
             self._publish(plan)
         response.trajectory, response.planned_path = plan.trajectory, plan.path

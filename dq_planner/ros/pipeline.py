@@ -10,7 +10,7 @@ failure into a code and a message for the client.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 import math
@@ -26,7 +26,7 @@ from dq_planner.motion import Motion
 from dq_planner.planner import PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
-from dq_planner.ros.input_limits import check_name, quote
+from dq_planner.ros.input_limits import check_count, check_name, MAX_ALLOWED_CONTACTS, quote
 from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.parameters import Settings
 from dq_planner.ros.request_queue import QueueFullError, RequestQueue
@@ -34,7 +34,7 @@ from dq_planner.ros.robot_runtime import CORE_OF_ROLE, RobotRuntime
 from dq_planner.scene import PlanningScene
 from dq_planner.timing import TimedTrajectory, TimingError
 from dq_planner.trajectory_contract import check_trajectory, Limits, UnsafeTrajectoryError
-from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.msg import AllowedContact, PlannerErrorCode
 from dq_planner_interfaces.srv import ComputeIK, PlanCartesianPath
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
@@ -87,16 +87,17 @@ class RequestPipeline:
     def plan_to_pose(self, runtime: RobotRuntime, settings: Settings, scene: PlanningScene,
                      role: str, goal: PoseStamped, start: JointState | None, timeout: float,
                      velocity: float, acceleration: float, superseded: Callable[[], bool],
-                     on_progress: Callable[[float], None] | None = None
-                     ) -> tuple[CheckedPlan, str]:
+                     on_progress: Callable[[float], None] | None = None,
+                     allowed: Sequence[AllowedContact] = ()) -> tuple[CheckedPlan, str]:
         """Return a checked plan to ``goal`` clear of ``scene``, and a note for the response.
 
-        ``on_progress`` gets the screw loop's progress while planning (move_to_pose).
+        ``on_progress`` gets the screw loop's progress while planning (move_to_pose);
+        ``allowed``: the request's allowed contacts.
         """
         chain, core = runtime.chain, runtime.core(role)
         timing = self._timing(settings, velocity, acceleration)
         q0 = self._start_state(chain, settings, start, 'start_state')
-        scene = self._posed(chain, scene, start, 'start_state')
+        scene = self._allowing(chain, self._posed(chain, scene, start, 'start_state'), allowed)
         target = self.pose_in_base(chain, goal, 'goal', start, 'start_state')
         budget, note = self._budget(settings, timeout, settings.node.planning_timeout)
         with self._turn(role), _start_named('start_state'):
@@ -137,7 +138,8 @@ class RequestPipeline:
                                f'node.max_waypoints = {node.max_waypoints}')
         timing = self._timing(settings, request.velocity_scaling, request.acceleration_scaling)
         q0 = self._start_state(chain, settings, request.start_state, 'start_state')
-        scene = self._posed(chain, scene, request.start_state, 'start_state')
+        scene = self._allowing(chain, self._posed(chain, scene, request.start_state,
+                                                  'start_state'), request.allowed_contacts)
         poses = [self.pose_in_base(chain, w, f'waypoints[{i}]', request.start_state,
                                    'start_state') for i, w in enumerate(request.waypoints)]
         length = _path_length(chain.forward_kinematics(q0), poses)
@@ -279,6 +281,32 @@ class RequestPipeline:
             raise RequestError(PlannerErrorCode.INVALID_START_STATE,
                                f'{field}: position of {", ".join(bad)} is not finite')
         return replace(scene, joint_positions=outside)
+
+    @staticmethod
+    def _allowing(chain: RobotChain, scene: PlanningScene,
+                  contacts: Sequence[AllowedContact]) -> PlanningScene:
+        """Return the scene with the request's allowed contacts, each name checked.
+
+        A name is a scene object's id or a URDF link; each pair names at least one object.
+        """
+        pairs = []
+        try:
+            check_count(contacts, MAX_ALLOWED_CONTACTS, 'allowed_contacts', 'pairs')
+            for i, contact in enumerate(contacts):
+                where = f'allowed_contacts[{i}]'
+                names = (check_name(contact.first, f'{where}.first'),
+                         check_name(contact.second, f'{where}.second'))
+                for end, name in zip(('first', 'second'), names):
+                    if scene.get(name) is None and not chain.has_link(name):
+                        raise InvalidInputError(f'{where}.{end}', f'{quote(name)} is neither '
+                                                f'an object of the scene nor a link')
+                if all(scene.get(name) is None for name in names):
+                    raise InvalidInputError(where, 'two links: a pair names at least one '
+                                            'object (self-collision pairs belong in the SRDF)')
+                pairs.append(tuple(sorted(names)))
+        except InvalidInputError as error:
+            raise RequestError(PlannerErrorCode.INVALID_REQUEST, str(error)) from None
+        return replace(scene, allowed_contacts=tuple(sorted(set(pairs))))
 
     def pose_in_base(self, chain: RobotChain, stamped: PoseStamped, field: str,
                      state: JointState | None, state_field: str) -> np.ndarray:
