@@ -66,6 +66,8 @@ def mesh_panda_params(directory: Path) -> Path:
     path = directory / 'erd_panda.yaml'
     path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
     return path
+
+
 BOX_COUNTS = (1, 3, 8)
 COLLISION = CollisionConfig()
 TIMING = TimingConfig(velocity_scaling=1.0, acceleration_scaling=1.0)
