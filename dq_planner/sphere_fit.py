@@ -20,6 +20,10 @@ radii are in the shape's own frame [m].
 from __future__ import annotations
 
 from dataclasses import dataclass
+import hashlib
+import os
+from pathlib import Path
+import tempfile
 
 import coal
 import numpy as np
@@ -42,6 +46,9 @@ SUBDIVISIONS = 5
 # Sides of the polygon that stands in for a cylinder's rims (circumscribed).
 CYLINDER_SIDES = 32
 SEED = 0
+# Fits of hull-covered shapes are kept between runs (a mesh robot's take seconds), under a
+# digest of the shape and of every constant above; bump the version when the fit changes.
+CACHE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -205,15 +212,62 @@ def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
     return radii
 
 
+def cache_directory() -> Path:
+    """Return where fits are kept: $DQ_PLANNER_CACHE, else the XDG cache's dq_planner."""
+    if os.environ.get('DQ_PLANNER_CACHE'):
+        return Path(os.environ['DQ_PLANNER_CACHE'])
+    base = os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache'
+    return Path(base) / 'dq_planner' / 'spheres'
+
+
+def _digest(points: np.ndarray, body: np.ndarray | None) -> str:
+    constants = (CACHE_VERSION, HULL_OVERSHOOT, PITCH, MAX_CANDIDATES, MAX_SURFACE_SAMPLES,
+                 SUBDIVISIONS, CYLINDER_SIDES, SEED)
+    digest = hashlib.sha256(repr(constants).encode())
+    for array in (points, np.zeros(0) if body is None else body):
+        digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+        digest.update(repr(array.shape).encode())
+    return digest.hexdigest()
+
+
+def _cached_hull_spheres(points: np.ndarray, body: np.ndarray | None) -> Spheres:
+    """Return hull_spheres(points, body=body), from the cache when it holds them.
+
+    A cached fit is used only if it still contains every triangle (the same check the fit
+    ends with): a damaged or foreign file is fitted again, never trusted. A cache that
+    cannot be written is skipped.
+    """
+    path = cache_directory() / f'{_digest(points, body)}.npz'
+    triangles = _hull(points)[2] if body is None else body
+    try:
+        with np.load(path) as kept:
+            fitted = Spheres(kept['centres'], kept['radii'], float(kept['overshoot']))
+        if np.array_equal(_contain_triangles(fitted.centres, fitted.radii, triangles),
+                          fitted.radii):
+            return fitted
+    except (OSError, KeyError, ValueError):
+        pass
+    fitted = hull_spheres(points, body=body)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix='.npz', delete=False) as out:
+            np.savez(out, centres=fitted.centres, radii=fitted.radii,
+                     overshoot=fitted.overshoot)
+        os.replace(out.name, path)
+    except OSError:
+        pass
+    return fitted
+
+
 def body_spheres(geometry: coal.CollisionGeometry, overshoot: float = OVERSHOOT) -> Spheres:
-    """Return spheres covering a coal shape, in the shape's frame."""
+    """Return spheres covering a coal shape, in the shape's frame (hull fits cached)."""
     if isinstance(geometry, coal.Sphere):
         return Spheres(np.zeros((1, 3)), np.array([geometry.radius]), 0.0)
     if isinstance(geometry, coal.Capsule):
         return capsule_spheres(geometry.radius, geometry.halfLength, overshoot)
     points = shape_points(geometry)
     if isinstance(geometry, coal.Box | coal.Cylinder):
-        return hull_spheres(points)
+        return _cached_hull_spheres(points, None)
     triangles = np.array([[geometry.tri_indices(i)[k] for k in range(3)]
                           for i in range(geometry.num_tris)])
-    return hull_spheres(points, body=points[triangles])
+    return _cached_hull_spheres(points, points[triangles])

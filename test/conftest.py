@@ -4,7 +4,9 @@
 
 import os
 from pathlib import Path
+import shutil
 import sysconfig
+import tempfile
 
 from dq_planner import load_chain
 import numpy as np
@@ -16,6 +18,9 @@ import pytest
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = os.environ.get('DQ_PLANNER_TEST_DOMAIN_ID',
                                              str(1 + os.getpid() % 100))
+# Sphere fits are cached (dq_planner.sphere_fit): the tests and their nodes keep theirs apart
+# from the user's cache, and fit afresh in every run.
+os.environ['DQ_PLANNER_CACHE'] = tempfile.mkdtemp(prefix='dq_planner_spheres_')
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF_DIR = ROOT / 'urdf'
@@ -30,6 +35,13 @@ ARMS = {
                   'panda_link8'),
     'erd_ur5': (ERD / 'robots/ur_description/urdf/ur5_robot.urdf', 'base_link', 'tool0'),
 }
+
+
+@pytest.fixture(scope='session', autouse=True)
+def sphere_cache():
+    """Remove the run's sphere cache at the end of the session."""
+    yield
+    shutil.rmtree(os.environ['DQ_PLANNER_CACHE'], ignore_errors=True)
 
 
 @pytest.fixture(scope='session')

@@ -182,3 +182,23 @@ def test_a_batch_is_the_configurations_one_by_one(geometries):
     for cap in (np.inf, 0.005):
         batch = scene.kernel.bounds_batch(qs, cap)
         assert batch == pytest.approx(np.array([scene.kernel.bounds(q, cap) for q in qs]))
+
+
+def test_a_fit_is_kept_and_a_damaged_one_is_fitted_again(tmp_path, monkeypatch):
+    # Bug tried: a cached fit trusted as read (the halved radii are then used: the
+    # containment assertion fails).
+    monkeypatch.setenv('DQ_PLANNER_CACHE', str(tmp_path))
+    rng = np.random.default_rng(7)
+    shape = coal.Box(0.12, 0.05, 0.03)
+    first = body_spheres(shape)
+    (kept,) = tmp_path.glob('*.npz')
+    second = body_spheres(shape)
+    assert np.array_equal(second.centres, first.centres)
+    assert np.array_equal(second.radii, first.radii)
+    np.savez(kept, centres=first.centres, radii=first.radii / 2, overshoot=first.overshoot)
+    for fitted, body in ((body_spheres(shape), shape),
+                         (body_spheres(coal.Box(0.2, 0.05, 0.03)), coal.Box(0.2, 0.05, 0.03))):
+        points = surface_points(body, rng)
+        reach = np.linalg.norm(points[:, None] - fitted.centres[None], axis=2) - fitted.radii
+        assert reach.min(axis=1).max() <= 1e-9
+    assert len(list(tmp_path.glob('*.npz'))) == 2  # another shape, another file
