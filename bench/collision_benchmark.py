@@ -117,10 +117,10 @@ def deadline_after(budget: float):
     return lambda: time.perf_counter() > end
 
 
-def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float]:
+def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float, float]:
     """Time a path as the node does, check it with the contract.
 
-    Returns (passed, check time [s], clearance [m]): timed by
+    Returns (passed, check time [s], clearance [m], duration [s]): timed by
     clear_timing.time_clear_of (rests where the cubic comes closer than the trajectory
     clearance), checked against that clearance, as the node publishes.
     """
@@ -128,18 +128,18 @@ def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float
     started = time.perf_counter()
     if not path_is_clear(Avoidance(queries, COLLISION), path, clearance):
         # As the pipeline: a path whose straight segments come too close is not timed.
-        return False, time.perf_counter() - started, np.nan
+        return False, time.perf_counter() - started, np.nan, np.nan
     try:
         timed = time_clear_of(path, robot.chain.velocity_limits, robot.accelerations, TIMING,
                               (robot.chain.lower, robot.chain.upper), queries, clearance)
         check_trajectory(robot.chain.joint_names, timed.times, timed.positions,
                          timed.velocities, np.zeros((0,)), robot.limits, queries, clearance)
     except UnsafeTrajectoryError:
-        return False, time.perf_counter() - started, np.nan
+        return False, time.perf_counter() - started, np.nan, np.nan
     elapsed = time.perf_counter() - started
     _, samples, _ = collision_samples(timed.times, timed.positions, timed.velocities,
                                       queries.motion_rates)
-    return True, elapsed, min(queries.clearance(q) for q in samples)
+    return True, elapsed, min(queries.clearance(q) for q in samples), float(timed.times[-1])
 
 
 class DamperClock:
@@ -170,21 +170,21 @@ def run_dq(robot, q0, goal, queries, budget):
     if not plan.success:
         return False, time.perf_counter() - started, np.nan, np.nan, clock.seconds, \
             clock.calls, 0.0
-    passed, check, clearance = checked(robot, plan.path, queries)
+    passed, check, clearance, _ = checked(robot, plan.path, queries)
     return (passed, time.perf_counter() - started, clearance, plan.screw_deviation,
             clock.seconds, clock.calls, check)
 
 
 def run_pipeline(robot, q0, goal, queries, budget):
-    """Return (success, seconds, clearance) of the planning pipeline (screw, then joints)."""
+    """Return (success, seconds, clearance, duration) of the pipeline (screw, then joints)."""
     started = time.perf_counter()
     deadline = started + budget
     plan = plan_motion(robot.chain, q0, goal, should_stop=lambda: time.perf_counter() > deadline,
                        avoidance=Avoidance(queries, COLLISION), deadline=deadline)
     if not plan.result.success:
-        return False, time.perf_counter() - started, np.nan
-    passed, _, clearance = checked(robot, plan.result.path, queries)
-    return passed, time.perf_counter() - started, clearance
+        return False, time.perf_counter() - started, np.nan, np.nan
+    passed, _, clearance, duration = checked(robot, plan.result.path, queries)
+    return passed, time.perf_counter() - started, clearance, duration
 
 
 def run_blind(robot, q0, goal, queries, budget) -> bool:
@@ -192,25 +192,24 @@ def run_blind(robot, q0, goal, queries, budget) -> bool:
     plan = plan_to_pose(robot.chain, q0, goal, should_stop=deadline_after(budget))
     if not plan.success:
         return False
-    passed, _, _ = checked(robot, plan.path, queries)
-    return not passed
+    return not checked(robot, plan.path, queries)[0]
 
 
 def run_ompl(robot, q0, goal, queries, budget):
-    """Return (success, seconds, clearance) of IK + RRTConnect + simplification."""
+    """Return (success, seconds, clearance, duration) of IK + RRTConnect + simplification."""
     chain = robot.chain
     started = time.perf_counter()
     avoidance = Avoidance(queries, COLLISION)
     ik = solve_ik(chain, goal, q0, timeout=min(0.05, budget), mode='distance',
                   avoidance=avoidance)
     if not ik.success:
-        return False, time.perf_counter() - started, np.nan
+        return False, time.perf_counter() - started, np.nan, np.nan
     remaining = budget - (time.perf_counter() - started)
     states = rrt_connect(chain, q0, ik.q, avoidance, remaining, None) if remaining > 0 else None
     if states is None:
-        return False, time.perf_counter() - started, np.nan
-    passed, _, clearance = checked(robot, densify(states), queries)
-    return passed, time.perf_counter() - started, clearance
+        return False, time.perf_counter() - started, np.nan, np.nan
+    passed, _, clearance, duration = checked(robot, densify(states), queries)
+    return passed, time.perf_counter() - started, clearance, duration
 
 
 def qp_table(problems) -> list[list]:

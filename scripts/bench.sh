@@ -13,6 +13,7 @@ python bench/plan_benchmark.py
 python bench/timing_benchmark.py
 python bench/collision_kernel.py
 python bench/collision_benchmark.py
+python bench/cluttered.py
 python bench/containment.py
 python bench/pipeline_benchmark.py
 python bench/screw_benchmark.py
