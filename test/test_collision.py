@@ -155,6 +155,34 @@ def test_the_fingers_are_placed_where_the_scene_says(geometries, opening):
     assert (scene.clearance(PANDA_READY) > 0.02) == (opening == 0.04)  # open: 2 cm around
 
 
+def test_allowed_contacts_leave_out_those_pairs_only(geometries):
+    # A bar held in the hand rests on a table under the hand; the hand's fingers touch a
+    # cube. Bug tried: held objects' pairs with world objects kept whatever the allowance
+    # (the part still meets the table with it allowed).
+    tcp = geometries['panda'].chain.forward_kinematics(PANDA_READY)
+    below = tcp[:3, 3] - [0.0, 0.0, 0.03]
+    fingers = ('panda_leftfinger', 'panda_rightfinger')
+    bar = SceneObject('bar', Pose((0.0, 0.0, 0.1034)), (Primitive('box', (0.02, 0.02, 0.05)),),
+                      attach_link='panda_hand', touch_links=fingers)
+    table = SceneObject('table', Pose(tuple(below)), (Primitive('box', (0.3, 0.3, 0.02)),))
+    cube = SceneObject('cube', Pose(tuple(tcp[:3, 3])),
+                       (Primitive('box', (0.03, 0.03, 0.03)),))
+    geometry = geometries['panda']
+
+    def closest(*allowed):
+        scene = geometry.scene(PlanningScene((bar, table, cube), (), allowed))
+        contact = scene.closest(PANDA_READY, within=0.0)
+        return None if contact is None else {contact.first, contact.second}
+
+    assert closest() is not None
+    everything = (('bar', 'table'), ('cube', 'panda_leftfinger'),
+                  ('cube', 'panda_rightfinger'), ('bar', 'cube'))
+    assert closest(*everything) is None
+    for left_out in everything:  # each allowance only removes its own pair
+        kept = closest(*(pair for pair in everything if pair != left_out))
+        assert kept is not None and {n.strip("'").split('[')[0] for n in kept} == set(left_out)
+
+
 @pytest.mark.parametrize('name', list(SHIPPED))
 def test_first_contact_finds_the_first_sample_in_collision(geometries, name):
     # Conservative advancement skips samples; its answer must be the first sample whose
