@@ -111,6 +111,7 @@ class OutsideJoint:
     mimics: str = ''
     multiplier: float = 1.0
     offset: float = 0.0
+    child: str = ''  # the link it moves
 
 
 def _outside_joints(robot: yourdfpy.URDF, chain: tuple[str, ...]) -> tuple[OutsideJoint, ...]:
@@ -124,11 +125,13 @@ def _outside_joints(robot: yourdfpy.URDF, chain: tuple[str, ...]) -> tuple[Outsi
         if joint.type == 'continuous':
             lower, upper = -np.inf, np.inf
         mimic = joint.mimic
-        found.append(OutsideJoint(joint.name, lower, upper) if mimic is None else
+        found.append(OutsideJoint(joint.name, lower, upper, child=joint.child)
+                     if mimic is None else
                      OutsideJoint(joint.name, lower, upper, mimic.joint,
                                   float(mimic.multiplier if mimic.multiplier is not None
                                         else 1.0),
-                                  float(mimic.offset if mimic.offset is not None else 0.0)))
+                                  float(mimic.offset if mimic.offset is not None else 0.0),
+                                  joint.child))
     return tuple(found)
 
 

@@ -24,6 +24,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ComputeIK.srv"
   "srv/PlanToPose.srv"
   "srv/PlanCartesianPath.srv"
+  "srv/PlanPickAndPlace.srv"
   DEPENDENCIES action_msgs geometry_msgs nav_msgs sensor_msgs shape_msgs std_msgs trajectory_msgs
 )
 

@@ -16,7 +16,7 @@ import uuid
 from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.msg import CollisionObject
 from dq_planner_interfaces.srv import (ApplyPlanningScene, ComputeIK, GetPlanningScene,
-                                       PlanCartesianPath, PlanToPose)
+                                       PlanCartesianPath, PlanPickAndPlace, PlanToPose)
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
@@ -132,6 +132,7 @@ class Client:
             'compute_ik': node.create_client(ComputeIK, 'compute_ik'),
             'plan_to_pose': node.create_client(PlanToPose, 'plan_to_pose'),
             'plan_cartesian_path': node.create_client(PlanCartesianPath, 'plan_cartesian_path'),
+            'plan_pick_and_place': node.create_client(PlanPickAndPlace, 'plan_pick_and_place'),
             'apply_planning_scene': node.create_client(ApplyPlanningScene,
                                                        'apply_planning_scene'),
             'get_planning_scene': node.create_client(GetPlanningScene, 'get_planning_scene'),
@@ -162,7 +163,7 @@ class Client:
         matched this client's response reader is dropped ("failed to send response
         (timeout)" in the node's log, seen under load right after discovery).
         """
-        for name in ('compute_ik', 'plan_to_pose', 'plan_cartesian_path'):
+        for name in ('compute_ik', 'plan_to_pose', 'plan_cartesian_path', 'plan_pick_and_place'):
             assert self.services[name].wait_for_service(timeout_sec=timeout), f'no {name}'
         time.sleep(0.5)
 

@@ -46,6 +46,7 @@ from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.move_action import MoveAction
 from dq_planner.ros.parameters import (changed_settings, declare_parameters,
                                        describe_parameters, Settings)
+from dq_planner.ros.pick_place import plan_pick_and_place, StageError
 from dq_planner.ros.pipeline import (CheckedPlan, report_failure, REQUEST_QUEUE, RequestError,
                                      RequestPipeline)
 from dq_planner.ros.robot_loading import description_of, load_runtime, StartupError
@@ -55,7 +56,7 @@ from dq_planner.scene import PlanningScene
 from dq_planner_interfaces.action import MoveToPose
 from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
 from dq_planner_interfaces.srv import (ApplyPlanningScene, ComputeIK, GetPlanningScene,
-                                       PlanCartesianPath, PlanToPose)
+                                       PlanCartesianPath, PlanPickAndPlace, PlanToPose)
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import SetParametersResult
@@ -153,6 +154,7 @@ class PlannerNode(Node):
         services = ((ComputeIK, 'compute_ik', self._on_compute_ik),
                     (PlanToPose, 'plan_to_pose', self._on_plan_to_pose),
                     (PlanCartesianPath, 'plan_cartesian_path', self._on_plan_cartesian_path),
+                    (PlanPickAndPlace, 'plan_pick_and_place', self._on_plan_pick_and_place),
                     (ApplyPlanningScene, 'apply_planning_scene', self._on_apply_planning_scene),
                     (GetPlanningScene, 'get_planning_scene', self._on_get_planning_scene))
         services_group = ReentrantCallbackGroup()  # requests wait in the pipeline's queues
@@ -299,6 +301,23 @@ class PlannerNode(Node):
         response.success = True
         response.error_code.val = PlannerErrorCode.SUCCESS
         response.message = plan.result.message + note
+        return response
+
+    @_served('plan_pick_and_place')
+    def _on_plan_pick_and_place(
+            self, request: PlanPickAndPlace.Request,
+            response: PlanPickAndPlace.Response) -> PlanPickAndPlace.Response:
+        runtime, settings, scene = self._robot()
+        try:
+            stages = plan_pick_and_place(self._pipeline, runtime, settings, scene, request)
+        except StageError as error:
+            response.failed_stage = error.stage
+            raise
+        response.stage_names = [name for name, _ in stages]
+        response.stage_trajectories = [plan.trajectory for _, plan in stages]
+        response.success = True
+        response.error_code.val = PlannerErrorCode.SUCCESS
+        response.message = f'planned {len(stages)} stages'
         return response
 
     @_served('plan_cartesian_path')

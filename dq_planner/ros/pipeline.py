@@ -78,6 +78,10 @@ class RequestPipeline:
         self._joint_states, self._log, self._stamp = joint_states, logger, stamp
         self._queues = {'ik': RequestQueue(REQUEST_QUEUE), 'plan': RequestQueue(REQUEST_QUEUE)}
 
+    def latest_joint_positions(self) -> dict[str, float]:
+        """Return the latest joint state, name -> position (empty before any)."""
+        return self._joint_states.positions()[0]
+
     @property
     def dropped(self) -> dict[str, int]:
         """Requests answered BUSY so far, by core process (only those that dropped any)."""

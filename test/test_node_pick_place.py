@@ -1,0 +1,132 @@
+# Copyright 2026 The dq_planner Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Pick and place through the node, every stage judged by the tests' own coal model.
+
+A part on a table is picked from above and placed on a shelf board; the tests' model
+(:mod:`scene_geometry`) opens and closes its own fingers and carries its own copy of the
+part while it is held, along each stage as joint_trajectory_controller replays it.
+"""
+
+import coal
+from conftest import URDF_DIR
+from controller_replay import replay
+from dq_planner.ros import conversions as conv
+from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.srv import PlanPickAndPlace
+import numpy as np
+import pytest
+from ros_harness import stamped
+from scene_geometry import ArmGeometry, box
+from sensor_msgs.msg import JointState
+from test_node import assert_controller_contract, PANDA_HOME, PANDA_JOINTS, tcp_pose
+from test_node_collision import apply, box_object, clear
+
+
+TABLE = ((0.4, 0.4, 0.04), (0.5, -0.2, 0.18))  # (size, centre): its top at 0.2 m
+SHELF = ((0.3, 0.3, 0.04), (0.5, 0.25, 0.38))  # its top at 0.4 m
+PART = (0.04, 0.04, 0.08)
+PART_AT = np.array([0.5, -0.2, 0.24])  # standing on the table
+PLACE_AT = np.array([0.5, 0.25, 0.44])  # standing on the shelf
+OPEN, CLOSED = 0.04, 0.02  # each finger [m]: open, and closed on the 4 cm part
+CLEARANCE = 0.0045 - 1e-6
+FINGERS = ('panda_leftfinger', 'panda_rightfinger')
+
+
+def grasp_in_part():
+    """The tool from above, 2 cm below the part's top, its fingers on two of its faces."""
+    grasp = np.diag([1.0, -1.0, -1.0, 1.0])
+    grasp[2, 3] = PART[2] / 2 - 0.02
+    return grasp
+
+
+def gripper(opening):
+    return JointState(name=['panda_finger_joint1'], position=[opening])
+
+
+def pick_request(place_at=PLACE_AT):
+    place = np.eye(4)
+    place[:3, 3] = place_at
+    return PlanPickAndPlace.Request(
+        object_id='part', grasp=conv.matrix_to_pose(grasp_in_part()), approach_distance=0.08,
+        lift_distance=0.1, place=stamped(place, 'panda_link0'), open_gripper=gripper(OPEN),
+        closed_gripper=gripper(CLOSED), supports=['table', 'shelf'], timeout=2.0)
+
+
+@pytest.fixture
+def scene(shipped_panda):
+    clear(shipped_panda)
+    assert apply(shipped_panda, box_object('table', *TABLE), box_object('shelf', *SHELF),
+                 box_object('part', PART, PART_AT)).success
+    yield shipped_panda
+    clear(shipped_panda)
+
+
+def model(opening, held=False):
+    """The tests' own Panda, fingers at ``opening``, holding its own part when ``held``."""
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0', {'panda_finger_joint1': opening})
+    if held:
+        arm.attach('panda_hand_tcp', coal.Box(*PART), np.linalg.inv(grasp_in_part()))
+    return arm
+
+
+def least(arm, msg, obstacles, exclude=()):
+    run = replay(msg, samples_per_segment=8)
+    return min(arm.clearance(PANDA_JOINTS, q, obstacles, exclude=exclude) for q in run.q)
+
+
+def test_a_part_is_picked_from_the_table_and_placed_on_the_shelf(scene):
+    answer = scene.call('plan_pick_and_place', pick_request(), timeout=60.0)
+    assert answer.success, answer.message
+    assert list(answer.stage_names) == ['pre_grasp', 'approach', 'lift', 'carry', 'place',
+                                        'retreat']
+    stages = dict(zip(answer.stage_names, answer.stage_trajectories))
+    start = PANDA_HOME
+    for name, msg in stages.items():  # each stage starts where the one before ends
+        assert tuple(msg.joint_names) == PANDA_JOINTS
+        np.testing.assert_allclose(msg.points[0].positions, start, atol=1e-9, err_msg=name)
+        assert_controller_contract(msg, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
+        start = np.array(msg.points[-1].positions)
+    table, shelf = box(*TABLE), box(*SHELF)
+    part, placed = box(PART, PART_AT), box(PART, PLACE_AT)
+    free, holding = model(OPEN), model(CLOSED, held=True)
+    # Nothing touches anything but where the task allows it: the fingers the part while
+    # approaching and leaving it, the held part its table leaving and its shelf arriving.
+    assert least(free, stages['pre_grasp'], [table, shelf, part]) >= CLEARANCE
+    assert least(free, stages['approach'], [table, shelf]) >= CLEARANCE
+    assert least(free, stages['approach'], [part], exclude=FINGERS) >= CLEARANCE
+    assert least(holding, stages['lift'], [shelf]) >= CLEARANCE
+    assert least(holding, stages['lift'], [table], exclude=('panda_hand_tcp',)) >= CLEARANCE
+    assert least(holding, stages['carry'], [table, shelf]) >= CLEARANCE
+    assert least(holding, stages['place'], [table]) >= CLEARANCE
+    assert least(holding, stages['place'], [shelf], exclude=('panda_hand_tcp',)) >= CLEARANCE
+    assert least(free, stages['retreat'], [table, shelf]) >= CLEARANCE
+    assert least(free, stages['retreat'], [placed], exclude=FINGERS) >= CLEARANCE
+    # The part is where it was asked to be when the gripper opens (by yourdfpy's FK).
+    at_grasp = tcp_pose(np.array(stages['approach'].points[-1].positions))
+    np.testing.assert_allclose((at_grasp @ np.linalg.inv(grasp_in_part()))[:3, 3], PART_AT,
+                               atol=1e-3)
+    at_place = tcp_pose(np.array(stages['place'].points[-1].positions))
+    np.testing.assert_allclose((at_place @ np.linalg.inv(grasp_in_part()))[:3, 3], PLACE_AT,
+                               atol=1e-3)
+
+
+def test_a_stage_that_cannot_be_planned_is_named(scene):
+    # The place is 2 m from the base, out of the arm's reach: the carry cannot get there.
+    answer = scene.call('plan_pick_and_place', pick_request(PLACE_AT + [1.5, 0.0, 0.0]),
+                        timeout=60.0)
+    assert not answer.success
+    assert answer.failed_stage == 'carry', answer.message
+    assert answer.message.startswith(f"stage '{answer.failed_stage}'"), answer.message
+    assert list(answer.stage_trajectories) == []
+
+
+@pytest.mark.parametrize('field, value', [('object_id', 'no_such_part'),
+                                          ('supports', ['no_such_support']),
+                                          ('approach_distance', 0.0),
+                                          ('gripper_links', ['no_such_link'])])
+def test_bad_fields_are_refused_naming_them(scene, field, value):
+    request = pick_request()
+    setattr(request, field, value)
+    answer = scene.call('plan_pick_and_place', request)
+    assert answer.error_code.val == PlannerErrorCode.INVALID_REQUEST, answer.message
+    assert answer.message.startswith(field) and answer.failed_stage == '', answer.message
