@@ -168,8 +168,8 @@ def main() -> None:
             time_ratio = np.median([a[1] for a, _ in pairs]) / np.median([b[1] for _, b in pairs])
             duration_ratio = np.median([a[3] / b[3] for a, b in pairs])
             rows.append([kind, goal_kind, 'dq_planner / RRTConnect, both solved',
-                         f'{len(pairs)}', '', f'time x{time_ratio:.2f}', '', '',
-                         f'duration x{duration_ratio:.2f}'])
+                         f'{len(pairs)}', '', f'time {time_ratio:.2f}x', '', '',
+                         f'duration {duration_ratio:.2f}x'])
     write_table(
         'cluttered', 'Cluttered scenes: tables and shelves, pre-grasp and grasp goals',
         ['scene', 'goal', 'planner', 'feasible goals', 'success', 'median [ms]', 'p95 [ms]',
