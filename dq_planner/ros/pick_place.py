@@ -15,6 +15,7 @@ its own stage's scene); the node's scene is never changed. Poses are 4x4 in the 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 from dq_planner.errors import DqPlannerError
 from dq_planner.ros import conversions as conv
@@ -50,15 +51,20 @@ class _Task:
     settings: Settings
     request: PlanPickAndPlace.Request
 
+    @cached_property
+    def first_state(self) -> dict[str, float]:
+        """The task's start, read once: the request's start state, else the latest joint state."""
+        start = self.request.start_state
+        return (conv.joint_positions(start, 'start_state') if start.name
+                else self.pipeline.latest_joint_positions())
+
     def joint_state(self, plan: CheckedPlan | None, gripper: dict[str, float]) -> JointState:
         """Return the start of the next stage: the chain where ``plan`` ends, and the gripper.
 
-        The request's start state (or the latest joint state) before the first stage; a
-        gripper joint ``gripper`` does not name stays as that first state has it.
+        The task's first state before the first stage; a gripper joint ``gripper`` does not
+        name stays as that first state has it.
         """
-        start = self.request.start_state
-        named = (conv.joint_positions(start, 'start_state') if start.name
-                 else self.pipeline.latest_joint_positions())
+        named = dict(self.first_state)
         if plan is not None:
             named.update(zip(self.runtime.chain.joint_names, plan.trajectory.points[-1].positions))
         named.update(gripper)
