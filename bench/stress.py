@@ -154,8 +154,16 @@ def goal_burst(count: int) -> int:
     node.create_subscription(JointTrajectory, 'joint_trajectory', received.append, 100)
     state = node.create_publisher(conv.JointState, 'joint_states', 10)
     goals = node.create_publisher(PoseStamped, 'goal_pose', 100)
-    end = time.monotonic() + 2.0
-    while time.monotonic() < end:
+    end = time.monotonic() + 30.0  # discovery, however loaded the machine is
+    matched = False
+    while not matched and time.monotonic() < end:
+        state.publish(conv.joint_state(chain.joint_names, chain.center))
+        rclpy.spin_once(node, timeout_sec=0.02)
+        matched = (goals.get_subscription_count() > 0
+                   and node.count_publishers('joint_trajectory') > 0)
+    if not matched:
+        raise RuntimeError('the node never matched goal_pose and joint_trajectory in 30 s')
+    for _ in range(25):  # the joint state reaches the node's cache
         state.publish(conv.joint_state(chain.joint_names, chain.center))
         rclpy.spin_once(node, timeout_sec=0.02)
     rng = np.random.default_rng(99)
