@@ -13,12 +13,14 @@ Topics (relative names, so namespaces and remaps move them):
     collision_object (dq_planner_interfaces/CollisionObject, in): a scene change, as
         apply_planning_scene takes it, for fire-and-forget clients (refusals are logged).
     scene_markers (visualization_msgs/MarkerArray, out, transient local): the scene, for RViz.
-Services: compute_ik, plan_to_pose, plan_cartesian_path, apply_planning_scene,
-get_planning_scene; action: move_to_pose (dq_planner_interfaces).
+Services: compute_ik, plan_to_pose, plan_cartesian_path, plan_pick_and_place
+(:mod:`dq_planner.ros.planning_services`), apply_planning_scene, get_planning_scene
+(:mod:`dq_planner.ros.scene_service`); action: move_to_pose
+(:mod:`dq_planner.ros.move_action`), all of dq_planner_interfaces.
 
-This module is the wiring: parameters, publishers, subscriptions, services, and handlers
-that turn messages into calls of the request pipeline (:mod:`dq_planner.ros.pipeline`) and
-its answers into responses. The robot and its core processes are
+This module is the wiring: parameters, the robot, publishers, the goal worker
+(:mod:`dq_planner.ros.goal_worker`), the parts above, and shutdown. Requests become calls of
+the request pipeline (:mod:`dq_planner.ros.pipeline`). The robot and its core processes are
 :mod:`dq_planner.ros.robot_runtime`. Every trajectory handed out, published or in a
 response, passes :func:`dq_planner.trajectory_contract.check_trajectory`.
 """
@@ -28,7 +30,6 @@ from __future__ import annotations
 from collections.abc import Callable
 import ctypes
 import faulthandler
-import functools
 import os
 from pathlib import Path
 import signal
@@ -46,17 +47,14 @@ from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.move_action import MoveAction
 from dq_planner.ros.parameters import (changed_settings, declare_parameters,
                                        describe_parameters, Settings)
-from dq_planner.ros.pick_place import plan_pick_and_place, StageError
-from dq_planner.ros.pipeline import (CheckedPlan, report_failure, REQUEST_QUEUE, RequestError,
-                                     RequestPipeline)
+from dq_planner.ros.pipeline import CheckedPlan, REQUEST_QUEUE, RequestError, RequestPipeline
+from dq_planner.ros.planning_services import PlanningServices
 from dq_planner.ros.robot_loading import description_of, load_runtime, StartupError
 from dq_planner.ros.robot_runtime import RobotRuntime
 from dq_planner.ros.scene_service import SceneService
 from dq_planner.scene import PlanningScene
 from dq_planner_interfaces.action import MoveToPose
-from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
-from dq_planner_interfaces.srv import (ApplyPlanningScene, ComputeIK, GetPlanningScene,
-                                       PlanCartesianPath, PlanPickAndPlace, PlanToPose)
+from dq_planner_interfaces.msg import PlannerErrorCode
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import SetParametersResult
@@ -89,35 +87,12 @@ SPIN_PERIOD = 0.25
 # the executor then spins on so that the answers go out [s].
 DRAIN_TIMEOUT = 5.0
 FLUSH_TIME = 0.2
-# Largest serialized goal_pose and collision_object messages taken [bytes]: a
-# PoseStamped with a 256-character frame_id is about 350 bytes, a CollisionObject at the
-# IDL's caps about 12 KiB. Larger ones are dropped before they are converted (logged).
+# Largest serialized goal_pose message taken [bytes]: a PoseStamped with a 256-character
+# frame_id is about 350 bytes. Larger ones are dropped before they are converted (logged).
 MAX_GOAL_BYTES = 4096
 # glibc's mallopt parameters (malloc.h).
 M_MMAP_THRESHOLD = -3
 M_ARENA_MAX = -8
-MAX_COLLISION_OBJECT_BYTES = 64 * 1024
-
-
-def _served(name: str) -> Callable:
-    """Wrap a service handler: any failure becomes a failed response with a reason."""
-
-    def wrap(handler: Callable) -> Callable:
-        @functools.wraps(handler)
-        def serve(self: 'PlannerNode', request, response):
-            try:
-                return handler(self, request, response)
-            except Exception as error:  # a bug must not take the node down
-                code, message = report_failure(self.get_logger(), name, error)
-            self.get_logger().warning(f'{name} failed: {message}')
-            response.success = False
-            response.error_code.val = code
-            response.message = message
-            return response
-
-        return serve
-
-    return wrap
 
 
 class PlannerNode(Node):
@@ -143,24 +118,15 @@ class PlannerNode(Node):
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory',
                                                      QUEUE_DEPTH)
         self._path_pub = self.create_publisher(PathMsg, 'planned_path', QUEUE_DEPTH)
-        self._scene = SceneService(self, self._pipeline, lambda: self._robot()[:2])
-        self.create_subscription(CollisionObject, 'collision_object', self._on_collision_object,
-                                 QUEUE_DEPTH, callback_group=MutuallyExclusiveCallbackGroup(),
-                                 raw=True)
+        self._scene = SceneService(self, self._pipeline, lambda: self._robot()[:2], QUEUE_DEPTH)
         # A robot named by parameters is loaded (core processes ready) before the services
         # appear, so that a client seeing them is served at once; a robot awaited on the
         # topic is not, and the services answer ROBOT_NOT_READY until it comes.
         self._load_robot()
-        services = ((ComputeIK, 'compute_ik', self._on_compute_ik),
-                    (PlanToPose, 'plan_to_pose', self._on_plan_to_pose),
-                    (PlanCartesianPath, 'plan_cartesian_path', self._on_plan_cartesian_path),
-                    (PlanPickAndPlace, 'plan_pick_and_place', self._on_plan_pick_and_place),
-                    (ApplyPlanningScene, 'apply_planning_scene', self._on_apply_planning_scene),
-                    (GetPlanningScene, 'get_planning_scene', self._on_get_planning_scene))
         services_group = ReentrantCallbackGroup()  # requests wait in the pipeline's queues
-        for kind, name, handler in services:
-            self.create_service(kind, name, handler, qos_profile=_request_qos(),
-                                callback_group=services_group)
+        PlanningServices(self, self._pipeline, self._robot, self._publish, _request_qos(),
+                         services_group)
+        self._scene.open_services(_request_qos(), services_group)
         self._move_action = MoveAction(self, self._plan_move, self._publish, self._stopping,
                                        services_group)
         self._goal_worker = GoalWorker(self._plan_goal, self._publish_goal, self.get_logger(),
@@ -263,115 +229,6 @@ class PlannerNode(Node):
         self._trajectory_pub.publish(plan.trajectory)
         self._path_pub.publish(plan.path)
         return True
-
-    # -- services ---------------------------------------------------------------------
-    @_served('compute_ik')
-    def _on_compute_ik(self, request: ComputeIK.Request,
-                       response: ComputeIK.Response) -> ComputeIK.Response:
-        runtime, settings, scene = self._robot()
-        result, note = self._pipeline.solve_ik(runtime, settings, scene, request)
-        response.solution = conv.joint_state(runtime.chain.joint_names, result.q)
-        response.solution.header.stamp = self.get_clock().now().to_msg()
-        response.position_error = result.position_error
-        response.orientation_error = result.orientation_error
-        response.iterations = int(result.iterations)
-        response.success = result.success
-        response.error_code.val = (
-            PlannerErrorCode.SUCCESS if result.success
-            else PlannerErrorCode.GOAL_IN_COLLISION if result.contact is not None
-            else PlannerErrorCode.NO_IK_SOLUTION)
-        response.message = result.message + note
-        return response
-
-    @_served('plan_to_pose')
-    def _on_plan_to_pose(self, request: PlanToPose.Request,
-                         response: PlanToPose.Response) -> PlanToPose.Response:
-        runtime, settings, scene = self._robot()
-        plan, note = self._pipeline.plan_to_pose(
-            runtime, settings, scene, 'plan', request.goal, request.start_state, request.timeout,
-            request.velocity_scaling, request.acceleration_scaling, lambda: False,
-            allowed=request.allowed_contacts)
-        if request.execute:
-            self._publish(plan)
-        response.trajectory, response.planned_path = plan.trajectory, plan.path
-        response.screw_deviation = plan.result.screw_deviation
-        response.motion.val = plan.motion.value
-        response.position_error = plan.result.position_error
-        response.orientation_error = plan.result.orientation_error
-        response.success = True
-        response.error_code.val = PlannerErrorCode.SUCCESS
-        response.message = plan.result.message + note
-        return response
-
-    @_served('plan_pick_and_place')
-    def _on_plan_pick_and_place(
-            self, request: PlanPickAndPlace.Request,
-            response: PlanPickAndPlace.Response) -> PlanPickAndPlace.Response:
-        runtime, settings, scene = self._robot()
-        try:
-            stages = plan_pick_and_place(self._pipeline, runtime, settings, scene, request)
-        except StageError as error:
-            response.failed_stage = error.stage
-            raise
-        response.stage_names = [name for name, _ in stages]
-        response.stage_trajectories = [plan.trajectory for _, plan in stages]
-        response.success = True
-        response.error_code.val = PlannerErrorCode.SUCCESS
-        response.message = f'planned {len(stages)} stages'
-        return response
-
-    @_served('plan_cartesian_path')
-    def _on_plan_cartesian_path(
-            self, request: PlanCartesianPath.Request,
-            response: PlanCartesianPath.Response) -> PlanCartesianPath.Response:
-        runtime, settings, scene = self._robot()
-        result, plan, note = self._pipeline.plan_cartesian_path(runtime, settings, scene,
-                                                                request)
-        response.fraction = result.fraction
-        response.max_position_deviation = result.max_position_deviation
-        response.max_orientation_deviation = result.max_orientation_deviation
-        response.stop_reason = result.stop_reason.value
-        if plan is not None:
-            response.trajectory, response.planned_path = plan.trajectory, plan.path
-            if request.execute and result.fraction > 0.0:
-                self._publish(plan)
-        response.success = result.fraction >= 1.0
-        response.error_code.val = (PlannerErrorCode.SUCCESS if response.success
-                                   else PlannerErrorCode.PARTIAL_PATH)
-        response.message = result.message + note
-        return response
-
-    # -- planning scene -----------------------------------------------------------------
-    @_served('apply_planning_scene')
-    def _on_apply_planning_scene(
-            self, request: ApplyPlanningScene.Request,
-            response: ApplyPlanningScene.Response) -> ApplyPlanningScene.Response:
-        try:
-            self._scene.apply(request.collision_objects, request.replace, 'collision_objects')
-        finally:
-            response.object_ids = list(self._scene.scene.ids)
-        response.success = True
-        response.error_code.val = PlannerErrorCode.SUCCESS
-        response.message = f'the scene holds {len(response.object_ids)} objects'
-        return response
-
-    def _on_get_planning_scene(
-            self, request: GetPlanningScene.Request,
-            response: GetPlanningScene.Response) -> GetPlanningScene.Response:
-        runtime = self._runtime
-        if runtime is not None:
-            response.collision_objects = self._scene.messages(runtime.chain.base_link)
-        return response
-
-    def _on_collision_object(self, data: bytes) -> None:
-        msg = bounded_message(data, CollisionObject, MAX_COLLISION_OBJECT_BYTES,
-                              'collision_object', self.get_logger())
-        try:
-            if msg is not None:
-                self._scene.apply([msg], False, 'collision_object')
-        except Exception as error:
-            _, message = report_failure(self.get_logger(), 'collision_object', error)
-            self.get_logger().warning(f'collision_object refused: {message}')
 
     # -- shutdown ---------------------------------------------------------------------
     def begin_stop(self) -> None:
