@@ -213,8 +213,9 @@ class RequestPipeline:
             if tuple(msg.joint_names) != chain.joint_names:
                 raise UnsafeTrajectoryError(f'joint_names {list(msg.joint_names)} are not the '
                                             f'chain joints {list(chain.joint_names)}')
-            check_trajectory(chain.joint_names, *conv.trajectory_arrays(msg), plan.limits,
-                             runtime.collision_scene(plan.scene), plan.clearance)
+            with runtime.collision_scene(plan.scene) as queries:
+                check_trajectory(chain.joint_names, *conv.trajectory_arrays(msg), plan.limits,
+                                 queries, plan.clearance)
         except UnsafeTrajectoryError as error:
             self._log.error(str(error))
             raise RequestError(PlannerErrorCode.UNSAFE_TRAJECTORY, str(error)) from None

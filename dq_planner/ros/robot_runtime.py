@@ -7,11 +7,14 @@ server (:mod:`dq_planner.core_server`): one plans goal_pose, one serves compute_
 serves plan_to_pose and plan_cartesian_path, so that planning neither competes with the
 executor for the interpreter nor delays the other services.
 Frame conversions run in the node, each executor thread with its own clone of the chain
-(Pinocchio's Data is scratch that every kinematics call writes).
+(Pinocchio's Data is scratch that every kinematics call writes); the contract's collision
+queries are lent from a small pool, as many as run at once.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 import threading
 
 from dq_planner.collision import CollisionScene, RobotGeometry
@@ -24,6 +27,9 @@ import numpy as np
 
 # Which core process serves each kind of work.
 CORE_OF_ROLE = {'goal': 'goal', 'ik': 'ik', 'plan': 'plan', 'cartesian': 'plan'}
+# Collision queries kept between checks (each about 0.5 MiB on the shipped Panda): one
+# per executor thread grew the node by 11 MiB over the fault benchmark's concurrent edits.
+KEPT_SCENES = 2
 
 
 class RobotRuntime:
@@ -38,6 +44,8 @@ class RobotRuntime:
         """
         self._chain, self.accelerations, self.geometry = chain, accelerations, geometry
         self._local = threading.local()
+        self._scenes_lock = threading.Lock()
+        self._kept_scenes: list[tuple[PlanningScene, CollisionScene]] = []
         server.load(chain, geometry)
         cores = {name: CoreProcess(server, name) for name in set(CORE_OF_ROLE.values())}
         try:
@@ -62,12 +70,20 @@ class RobotRuntime:
             local = self._local.chain = self._chain.clone()
         return local
 
-    def collision_scene(self, scene: PlanningScene) -> CollisionScene:
-        """Return this thread's collision queries in ``scene`` (rebuilt when it changes)."""
-        cached = getattr(self._local, 'scene', None)
-        if cached is None or cached[0] != scene:
-            cached = self._local.scene = scene, self.geometry.scene(scene)
-        return cached[1]
+    @contextmanager
+    def collision_scene(self, scene: PlanningScene) -> Iterator[CollisionScene]:
+        """Lend collision queries in ``scene`` for one check (built unless one is kept)."""
+        with self._scenes_lock:
+            kept = self._kept_scenes
+            index = next((i for i, (made_in, _) in enumerate(kept) if made_in == scene), None)
+            queries = kept.pop(index)[1] if index is not None else None
+        if queries is None:
+            queries = self.geometry.scene(scene)
+        try:
+            yield queries
+        finally:
+            with self._scenes_lock:
+                self._kept_scenes = [*self._kept_scenes, (scene, queries)][-KEPT_SCENES:]
 
     def core(self, role: str) -> CoreProcess:
         """Return the core process serving ``role`` (goal, ik, plan or cartesian)."""
