@@ -18,7 +18,8 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from ros_harness import NodeProcess, stamped
 from sensor_msgs.msg import JointState
 from test_node import (ik_request, panda_client, PANDA_HOME, PANDA_JOINTS, PANDA_PARAMS,
-                       tcp_pose, UR5E_PARAMS)
+                       tcp_pose, UR5E_PARAMS, urdf_limits)
+from test_robot import yourdfpy_pose
 
 
 REACHABLE = tcp_pose(PANDA_HOME + 0.1)
@@ -465,16 +466,43 @@ def test_a_plan_that_breaks_the_contract_is_never_published(tmp_path, ros, clien
         assert process.stop() == 0
 
 
-def test_collision_meshes_resolve_through_ros_package_path(tmp_path, monkeypatch):
-    """example-robot-data's UR5 names its meshes package://example-robot-data/...: found."""
+UR5_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+              'wrist_2_joint', 'wrist_3_joint')
+UR5_HOME = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+
+
+def test_a_mesh_robot_resolves_its_meshes_through_ros_package_path_and_plans(
+        tmp_path, monkeypatch, client_factory):
+    """example-robot-data's UR5 names its meshes package://example-robot-data/...: found.
+
+    And the node plans on them: goals of random configurations near home, each answered
+    by a trajectory that ends at the goal by yourdfpy's FK of the same URDF, within limits.
+    """
     monkeypatch.setenv('ROS_PACKAGE_PATH', str(ERD))
-    process = NodeProcess(tmp_path, None, {
-        'urdf_path': str(ERD / 'robots/ur_description/urdf/ur5_robot.urdf'),
-        'base_link': 'base_link', 'tip_link': 'tool0'})
+    urdf = ERD / 'robots/ur_description/urdf/ur5_robot.urdf'
+    process = NodeProcess(tmp_path, None, {'urdf_path': str(urdf), 'base_link': 'base_link',
+                                           'tip_link': 'tool0'}, namespace='/ur5_meshes')
     try:
         assert process.wait_for_log('collision bodies'), process.output()
         bodies = int(process.output().split(' collision bodies')[0].rsplit(' ', 1)[-1])
         assert bodies >= 6
+        client = client_factory('/ur5_meshes')
+        client.wait_ready()
+        client.play_state(UR5_JOINTS, UR5_HOME)
+        rng = np.random.default_rng(5)
+        lower, upper, _ = urdf_limits(urdf, UR5_JOINTS)
+        for _ in range(3):
+            goal = yourdfpy_pose(urdf, UR5_JOINTS, UR5_HOME + rng.uniform(-0.4, 0.4, 6),
+                                 'base_link', 'tool0')
+            response = client.call('plan_to_pose', PlanToPose.Request(
+                goal=stamped(goal, 'base_link'), timeout=2.0))
+            assert response.success, response.message
+            points = response.trajectory.points
+            q = np.array([p.positions for p in points])
+            assert np.all(q >= lower - 1e-9) and np.all(q <= upper + 1e-9)
+            reached = yourdfpy_pose(urdf, UR5_JOINTS, q[-1], 'base_link', 'tool0')
+            assert np.linalg.norm(reached[:3, 3] - goal[:3, 3]) < 1e-3
+            assert np.allclose(reached[:3, :3], goal[:3, :3], atol=1e-3)
     finally:
         assert process.stop() == 0
 
