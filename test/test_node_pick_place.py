@@ -130,3 +130,50 @@ def test_bad_fields_are_refused_naming_them(scene, field, value):
     answer = scene.call('plan_pick_and_place', request)
     assert answer.error_code.val == PlannerErrorCode.INVALID_REQUEST, answer.message
     assert answer.message.startswith(field) and answer.failed_stage == '', answer.message
+
+
+BAR = (0.16, 0.04, 0.04)  # a bar lying along x
+BAR_AT = np.array([0.5, -0.2, 0.22])  # on the table
+BAR_PLACE = np.array([0.45, 0.25, 0.42])  # on the shelf
+WALL = ((0.05, 0.2, 0.15), (0.585, 0.25, 0.475))  # on the shelf, 3 cm beyond the bar's end
+
+
+def off_centre_grasp():
+    """The tool from above, 5 cm along the bar from its centre: not its own inverse."""
+    grasp = np.diag([1.0, -1.0, -1.0, 1.0])
+    grasp[0, 3] = 0.05
+    return grasp
+
+
+def test_an_off_centre_grasp_holds_the_bar_where_the_hand_has_it(shipped_panda):
+    """The held bar is attached at the inverse of the grasp: beside the wall, not in it.
+
+    Attached at the grasp itself, the bar would sit 10 cm further along x, 7 cm into the
+    wall at the place (the grasp's translation flips; a grasp with no offset along the
+    tool's x axis cannot tell the two apart).
+    """
+    clear(shipped_panda)
+    try:
+        assert apply(shipped_panda, box_object('table', *TABLE), box_object('shelf', *SHELF),
+                     box_object('wall', *WALL), box_object('bar', BAR, BAR_AT)).success
+        place = np.eye(4)
+        place[:3, 3] = BAR_PLACE
+        answer = shipped_panda.call('plan_pick_and_place', PlanPickAndPlace.Request(
+            object_id='bar', grasp=conv.matrix_to_pose(off_centre_grasp()),
+            approach_distance=0.08, lift_distance=0.1, place=stamped(place, 'panda_link0'),
+            open_gripper=gripper(OPEN), closed_gripper=gripper(CLOSED),
+            supports=['table', 'shelf'], timeout=2.0), timeout=60.0)
+        assert answer.success, answer.message
+        stages = dict(zip(answer.stage_names, answer.stage_trajectories))
+        holding = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0',
+                              {'panda_finger_joint1': CLOSED})
+        holding.attach('panda_hand_tcp', coal.Box(*BAR), np.linalg.inv(off_centre_grasp()))
+        wall, table, shelf = box(*WALL), box(*TABLE), box(*SHELF)
+        for name in ('lift', 'carry', 'place'):
+            assert least(holding, stages[name], [wall]) >= CLEARANCE, name
+        assert least(holding, stages['carry'], [table, shelf]) >= CLEARANCE
+        at_place = tcp_pose(np.array(stages['place'].points[-1].positions))
+        np.testing.assert_allclose((at_place @ np.linalg.inv(off_centre_grasp()))[:3, 3],
+                                   BAR_PLACE, atol=1e-3)
+    finally:
+        clear(shipped_panda)
