@@ -7,6 +7,8 @@ A part on a table is picked from above and placed on a shelf board; the tests' m
 part while it is held, along each stage as joint_trajectory_controller replays it.
 """
 
+import time
+
 import coal
 from conftest import URDF_DIR
 from controller_replay import replay
@@ -75,6 +77,7 @@ def least(arm, msg, obstacles, exclude=()):
 
 
 def test_a_part_is_picked_from_the_table_and_placed_on_the_shelf(scene):
+    paths, trajectories = len(scene.paths), len(scene.trajectories)
     answer = scene.call('plan_pick_and_place', pick_request(), timeout=60.0)
     assert answer.success, answer.message
     assert list(answer.stage_names) == ['pre_grasp', 'approach', 'lift', 'carry', 'place',
@@ -108,6 +111,20 @@ def test_a_part_is_picked_from_the_table_and_placed_on_the_shelf(scene):
     at_place = tcp_pose(np.array(stages['place'].points[-1].positions))
     np.testing.assert_allclose((at_place @ np.linalg.inv(grasp_in_part()))[:3, 3], PLACE_AT,
                                atol=1e-3)
+    # For RViz: the whole task's tip path on planned_path, from the start to the retreat's
+    # end (by yourdfpy's FK); nothing on joint_trajectory (the task is only planned).
+    end = time.monotonic() + 10.0
+    while len(scene.paths) == paths and time.monotonic() < end:
+        time.sleep(0.01)
+    assert len(scene.paths) == paths + 1, 'no path (or more than one) on planned_path'
+    shown = scene.paths[-1]
+    tips = [np.array([p.pose.position.x, p.pose.position.y, p.pose.position.z])
+            for p in shown.poses]
+    np.testing.assert_allclose(tips[0], tcp_pose(PANDA_HOME)[:3, 3], atol=1e-4)
+    end = tcp_pose(np.array(stages['retreat'].points[-1].positions))[:3, 3]
+    np.testing.assert_allclose(tips[-1], end, atol=1e-4)
+    assert len(shown.poses) >= len(stages)
+    assert len(scene.trajectories) == trajectories
 
 
 def test_a_stage_that_cannot_be_planned_is_named(scene):

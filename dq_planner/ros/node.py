@@ -9,7 +9,8 @@ Topics (relative names, so namespaces and remaps move them):
     robot_description (std_msgs/String, in, transient local): read only when neither the
         robot_description nor the urdf_path parameter is set.
     joint_trajectory (trajectory_msgs/JointTrajectory, out): for joint_trajectory_controller.
-    planned_path (nav_msgs/Path, out): the planned tip poses, for RViz.
+    planned_path (nav_msgs/Path, out): the planned tip poses, for RViz (a pick and place
+        task's whole path when it is planned).
     collision_object (dq_planner_interfaces/CollisionObject, in): a scene change, as
         apply_planning_scene takes it, for fire-and-forget clients (refusals are logged).
     scene_markers (visualization_msgs/MarkerArray, out, transient local): the scene, for RViz.
@@ -124,8 +125,8 @@ class PlannerNode(Node):
         # topic is not, and the services answer ROBOT_NOT_READY until it comes.
         self._load_robot()
         services_group = ReentrantCallbackGroup()  # requests wait in the pipeline's queues
-        PlanningServices(self, self._pipeline, self._robot, self._publish, _request_qos(),
-                         services_group)
+        PlanningServices(self, self._pipeline, self._robot, self._publish, self._path_pub.publish,
+                         _request_qos(), services_group)
         self._scene.open_services(_request_qos(), services_group)
         self._move_action = MoveAction(self, self._plan_move, self._publish, self._stopping,
                                        services_group)

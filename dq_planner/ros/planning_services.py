@@ -21,6 +21,7 @@ from dq_planner.scene import PlanningScene
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import (ComputeIK, PlanCartesianPath, PlanPickAndPlace,
                                        PlanToPose)
+from nav_msgs.msg import Path as PathMsg
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -52,13 +53,15 @@ class PlanningServices:
 
     def __init__(self, node: Node, pipeline: RequestPipeline,
                  robot: Callable[[], tuple[RobotRuntime, Settings, PlanningScene]],
-                 publish: Callable[[CheckedPlan], bool], qos: QoSProfile,
-                 group: CallbackGroup) -> None:
+                 publish: Callable[[CheckedPlan], bool], show: Callable[[PathMsg], None],
+                 qos: QoSProfile, group: CallbackGroup) -> None:
         """Create the services; ``robot()`` gives the runtime, settings and scene of the moment.
 
-        ``publish`` sends a plan for execution (requests with ``execute`` set).
+        ``publish`` sends a plan for execution (requests with ``execute`` set); ``show``
+        publishes a pick and place task's tip path for RViz (nothing is executed).
         """
         self._node, self._pipeline, self._robot, self._publish = node, pipeline, robot, publish
+        self._show = show
         self._logger = node.get_logger()
         for kind, name, handler in (
                 (ComputeIK, 'compute_ik', self._on_compute_ik),
@@ -117,6 +120,9 @@ class PlanningServices:
             raise
         response.stage_names = [name for name, _ in stages]
         response.stage_trajectories = [plan.trajectory for _, plan in stages]
+        path = PathMsg(header=stages[0][1].path.header)
+        path.poses = [pose for _, plan in stages for pose in plan.path.poses]
+        self._show(path)
         response.success = True
         response.error_code.val = PlannerErrorCode.SUCCESS
         response.message = f'planned {len(stages)} stages'
