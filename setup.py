@@ -36,6 +36,7 @@ setup(
         'console_scripts': [
             f'dq_planner_node = {PACKAGE}.ros.node:main',
             f'dq_planner_demo = {PACKAGE}.ros.demo:main',
+            f'dq_planner_demo_pick = {PACKAGE}.ros.demo_pick:main',
             f'dq_planner_plot = {PACKAGE}.plot:main',
             f'dq_planner_srdf = {PACKAGE}.srdf_tool:main',
         ],

@@ -4,7 +4,8 @@
 
 Plans from a params file and a goal (or reads a plan saved with ``--save``) and writes a
 PNG: joint positions and velocities over time against their limits, and the tip path in
-3-D beside the ideal screw path from start to goal.
+3-D beside the ideal screw path from start to goal. :func:`draw_task` draws a pick and
+place task: its stages' tip paths among the scene's boxes (``dq_planner_demo_pick``).
 
     dq_planner_plot --params-file config/panda.yaml --goal 0.45 0.2 0.35 1 0 0 0 -o plan.png
 """
@@ -96,6 +97,48 @@ def draw(plan: dict, output: Path) -> None:
     axis.legend(fontsize=8, loc='upper left')
     figure.suptitle(f'{"plan" if plan["success"] else "FAILED plan"}: {plan["message"]}',
                     fontsize=10)
+    figure.tight_layout()
+    figure.savefig(output, dpi=110)
+    plt.close(figure)
+
+
+def draw_task(stages: list[tuple[str, np.ndarray]], boxes: list[tuple[str, tuple, np.ndarray]],
+              base_link: str, title: str, output: Path) -> None:
+    """Write the PNG of a task: each stage's tip path [m] and boxes (label, size, centre).
+
+    ``stages``: (name, N x 3 tip positions in ``base_link``) in order; a box labelled with
+    a colour name's prefix ('part') is drawn solid, the others translucent.
+    """
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    figure = plt.figure(figsize=(9, 8))
+    axis = figure.add_subplot(projection='3d')
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) / 2
+    faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+    for label, size, centre in boxes:
+        points = centre + corners * np.asarray(size)
+        held = label.startswith('part')
+        axis.add_collection3d(Poly3DCollection(
+            [points[f] for f in faces], alpha=0.8 if held else 0.15, edgecolor='0.3',
+            linewidth=0.5, facecolor='tab:orange' if held else '0.6'))
+        corner = [0.0, 0.0] if held else [-size[0] / 2, -size[1] / 2]
+        axis.text(*(centre + [*corner, size[2] / 2 + 0.015]), label, fontsize=8)
+    colors = plt.cm.tab10(np.arange(len(stages)))
+    for (name, tip), color in zip(stages, colors):
+        axis.plot(*tip.T, color=color, marker='.', markersize=3, label=name)
+    axis.scatter(*stages[0][1][0], color='k', s=30, label='start')
+    everything = np.vstack([tip for _, tip in stages]
+                           + [c + corners * np.asarray(s) for _, s, c in boxes])
+    centre = 0.5 * (everything.max(axis=0) + everything.min(axis=0))
+    half = 0.5 * float(np.ptp(everything, axis=0).max()) + 0.02
+    for setter, middle in zip((axis.set_xlim, axis.set_ylim, axis.set_zlim), centre):
+        setter(middle - half, middle + half)  # equal scales
+    axis.set_xlabel('x [m]')
+    axis.set_ylabel('y [m]')
+    axis.set_zlabel('z [m]')
+    axis.legend(fontsize=8, loc='upper left')
+    axis.set_title(f'tip path in {base_link} by stage\n{title}', fontsize=9)
     figure.tight_layout()
     figure.savefig(output, dpi=110)
     plt.close(figure)

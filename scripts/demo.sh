@@ -3,10 +3,14 @@
 # SPDX-License-Identifier: Apache-2.0
 #
 # Start the node on a shipped robot, run the demo client against it, stop the node with
-# SIGINT and check that it exits 0. Usage: scripts/demo.sh [panda|ur5e]
+# SIGINT and check that it exits 0.
+# Usage: scripts/demo.sh [panda|ur5e] [CLIENT [ARGS...]]  (CLIENT: dq_planner_demo, or
+# dq_planner_demo_pick for the pick and place on the Panda; it gets --params-file too)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROBOT=${1:-panda}
+CLIENT=("${@:2}")
+[[ ${#CLIENT[@]} -gt 0 ]] || CLIENT=(dq_planner_demo)
 PARAMS=config/$ROBOT.yaml
 [[ -f $PARAMS ]] || { echo "demo: no $PARAMS (robots: $(ls config | sed 's/.yaml//' | xargs))" >&2; exit 2; }
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST   # discovery stays on this machine
@@ -19,7 +23,7 @@ dq_planner_node --ros-args --params-file "$PARAMS" >"$LOG" 2>&1 &
 NODE=$!
 trap 'kill -INT $NODE 2>/dev/null || true' EXIT
 status=0
-dq_planner_demo --params-file "$PARAMS" || status=$?
+"${CLIENT[@]}" --params-file "$PARAMS" || status=$?
 kill -INT "$NODE"
 node_status=0
 wait "$NODE" || node_status=$?
