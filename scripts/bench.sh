@@ -14,6 +14,7 @@ python bench/timing_benchmark.py
 python bench/collision_kernel.py
 python bench/collision_benchmark.py
 python bench/cluttered.py
+python bench/pick_place.py
 python bench/containment.py
 python bench/pipeline_benchmark.py
 python bench/screw_benchmark.py
