@@ -130,16 +130,21 @@ def storm(client: Client, baseline_ms: float) -> None:
         time.sleep(0.0005)
     while len(client.trajectories) > before + len(arrived):
         arrived.append(time.monotonic())
-    late = []
+    # Published more than 5 ms after the newer goal reached the node: seen from here, the
+    # trajectory arrives later than 5 ms plus two DDS hops (the goal's way to the node and
+    # the trajectory's back) after the newer goal was sent; two hops are taken as the
+    # median compute_ik round trip before the probes (which also holds a 0.3 ms IK solve).
+    late, hops = [], 1e-3 * baseline_ms
     for msg, at in zip(client.trajectories[before:], arrived):
         k = next((i for i, g in enumerate(goals) if reaches(msg, g)), None)
-        if k is not None and k + 1 < len(goals) and at > sent[k + 1] + 0.005:
-            late.append(1e3 * (at - sent[k + 1]))
+        if k is not None and k + 1 < len(goals) and at > sent[k + 1] + 0.005 + hops:
+            late.append(1e3 * (at - sent[k + 1] - hops))
     last = bool(client.trajectories[before:]) and reaches(client.trajectories[-1], goals[-1])
     after = ik_latency(client)
     published = len(client.trajectories) - before
     row('goal storm (200 at 100 Hz)', not late and last and after <= 2 * baseline_ms,
-        f'{published} published, {len(late)} more than 5 ms after a newer goal'
+        f'{published} published, {len(late)} more than 5 ms after a newer goal reached the '
+        f'node'
         f'{f" (up to {max(late):.0f} ms)" if late else ""}; last goal reached: {last}; '
         f'compute_ik {after:.1f} ms after, {baseline_ms:.1f} ms before')
 
@@ -499,8 +504,9 @@ def main() -> None:
                 ['probe', 'result', 'figures'], ROWS,
                 f'{held} of {len(ROWS)} probes held. compute_ik baseline: median of 20 calls '
                 f'before the probes, {baseline:.1f} ms. Times are wall-clock from the client, '
-                f'DDS delivery included; "more than 5 ms after a newer goal" compares a '
-                "trajectory's arrival with the send time of the next goal.")
+                f'DDS delivery included; "more than 5 ms after a newer goal reached the node" '
+                "compares a trajectory's arrival here with the send time of the next goal plus "
+                'two DDS hops (the compute_ik baseline).')
     rclpy.shutdown()
 
 
