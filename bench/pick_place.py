@@ -314,7 +314,7 @@ class NodeClient:
         start.name.append(FINGER)
         start.position.append(OPEN)
         request = PlanPickAndPlace.Request(
-            object_id='part', grasp=conv.matrix_to_pose(task.grasp), approach_distance=APPROACH,
+            object_id='part', grasps=[conv.matrix_to_pose(task.grasp)], approach_distance=APPROACH,
             lift_distance=LIFT, place=place, start_state=start,
             open_gripper=JointState(name=[FINGER], position=[OPEN]),
             closed_gripper=JointState(name=[FINGER], position=[CLOSED]),

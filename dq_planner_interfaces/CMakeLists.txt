@@ -15,6 +15,7 @@ find_package(trajectory_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "action/MoveToPose.action"
+  "action/PickAndPlace.action"
   "msg/AllowedContact.msg"
   "msg/CollisionObject.msg"
   "msg/Motion.msg"

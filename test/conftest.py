@@ -121,3 +121,15 @@ def client_factory(ros):
 def module_client_factory(ros):
     """Return a function making test clients that last the module (discovery takes seconds)."""
     yield from _clients()
+
+
+@pytest.fixture(scope='module')
+def slow_node(tmp_path_factory):
+    """A Panda node whose screw loop never gives up on an unreachable goal (for cancels)."""
+    from ros_harness import NodeProcess
+    node = NodeProcess(tmp_path_factory.mktemp('slow'), ROOT / 'config/panda.yaml',
+                       {'planner.stall_iterations': 1000000, 'planner.max_iterations': 10000000,
+                        'node.planning_timeout': 30.0, 'node.max_request_timeout': 60.0},
+                       namespace='/slow')
+    yield node
+    assert node.stop() == 0, node.output()

@@ -12,7 +12,7 @@ from dq_planner_interfaces.srv import PlanToPose
 import numpy as np
 import pytest
 from rclpy.action import ActionClient
-from ros_harness import NodeProcess, ROOT, stamped, WAIT
+from ros_harness import stamped, WAIT
 from scene_geometry import ArmGeometry
 from test_node import (assert_controller_contract, moved_goal, panda_client, PANDA_JOINTS,
                        tcp_pose)
@@ -104,17 +104,6 @@ def test_with_fallback_none_the_screws_failure_is_the_answer(panda):
         assert panda.set_parameters(planner__fallback='joint')[0].successful
     refused = panda.set_parameters(planner__fallback='sometimes')[0]
     assert not refused.successful and 'joint, none' in refused.reason
-
-
-@pytest.fixture(scope='module')
-def slow_node(tmp_path_factory):
-    """A Panda node whose screw loop never gives up on an unreachable goal (for cancels)."""
-    node = NodeProcess(tmp_path_factory.mktemp('slow'), ROOT / 'config/panda.yaml',
-                       {'planner.stall_iterations': 1000000, 'planner.max_iterations': 10000000,
-                        'node.planning_timeout': 30.0, 'node.max_request_timeout': 60.0},
-                       namespace='/slow')
-    yield node
-    assert node.stop() == 0, node.output()
 
 
 def test_a_cancel_while_planning_stops_the_plan(slow_node, client_factory):

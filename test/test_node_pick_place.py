@@ -9,19 +9,23 @@ part while it is held, along each stage as joint_trajectory_controller replays i
 
 import time
 
+from action_msgs.msg import GoalStatus
 import coal
 from conftest import URDF_DIR
 from controller_replay import replay
 from dq_planner.ros import conversions as conv
+from dq_planner_interfaces.action import PickAndPlace
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import PlanPickAndPlace
 import numpy as np
 import pytest
-from ros_harness import stamped
+from rclpy.action import ActionClient
+from ros_harness import stamped, WAIT
 from scene_geometry import ArmGeometry, box
 from sensor_msgs.msg import JointState
 from test_node import assert_controller_contract, PANDA_HOME, PANDA_JOINTS, tcp_pose
 from test_node_collision import apply, box_object, clear
+from test_node_motion import wait
 
 
 TABLE = ((0.4, 0.4, 0.04), (0.5, -0.2, 0.18))  # (size, centre): its top at 0.2 m
@@ -49,7 +53,7 @@ def pick_request(place_at=PLACE_AT):
     place = np.eye(4)
     place[:3, 3] = place_at
     return PlanPickAndPlace.Request(
-        object_id='part', grasp=conv.matrix_to_pose(grasp_in_part()), approach_distance=0.08,
+        object_id='part', grasps=[conv.matrix_to_pose(grasp_in_part())], approach_distance=0.08,
         lift_distance=0.1, place=stamped(place, 'panda_link0'), open_gripper=gripper(OPEN),
         closed_gripper=gripper(CLOSED), supports=['table', 'shelf'], timeout=2.0)
 
@@ -138,6 +142,7 @@ def test_a_stage_that_cannot_be_planned_is_named(scene):
 
 
 @pytest.mark.parametrize('field, value', [('object_id', 'no_such_part'),
+                                          ('grasps', []),
                                           ('supports', ['no_such_support']),
                                           ('approach_distance', 0.0),
                                           ('gripper_links', ['no_such_link'])])
@@ -176,7 +181,7 @@ def test_an_off_centre_grasp_holds_the_bar_where_the_hand_has_it(shipped_panda):
         place = np.eye(4)
         place[:3, 3] = BAR_PLACE
         answer = shipped_panda.call('plan_pick_and_place', PlanPickAndPlace.Request(
-            object_id='bar', grasp=conv.matrix_to_pose(off_centre_grasp()),
+            object_id='bar', grasps=[conv.matrix_to_pose(off_centre_grasp())],
             approach_distance=0.08, lift_distance=0.1, place=stamped(place, 'panda_link0'),
             open_gripper=gripper(OPEN), closed_gripper=gripper(CLOSED),
             supports=['table', 'shelf'], timeout=2.0), timeout=60.0)
@@ -194,3 +199,98 @@ def test_an_off_centre_grasp_holds_the_bar_where_the_hand_has_it(shipped_panda):
                                    BAR_PLACE, atol=1e-3)
     finally:
         clear(shipped_panda)
+
+
+def test_the_grasps_are_tried_in_order_and_the_first_that_plans_is_used(scene):
+    """A grasp from below the table cannot be reached; the next one, from above, is used."""
+    from_below = grasp_in_part()
+    from_below[:3, :3] = np.diag([1.0, 1.0, 1.0])  # tool z up: the hand under the part
+    request = pick_request()
+    request.grasps = [conv.matrix_to_pose(from_below), conv.matrix_to_pose(grasp_in_part())]
+    answer = scene.call('plan_pick_and_place', request, timeout=60.0)
+    assert answer.success, answer.message
+    assert answer.grasp_index == 1 and 'grasps[1]' in answer.message
+    approach = answer.stage_trajectories[1]
+    at_grasp = tcp_pose(np.array(approach.points[-1].positions))
+    np.testing.assert_allclose(at_grasp, box_pose(PART_AT) @ grasp_in_part(), atol=1e-3)
+
+
+def test_when_no_grasp_plans_the_stage_of_the_furthest_is_named(scene):
+    # Both grasps reach the part, but the place is out of reach: both fail at 'carry'.
+    request = pick_request(PLACE_AT + [1.5, 0.0, 0.0])
+    turned = grasp_in_part()
+    turned[:3, :3] = turned[:3, :3] @ np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0],
+                                                [0.0, 0.0, 1.0]])
+    request.grasps = [conv.matrix_to_pose(grasp_in_part()), conv.matrix_to_pose(turned)]
+    answer = scene.call('plan_pick_and_place', request, timeout=120.0)
+    assert not answer.success and answer.failed_stage == 'carry', answer.message
+    expected = "stage 'carry' (no grasp of 2 plans; grasps[0] got furthest)"
+    assert answer.message.startswith(expected), answer.message
+
+
+def box_pose(position):
+    pose = np.eye(4)
+    pose[:3, 3] = position
+    return pose
+
+
+class PickClient:
+    """An rclpy action client of pick_and_place on a test client's node."""
+
+    def __init__(self, client) -> None:
+        """Create the action client and wait for the server."""
+        self.action = ActionClient(client.node, PickAndPlace, 'pick_and_place')
+        assert self.action.wait_for_server(timeout_sec=WAIT)
+        self.feedback = []
+
+    def send(self, request: PlanPickAndPlace.Request):
+        """Send the request's fields as a goal; return its handle once accepted."""
+        goal = PickAndPlace.Goal(**{field: getattr(request, field) for field in
+                                    PlanPickAndPlace.Request.get_fields_and_field_types()})
+        handle = wait(self.action.send_goal_async(
+            goal, feedback_callback=lambda f: self.feedback.append(f.feedback)))
+        assert handle.accepted
+        return handle
+
+
+def test_the_action_reports_each_stage_as_it_is_planned(scene):
+    picker = PickClient(scene)
+    from_below = grasp_in_part()
+    from_below[:3, :3] = np.eye(3)
+    request = pick_request()
+    request.grasps = [conv.matrix_to_pose(from_below), conv.matrix_to_pose(grasp_in_part())]
+    outcome = wait(picker.send(request).get_result_async(), timeout=60.0)
+    assert outcome.status == GoalStatus.STATUS_SUCCEEDED, outcome.result.message
+    result = outcome.result
+    assert result.success and result.grasp_index == 1
+    stages = ['pre_grasp', 'approach', 'lift', 'carry', 'place', 'retreat']
+    assert list(result.stage_names) == stages
+    seen = [(f.grasp_index, f.stage_index, f.stage) for f in picker.feedback]
+    # The grasp from below fails at its first stage; the next one plans all six, in order.
+    assert seen == [(0, 0, 'pre_grasp')] + [(1, k, name) for k, name in enumerate(stages)]
+    start = PANDA_HOME
+    for msg in result.stage_trajectories:
+        np.testing.assert_allclose(msg.points[0].positions, start, atol=1e-9)
+        start = np.array(msg.points[-1].positions)
+
+
+def test_a_cancel_stops_the_task_at_once(scene):
+    """16 grasps that each fail at the carry (the place is out of reach), cancelled early.
+
+    Without the cancel the task tries every grasp (feedback up to grasps[15]); with it, the
+    task ends in the stage it is in, or at the next stage's start.
+    """
+    picker = PickClient(scene)
+    request = pick_request(PLACE_AT + [1.5, 0.0, 0.0])
+    request.grasps = [conv.matrix_to_pose(grasp_in_part())] * 16
+    handle = picker.send(request)
+    end = time.monotonic() + WAIT
+    while not any(f.grasp_index == 1 for f in picker.feedback):
+        assert time.monotonic() < end, f'no second grasp: {picker.feedback}'
+        time.sleep(0.005)
+    wait(handle.cancel_goal_async())
+    outcome = wait(handle.get_result_async(), timeout=60.0)
+    assert outcome.status == GoalStatus.STATUS_CANCELED, outcome.result.message
+    assert not outcome.result.success
+    assert outcome.result.message.endswith(': cancelled'), outcome.result.message
+    assert max(f.grasp_index for f in picker.feedback) <= 2, picker.feedback

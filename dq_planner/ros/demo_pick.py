@@ -66,7 +66,7 @@ def pick_request(client: DemoClient) -> PlanPickAndPlace.Request:
     place = np.eye(4)
     place[:3, 3] = PLACE_AT
     return PlanPickAndPlace.Request(
-        object_id='part', grasp=conv.matrix_to_pose(grasp_in_part()), approach_distance=0.08,
+        object_id='part', grasps=[conv.matrix_to_pose(grasp_in_part())], approach_distance=0.08,
         lift_distance=0.1, place=client.stamped(place),
         open_gripper=JointState(name=[FINGER], position=[OPEN]),
         closed_gripper=JointState(name=[FINGER], position=[CLOSED]),

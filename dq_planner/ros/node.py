@@ -16,8 +16,9 @@ Topics (relative names, so namespaces and remaps move them):
     scene_markers (visualization_msgs/MarkerArray, out, transient local): the scene, for RViz.
 Services: compute_ik, plan_to_pose, plan_cartesian_path, plan_pick_and_place
 (:mod:`dq_planner.ros.planning_services`), apply_planning_scene, get_planning_scene
-(:mod:`dq_planner.ros.scene_service`); action: move_to_pose
-(:mod:`dq_planner.ros.move_action`), all of dq_planner_interfaces.
+(:mod:`dq_planner.ros.scene_service`); actions: move_to_pose
+(:mod:`dq_planner.ros.move_action`) and pick_and_place
+(:mod:`dq_planner.ros.pick_place_action`), all of dq_planner_interfaces.
 
 This module is the wiring: parameters, the robot, publishers, the goal worker
 (:mod:`dq_planner.ros.goal_worker`), the parts above, and shutdown. Requests become calls of
@@ -48,6 +49,8 @@ from dq_planner.ros.joint_states import JointStateCache
 from dq_planner.ros.move_action import MoveAction
 from dq_planner.ros.parameters import (changed_settings, declare_parameters,
                                        describe_parameters, Settings)
+from dq_planner.ros.pick_place import OnStage, PickAndPlacePlan, plan_pick_and_place
+from dq_planner.ros.pick_place_action import PickPlaceAction
 from dq_planner.ros.pipeline import CheckedPlan, REQUEST_QUEUE, RequestError, RequestPipeline
 from dq_planner.ros.planning_services import PlanningServices
 from dq_planner.ros.robot_loading import description_of, load_runtime, StartupError
@@ -56,6 +59,7 @@ from dq_planner.ros.scene_service import SceneService
 from dq_planner.scene import PlanningScene
 from dq_planner_interfaces.action import MoveToPose
 from dq_planner_interfaces.msg import PlannerErrorCode
+from dq_planner_interfaces.srv import PlanPickAndPlace
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import SetParametersResult
@@ -128,8 +132,10 @@ class PlannerNode(Node):
         PlanningServices(self, self._pipeline, self._robot, self._publish, self._path_pub.publish,
                          _request_qos(), services_group)
         self._scene.open_services(_request_qos(), services_group)
-        self._move_action = MoveAction(self, self._plan_move, self._publish, self._stopping,
-                                       services_group)
+        self._actions = (
+            MoveAction(self, self._plan_move, self._publish, self._stopping, services_group),
+            PickPlaceAction(self, self._plan_task, self._path_pub.publish, self._stopping,
+                            services_group))
         self._goal_worker = GoalWorker(self._plan_goal, self._publish_goal, self.get_logger(),
                                        self._stopping)
 
@@ -222,6 +228,12 @@ class PlannerNode(Node):
             goal.velocity_scaling, goal.acceleration_scaling, cancelled, report,
             goal.allowed_contacts)
 
+    def _plan_task(self, request: PlanPickAndPlace.Request, cancelled: Callable[[], bool],
+                   on_stage: OnStage) -> PickAndPlacePlan:
+        runtime, settings, scene = self._robot()
+        return plan_pick_and_place(self._pipeline, runtime, settings, scene, request,
+                                   on_stage, cancelled)
+
     def _publish(self, plan: CheckedPlan) -> bool:
         """Publish a plan for execution (its message passed the contract check when made)."""
         if len(plan.trajectory.points) < 2:
@@ -237,8 +249,9 @@ class PlannerNode(Node):
         self._stopping.set()
 
     def drain(self, timeout: float) -> bool:
-        """Wait until every move_to_pose goal in progress has answered (see MoveAction)."""
-        return self._move_action.drain(timeout)
+        """Wait until every action goal in progress has answered (see DrainingAction)."""
+        end = time.monotonic() + timeout
+        return all(action.drain(max(0.0, end - time.monotonic())) for action in self._actions)
 
     def stop(self) -> None:
         """Stop the goal worker (any plan in progress is cancelled) and the core processes."""
@@ -255,8 +268,9 @@ class PlannerNode(Node):
                                       f'process: {dropped}')
 
     def destroy_node(self) -> None:
-        """Destroy the action server and the joint-state helper node too."""
-        self._move_action.destroy()
+        """Destroy the action servers and the joint-state helper node too."""
+        for action in self._actions:
+            action.destroy()
         self._joint_states.destroy()
         super().destroy_node()
 

@@ -2,6 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Pick and place as one task: six stages planned in a row, each from the last one's end.
 
+The grasps are tried in order; the first with which every stage plans is the task's.
+
 pre_grasp (a free motion to the tool pose ``approach_distance`` back from the grasp),
 approach (a straight line to the grasp, the gripper's links allowed to touch the object),
 lift (straight up, the object held: attached to the tip link, touching the gripper's links,
@@ -14,6 +16,7 @@ its own stage's scene); the node's scene is never changed. Poses are 4x4 in the 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -27,6 +30,7 @@ from dq_planner.scene import PlanningScene, Pose, SceneObject
 from dq_planner_interfaces.msg import AllowedContact, PlannerErrorCode
 from dq_planner_interfaces.srv import PlanCartesianPath, PlanPickAndPlace
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
 import numpy as np
 from sensor_msgs.msg import JointState
 
@@ -34,12 +38,24 @@ from sensor_msgs.msg import JointState
 STAGES = ('pre_grasp', 'approach', 'lift', 'carry', 'place', 'retreat')
 
 
-class StageError(RequestError):
-    """A stage that cannot be planned: the stage's name and the reason."""
+# Called as each stage begins to be planned: (grasp index, stage index, stage name).
+OnStage = Callable[[int, int, str], None]
 
-    def __init__(self, stage: str, error: RequestError) -> None:
-        super().__init__(error.code, f'stage {stage!r}: {error.message}')
-        self.stage = stage
+
+class StageError(RequestError):
+    """A stage that cannot be planned: the stage's name, the grasp's index and the reason."""
+
+    def __init__(self, stage: str, error: RequestError, grasp: int = 0, note: str = '') -> None:
+        super().__init__(error.code, f'stage {stage!r}{note}: {error.message}')
+        self.stage, self.grasp, self.reason = stage, grasp, error
+
+
+@dataclass
+class PickAndPlacePlan:
+    """A planned task: the grasp used (its index in the request) and the stages in order."""
+
+    grasp: int
+    stages: list[tuple[str, CheckedPlan]]
 
 
 @dataclass
@@ -50,6 +66,7 @@ class _Task:
     runtime: RobotRuntime
     settings: Settings
     request: PlanPickAndPlace.Request
+    cancelled: Callable[[], bool]
 
     @cached_property
     def first_state(self) -> dict[str, float]:
@@ -76,7 +93,7 @@ class _Task:
         plan, _ = self.pipeline.plan_to_pose(
             self.runtime, self.settings, scene, 'plan', _stamped(goal), start,
             request.timeout, request.velocity_scaling, request.acceleration_scaling,
-            lambda: False)
+            self.cancelled)
         return plan
 
     def line(self, scene: PlanningScene, goal: np.ndarray, start: JointState,
@@ -97,11 +114,14 @@ class _Task:
 
 
 def plan_pick_and_place(pipeline: RequestPipeline, runtime: RobotRuntime, settings: Settings,
-                        scene: PlanningScene, request: PlanPickAndPlace.Request
-                        ) -> list[tuple[str, CheckedPlan]]:
-    """Return the six stages' checked plans in order; raise StageError for the first that fails.
+                        scene: PlanningScene, request: PlanPickAndPlace.Request,
+                        on_stage: OnStage | None = None,
+                        cancelled: Callable[[], bool] = lambda: False) -> PickAndPlacePlan:
+    """Return the task planned with the first grasp that plans; raise StageError if none does.
 
-    Bad fields raise RequestError (INVALID_REQUEST) naming the field.
+    The error names the stage that failed with the grasp that got furthest (the first
+    of those on a tie). Bad fields raise RequestError (INVALID_REQUEST) naming the field;
+    ``cancelled()`` is polled while planning (PREEMPTED).
     """
     chain = runtime.chain
     check_name(request.object_id, 'object_id')
@@ -110,13 +130,15 @@ def plan_pick_and_place(pipeline: RequestPipeline, runtime: RobotRuntime, settin
         raise RequestError(PlannerErrorCode.INVALID_REQUEST,
                            f'object_id: {quote(request.object_id)} is not a world object of '
                            f'the scene')
+    if not request.grasps:
+        raise RequestError(PlannerErrorCode.INVALID_REQUEST, 'grasps: the list is empty')
+    grasps = [conv.pose_to_matrix(g, f'grasps[{i}]') for i, g in enumerate(request.grasps)]
     for field in ('approach_distance', 'lift_distance'):
         value = getattr(request, field)
         if not 0.0 < value <= settings.node.max_path_length:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST,
                                f'{field}: {value:.4g} m is not in (0, '
                                f'node.max_path_length = {settings.node.max_path_length} m]')
-    grasp = conv.pose_to_matrix(request.grasp, 'grasp')
     place = pipeline.pose_in_base(chain, request.place, 'place', request.start_state,
                                   'start_state')
     gripper = list(request.gripper_links) or [j.child for j in chain.outside_joints]
@@ -128,22 +150,44 @@ def plan_pick_and_place(pipeline: RequestPipeline, runtime: RobotRuntime, settin
         if scene.get(check_name(support, f'supports[{i}]')) is None:
             raise RequestError(PlannerErrorCode.INVALID_REQUEST,
                                f'supports[{i}]: {quote(support)} is not an object of the scene')
-    name = held.name
+    task = _Task(pipeline, runtime, settings, request, cancelled)
+    hands = (conv.joint_positions(request.open_gripper, 'open_gripper'),
+             conv.joint_positions(request.closed_gripper, 'closed_gripper'))
+    failures: list[tuple[int, StageError]] = []
+    for index, grasp in enumerate(grasps):
+        try:
+            return PickAndPlacePlan(index, _stages(task, scene, held, grasp, place, gripper,
+                                                   hands, index, on_stage))
+        except StageError as error:
+            if error.code == PlannerErrorCode.PREEMPTED:
+                raise
+            failures.append((STAGES.index(error.stage), error))
+    furthest = max(failures, key=lambda failure: failure[0])[1]  # max keeps the first
+    if len(grasps) == 1:
+        raise furthest
+    raise StageError(furthest.stage, furthest.reason, furthest.grasp,
+                     f' (no grasp of {len(grasps)} plans; grasps[{furthest.grasp}] got '
+                     f'furthest)')
+
+
+def _stages(task: _Task, scene: PlanningScene, held: SceneObject, grasp: np.ndarray,
+            place: np.ndarray, gripper: list[str], hands: tuple[dict, dict], index: int,
+            on_stage: OnStage | None) -> list[tuple[str, CheckedPlan]]:
+    """Plan the six stages with one grasp; raise StageError for the first that fails."""
+    name, tip = held.name, task.runtime.chain.tip_link
     touching = [AllowedContact(first=name, second=link) for link in gripper]
-    resting = [AllowedContact(first=name, second=support) for support in request.supports]
+    resting = [AllowedContact(first=name, second=s) for s in task.request.supports]
     up = np.eye(4)
-    up[2, 3] = request.lift_distance
+    up[2, 3] = task.request.lift_distance
     back = np.eye(4)
-    back[2, 3] = -request.approach_distance
+    back[2, 3] = -task.request.approach_distance
     at_grasp = held.pose.matrix() @ grasp
     at_place = place @ grasp
     carried = _replace_object(scene, replace(
-        held, pose=Pose.from_matrix(np.linalg.inv(grasp)), attach_link=chain.tip_link,
+        held, pose=Pose.from_matrix(np.linalg.inv(grasp)), attach_link=tip,
         touch_links=tuple(gripper)))
     released = _replace_object(scene, replace(held, pose=Pose.from_matrix(place)))
-    task = _Task(pipeline, runtime, settings, request)
-    opened = conv.joint_positions(request.open_gripper, 'open_gripper')
-    closed = conv.joint_positions(request.closed_gripper, 'closed_gripper')
+    opened, closed = hands
     steps = (('pre_grasp', lambda s: task.free(scene, at_grasp @ back, s), opened),
              ('approach', lambda s: task.line(scene, at_grasp, s, touching), opened),
              ('lift', lambda s: task.line(carried, up @ at_grasp, s, resting), closed),
@@ -151,14 +195,35 @@ def plan_pick_and_place(pipeline: RequestPipeline, runtime: RobotRuntime, settin
              ('place', lambda s: task.line(carried, at_place, s, resting), closed),
              ('retreat', lambda s: task.line(released, at_place @ back, s, touching), opened))
     stages, last = [], None
-    for stage, plan_stage, hand in steps:
+    for k, (stage, plan_stage, hand) in enumerate(steps):
         try:
+            if task.cancelled():
+                raise RequestError(PlannerErrorCode.PREEMPTED, 'cancelled')
+            if on_stage is not None:
+                on_stage(index, k, stage)
             last = plan_stage(task.joint_state(last, hand))
         except (RequestError, DqPlannerError) as error:
             code, message, _ = failure_of(error)
-            raise StageError(stage, RequestError(code, message)) from None
+            raise StageError(stage, RequestError(code, message), index) from None
         stages.append((stage, last))
     return stages
+
+
+def fill_answer(answer, task: PickAndPlacePlan) -> None:
+    """Fill a PlanPickAndPlace response or a PickAndPlace result with a planned task."""
+    answer.grasp_index = task.grasp
+    answer.stage_names = [name for name, _ in task.stages]
+    answer.stage_trajectories = [plan.trajectory for _, plan in task.stages]
+    answer.success = True
+    answer.error_code.val = PlannerErrorCode.SUCCESS
+    answer.message = f'planned {len(task.stages)} stages with grasps[{task.grasp}]'
+
+
+def task_path(task: PickAndPlacePlan) -> PathMsg:
+    """The task's tip path: its stages' paths joined (for RViz)."""
+    path = PathMsg(header=task.stages[0][1].path.header)
+    path.poses = [pose for _, plan in task.stages for pose in plan.path.poses]
+    return path
 
 
 def _replace_object(scene: PlanningScene, item: SceneObject) -> PlanningScene:

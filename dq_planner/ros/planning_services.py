@@ -14,7 +14,7 @@ import functools
 
 from dq_planner.ros import conversions as conv
 from dq_planner.ros.parameters import Settings
-from dq_planner.ros.pick_place import plan_pick_and_place, StageError
+from dq_planner.ros.pick_place import fill_answer, plan_pick_and_place, StageError, task_path
 from dq_planner.ros.pipeline import CheckedPlan, report_failure, RequestPipeline
 from dq_planner.ros.robot_runtime import RobotRuntime
 from dq_planner.scene import PlanningScene
@@ -114,18 +114,12 @@ class PlanningServices:
             response: PlanPickAndPlace.Response) -> PlanPickAndPlace.Response:
         runtime, settings, scene = self._robot()
         try:
-            stages = plan_pick_and_place(self._pipeline, runtime, settings, scene, request)
+            task = plan_pick_and_place(self._pipeline, runtime, settings, scene, request)
         except StageError as error:
             response.failed_stage = error.stage
             raise
-        response.stage_names = [name for name, _ in stages]
-        response.stage_trajectories = [plan.trajectory for _, plan in stages]
-        path = PathMsg(header=stages[0][1].path.header)
-        path.poses = [pose for _, plan in stages for pose in plan.path.poses]
-        self._show(path)
-        response.success = True
-        response.error_code.val = PlannerErrorCode.SUCCESS
-        response.message = f'planned {len(stages)} stages'
+        fill_answer(response, task)
+        self._show(task_path(task))
         return response
 
     @served('plan_cartesian_path')
