@@ -17,6 +17,7 @@ from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.action import PickAndPlace
 from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import PlanPickAndPlace
+from geometry_msgs.msg import Vector3
 import numpy as np
 import pytest
 from rclpy.action import ActionClient
@@ -294,3 +295,26 @@ def test_a_cancel_stops_the_task_at_once(scene):
     assert not outcome.result.success
     assert outcome.result.message.endswith(': cancelled'), outcome.result.message
     assert max(f.grasp_index for f in picker.feedback) <= 2, picker.feedback
+
+
+def test_the_approach_and_lift_go_the_directions_asked(scene):
+    """Approach along (1, 0, 2) in the tool frame, lift along (0, 1, 2) in the base frame."""
+    request = pick_request()
+    request.approach_direction = Vector3(x=1.0, y=0.0, z=2.0)
+    request.lift_direction = Vector3(x=0.0, y=1.0, z=2.0)
+    answer = scene.call('plan_pick_and_place', request, timeout=60.0)
+    assert answer.success, answer.message
+    stages = dict(zip(answer.stage_names, answer.stage_trajectories))
+    at_grasp = box_pose(PART_AT) @ grasp_in_part()
+    approach = at_grasp[:3, :3] @ np.array([1.0, 0.0, 2.0]) / np.sqrt(5.0)
+    lift = np.array([0.0, 1.0, 2.0]) / np.sqrt(5.0)
+    expected = {  # (stage, first or last point): the tool point by yourdfpy's FK
+        ('approach', 0): at_grasp[:3, 3] - 0.08 * approach,
+        ('approach', -1): at_grasp[:3, 3],
+        ('lift', -1): at_grasp[:3, 3] + 0.1 * lift,
+        ('place', -1): PLACE_AT + (grasp_in_part()[:3, 3]),
+        ('place', 0): PLACE_AT + grasp_in_part()[:3, 3] + 0.1 * lift,
+        ('retreat', -1): PLACE_AT + grasp_in_part()[:3, 3] - 0.08 * approach}
+    for (stage, k), point in expected.items():
+        reached = tcp_pose(np.array(stages[stage].points[k].positions))[:3, 3]
+        np.testing.assert_allclose(reached, point, atol=1e-3, err_msg=f'{stage}[{k}]')

@@ -4,12 +4,13 @@
 
 The grasps are tried in order; the first with which every stage plans is the task's.
 
-pre_grasp (a free motion to the tool pose ``approach_distance`` back from the grasp),
-approach (a straight line to the grasp, the gripper's links allowed to touch the object),
-lift (straight up, the object held: attached to the tip link, touching the gripper's links,
-allowed to touch its supports), carry (a free motion above the place, the object held),
-place (straight down to the place, allowed to touch the supports), retreat (a straight line
-back along the tool axis, the object released at the place, the gripper allowed to touch
+pre_grasp (a free motion to the tool pose ``approach_distance`` back from the grasp
+along the approach direction), approach (a straight line to the grasp, the gripper's links
+allowed to touch the object), lift (a straight line along the lift direction, up unless
+asked otherwise, the object held: attached to the tip link, touching the gripper's links,
+allowed to touch its supports), carry (a free motion to the place, lifted), place (a straight
+line back down the lift direction, allowed to touch the supports), retreat (a straight line
+back along the approach, the object released at the place, the gripper allowed to touch
 it). Every stage goes through the request pipeline (the contract checks each trajectory in
 its own stage's scene); the node's scene is never changed. Poses are 4x4 in the base frame.
 """
@@ -139,6 +140,8 @@ def plan_pick_and_place(pipeline: RequestPipeline, runtime: RobotRuntime, settin
             raise RequestError(PlannerErrorCode.INVALID_REQUEST,
                                f'{field}: {value:.4g} m is not in (0, '
                                f'node.max_path_length = {settings.node.max_path_length} m]')
+    directions = (_direction(request.approach_direction, 'approach_direction'),
+                  _direction(request.lift_direction, 'lift_direction'))
     place = pipeline.pose_in_base(chain, request.place, 'place', request.start_state,
                                   'start_state')
     gripper = list(request.gripper_links) or [j.child for j in chain.outside_joints]
@@ -157,7 +160,7 @@ def plan_pick_and_place(pipeline: RequestPipeline, runtime: RobotRuntime, settin
     for index, grasp in enumerate(grasps):
         try:
             return PickAndPlacePlan(index, _stages(task, scene, held, grasp, place, gripper,
-                                                   hands, index, on_stage))
+                                                   hands, directions, index, on_stage))
         except StageError as error:
             if error.code == PlannerErrorCode.PREEMPTED:
                 raise
@@ -171,16 +174,20 @@ def plan_pick_and_place(pipeline: RequestPipeline, runtime: RobotRuntime, settin
 
 
 def _stages(task: _Task, scene: PlanningScene, held: SceneObject, grasp: np.ndarray,
-            place: np.ndarray, gripper: list[str], hands: tuple[dict, dict], index: int,
+            place: np.ndarray, gripper: list[str], hands: tuple[dict, dict],
+            directions: tuple[np.ndarray, np.ndarray], index: int,
             on_stage: OnStage | None) -> list[tuple[str, CheckedPlan]]:
-    """Plan the six stages with one grasp; raise StageError for the first that fails."""
+    """Plan the six stages with one grasp; raise StageError for the first that fails.
+
+    ``directions``: the unit approach direction (tool frame) and lift direction (base).
+    """
     name, tip = held.name, task.runtime.chain.tip_link
     touching = [AllowedContact(first=name, second=link) for link in gripper]
     resting = [AllowedContact(first=name, second=s) for s in task.request.supports]
     up = np.eye(4)
-    up[2, 3] = task.request.lift_distance
+    up[:3, 3] = task.request.lift_distance * directions[1]
     back = np.eye(4)
-    back[2, 3] = -task.request.approach_distance
+    back[:3, 3] = -task.request.approach_distance * directions[0]
     at_grasp = held.pose.matrix() @ grasp
     at_place = place @ grasp
     carried = _replace_object(scene, replace(
@@ -207,6 +214,15 @@ def _stages(task: _Task, scene: PlanningScene, held: SceneObject, grasp: np.ndar
             raise StageError(stage, RequestError(code, message), index) from None
         stages.append((stage, last))
     return stages
+
+
+def _direction(vector, field: str) -> np.ndarray:
+    """Return the unit direction of a Vector3 (zero: +z); refuse one that is not finite."""
+    v = np.array([vector.x, vector.y, vector.z])
+    if not np.all(np.isfinite(v)):
+        raise RequestError(PlannerErrorCode.INVALID_REQUEST, f'{field}: not finite')
+    norm = float(np.linalg.norm(v))
+    return np.array([0.0, 0.0, 1.0]) if norm == 0.0 else v / norm
 
 
 def fill_answer(answer, task: PickAndPlacePlan) -> None:
