@@ -9,7 +9,7 @@ import sys
 from ros_harness import ROOT
 
 # Import name -> PyPI distribution, for those whose names differ or that come with another.
-DISTRIBUTION = {'pinocchio': 'pin', 'coal': 'pin', 'yaml': 'pyyaml'}
+DISTRIBUTION = {'pinocchio': 'pin', 'coal': 'pin', 'yaml': 'pyyaml', 'mpl_toolkits': 'matplotlib'}
 # What ROS 2 Jazzy itself provides (rosdep keys of package.xml, or part of rclpy).
 FROM_ROS = {'rclpy', 'ament_index_python', 'builtin_interfaces', 'geometry_msgs', 'nav_msgs',
             'rcl_interfaces', 'sensor_msgs', 'shape_msgs', 'std_msgs', 'trajectory_msgs',
