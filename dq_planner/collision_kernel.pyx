@@ -8,13 +8,15 @@ The robot's bodies (and attached objects) are sets of spheres that contain them
 (:mod:`dq_planner.sphere_fit`); the scene's bodies are its primitives (box, sphere,
 cylinder), placed in the world. For one configuration, :meth:`SphereKernel.bounds` places
 the joints along the chain (a serial tree of revolute and prismatic joints, as Pinocchio's
-model), moves every sphere, and gives each pair the smallest distance between its spheres
+model), and gives each pair the smallest distance between its spheres
 (or between its spheres and the primitive, in closed form), less the pair's padding; a
 pair whose spheres are all at least ``cap`` apart gets ``cap`` (no root is taken for
 those). Each is never larger than the
 bodies' exact distance: a bound of at least c proves the pair clear by c, and only pairs
 below need an exact query. A body's spheres come in groups of GROUP with a bounding
-sphere each, and a group too far to beat the closest pair found so far is skipped.
+sphere each, and a group too far to beat the closest pair found so far is skipped; a
+body's spheres are placed only once a pair needs them (its bounding sphere could not
+clear the pair), most are not.
 
 Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centres in
 their joint's frame, primitives in the world [m].
@@ -53,6 +55,17 @@ cdef inline void _compose(const double* a, const double* b, double* out) noexcep
     _apply(a, b + 9, out + 9)
 
 
+cdef inline double _square(const double* x, const double* y) noexcept nogil:
+    """Return the squared distance between the points x and y (3,)."""
+    cdef double dx = x[0] - y[0], dy = x[1] - y[1], dz = x[2] - y[2]
+    return dx * dx + dy * dy + dz * dz
+
+
+cdef inline bint _apart(const double* x, const double* y, double reach) noexcept nogil:
+    """Return whether x and y are at least ``reach`` apart (no root taken)."""
+    return reach <= 0.0 or _square(x, y) >= reach * reach
+
+
 cdef inline double _point_box(const double* p, const double* half) noexcept nogil:
     """Signed distance of a point (box frame) to a box of half sides ``half``."""
     cdef double dx = fabs(p[0]) - half[0], dy = fabs(p[1]) - half[1]
@@ -74,7 +87,7 @@ cdef class SphereKernel:
 
     cdef int dof, joints, bodies, pairs
     cdef int[::1] parent, prismatic, body_kind, body_joint, body_first, body_last
-    cdef int[::1] sphere_joint, first, second, group_first, group_joint
+    cdef int[::1] first, second, group_first, placed
     cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
     cdef double[:, ::1] group_centre
     cdef double[::1] bound_radius, sphere_radius, pad, group_radius
@@ -106,19 +119,16 @@ cdef class SphereKernel:
         self.bodies = len(self.body_kind)
         self.sphere_centre = as_float(sphere_centre, 3)
         self.sphere_radius = np.ascontiguousarray(sphere_radius, dtype=float)
-        joint_of = np.zeros(len(self.sphere_radius), dtype=np.intc)
-        for body in range(self.bodies):
-            joint_of[self.body_first[body]:self.body_last[body]] = self.body_joint[body]
-        self.sphere_joint = joint_of
         self.first, self.second = as_int(first), as_int(second)
         self.pad = np.ascontiguousarray(pad, dtype=float)
-        self._group(joint_of)
+        self._group()
         self.pairs = len(self.first)
         self.world = np.zeros((self.joints, 12))
         self.sphere_world = np.zeros((len(self.sphere_radius), 3))
         self.bound_world = np.zeros((self.bodies, 3))
+        self.placed = np.zeros(self.bodies, dtype=np.intc)
 
-    def _group(self, joint_of) -> None:
+    def _group(self) -> None:
         """Cut each body's spheres into runs of GROUP with a bounding sphere each.
 
         A body's spheres keep their order; bodies' ranges become ranges of groups.
@@ -140,8 +150,6 @@ cdef class SphereKernel:
         self.group_first = np.array(first, dtype=np.intc)
         self.group_centre = np.array(centres, dtype=float).reshape(-1, 3)
         self.group_radius = np.array(radii, dtype=float)
-        self.group_joint = np.ascontiguousarray(joint_of[first[:len(radii)]] if len(radii) else
-                                                np.zeros(0), dtype=np.intc)
         self.group_world = np.zeros((len(radii), 3))
         self.body_first, self.body_last = (np.ascontiguousarray(body_first, dtype=np.intc),
                                            np.ascontiguousarray(body_last, dtype=np.intc))
@@ -152,7 +160,7 @@ cdef class SphereKernel:
         return self.pairs
 
     cdef void _place(self, const double* q) noexcept nogil:
-        """Place every joint (``world``), sphere and bounding sphere at q."""
+        """Place every joint (``world``) and body's bounding sphere at q (spheres on demand)."""
         cdef int j, s, b
         cdef double local[12]
         cdef double motion[12]
@@ -181,43 +189,42 @@ cdef class SphereKernel:
                     v * a1 * a2 + si * a0, c + v * a2 * a2
             _compose(m, motion, local)
             _compose(&self.world[self.parent[j], 0], local, &self.world[j, 0])
-        for s in range(self.sphere_radius.shape[0]):
-            _apply(&self.world[self.sphere_joint[s], 0], &self.sphere_centre[s, 0],
-                   &self.sphere_world[s, 0])
         for b in range(self.bodies):
             _apply(&self.world[self.body_joint[b], 0], &self.bound_centre[b, 0],
                    &self.bound_world[b, 0])
-        for b in range(self.group_radius.shape[0]):
-            _apply(&self.world[self.group_joint[b], 0], &self.group_centre[b, 0],
-                   &self.group_world[b, 0])
+            self.placed[b] = 0
 
-    cdef inline double _square(self, double[:, ::1] x, int i, double[:, ::1] y, int k
-                               ) noexcept nogil:
-        """Return the squared distance between the points x[i] and y[k]."""
-        cdef double dx = x[i, 0] - y[k, 0], dy = x[i, 1] - y[k, 1], dz = x[i, 2] - y[k, 2]
-        return dx * dx + dy * dy + dz * dz
-
-    cdef inline bint _apart(self, double[:, ::1] x, int i, double[:, ::1] y, int k,
-                            double reach) noexcept nogil:
-        """Return whether x[i] and y[k] are at least ``reach`` apart (no root taken)."""
-        return reach <= 0.0 or self._square(x, i, y, k) >= reach * reach
+    cdef inline void _place_spheres(self, int b) noexcept nogil:
+        """Place body b's groups and spheres, once per configuration (the first pair that
+        its bounding sphere cannot clear asks; most pairs never do)."""
+        cdef int g, s
+        cdef double* m = &self.world[self.body_joint[b], 0]
+        if self.placed[b]:
+            return
+        self.placed[b] = 1
+        for g in range(self.body_first[b], self.body_last[b]):
+            _apply(m, &self.group_centre[g, 0], &self.group_world[g, 0])
+            for s in range(self.group_first[g], self.group_first[g + 1]):
+                _apply(m, &self.sphere_centre[s, 0], &self.sphere_world[s, 0])
 
     cdef double _spheres_to_spheres(self, int a, int b, double best) noexcept nogil:
         """Return min(best, the smallest distance between the spheres of bodies a and b)."""
         cdef int g, h, i, k
         cdef double radii
+        self._place_spheres(a)
+        self._place_spheres(b)
         for g in range(self.body_first[a], self.body_last[a]):
             for h in range(self.body_first[b], self.body_last[b]):
-                if self._apart(self.group_world, g, self.group_world, h,
-                               best + self.group_radius[g] + self.group_radius[h]):
+                if _apart(&self.group_world[g, 0], &self.group_world[h, 0],
+                          best + self.group_radius[g] + self.group_radius[h]):
                     continue
                 for i in range(self.group_first[g], self.group_first[g + 1]):
                     for k in range(self.group_first[h], self.group_first[h + 1]):
                         radii = self.sphere_radius[i] + self.sphere_radius[k]
-                        if not self._apart(self.sphere_world, i, self.sphere_world, k,
-                                           best + radii):
-                            best = sqrt(self._square(self.sphere_world, i, self.sphere_world,
-                                                     k)) - radii
+                        if not _apart(&self.sphere_world[i, 0], &self.sphere_world[k, 0],
+                                      best + radii):
+                            best = sqrt(_square(&self.sphere_world[i, 0],
+                                                &self.sphere_world[k, 0])) - radii
         return best
 
     cdef double _spheres_to_primitive(self, int a, int b, double best) noexcept nogil:
@@ -227,9 +234,10 @@ cdef class SphereKernel:
         cdef double local[3]
         cdef double* f = &self.body_frame[b, 0]
         cdef double* dims = &self.body_dims[b, 0]
+        self._place_spheres(a)
         for g in range(self.body_first[a], self.body_last[a]):
-            if self._apart(self.group_world, g, self.bound_world, b,
-                           best + self.group_radius[g] + self.bound_radius[b]):
+            if _apart(&self.group_world[g, 0], &self.bound_world[b, 0],
+                      best + self.group_radius[g] + self.bound_radius[b]):
                 continue
             for i in range(self.group_first[g], self.group_first[g + 1]):
                 x = self.sphere_world[i, 0] - f[9]
@@ -255,8 +263,8 @@ cdef class SphereKernel:
         self._place(q)
         for k in range(self.pairs):
             a, b = self.first[k], self.second[k]
-            if self._apart(self.bound_world, a, self.bound_world, b,
-                           cap + self.bound_radius[a] + self.bound_radius[b] + self.pad[k]):
+            if _apart(&self.bound_world[a, 0], &self.bound_world[b, 0],
+                      cap + self.bound_radius[a] + self.bound_radius[b] + self.pad[k]):
                 out[k] = cap
             elif self.body_kind[b] == _SPHERES:
                 out[k] = self._spheres_to_spheres(a, b, cap + self.pad[k]) - self.pad[k]
