@@ -13,11 +13,12 @@ conversion happens here only. All poses and Jacobians are in the base link's fra
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
+import functools
 import io
 import itertools
 from pathlib import Path
+import threading
 from typing import TYPE_CHECKING
 
 from dq_planner.dual_quaternion import DualQuaternion
@@ -202,16 +203,6 @@ class RobotChain:
         self._base_is_root = self._data.oMf[base].isIdentity(1e-12)
         # Pinocchio's world (the reduced model's root) as seen from the base link.
         self.base_from_world = self._base_inverse.homogeneous
-
-    def clone(self) -> RobotChain:
-        """Return a chain sharing this one's models with its own work buffers.
-
-        Pinocchio's Data is scratch space written by every call: give each thread its own.
-        """
-        twin = copy.copy(self)
-        twin._data = self._model.createData()
-        twin._full_data = self._full_model.createData()
-        return twin
 
     def reduce_geometry(self, geometry: pin.GeometryModel,
                         outside: dict[str, float] | None = None
@@ -455,3 +446,31 @@ def load_chain(urdf: str | Path, base_link: str, tip_link: str) -> RobotChain:
     if not text.strip():
         raise UrdfError('the URDF is empty')
     return RobotChain(text, base_link, tip_link)
+
+
+class SharedChain:
+    """A RobotChain for several threads: each of its calls holds the chain's lock.
+
+    Pinocchio's Data is scratch space that every kinematics call writes, so two threads
+    calling one chain at once can read each other's results; one lock is cheaper in memory
+    than a chain per thread (the node's calls are microseconds long). Attributes read
+    through; ``chain`` is the chain itself, for single-threaded use.
+    """
+
+    def __init__(self, chain: RobotChain) -> None:
+        """Share ``chain``."""
+        self.chain = chain
+        self._lock = threading.Lock()
+
+    def __getattr__(self, name: str):
+        """Return the chain's attribute; a method comes wrapped in the lock."""
+        value = getattr(self.chain, name)
+        if not callable(value):
+            return value
+
+        @functools.wraps(value)
+        def locked(*args, **kwargs):
+            with self._lock:
+                return value(*args, **kwargs)
+
+        return locked

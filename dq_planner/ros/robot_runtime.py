@@ -6,9 +6,9 @@ The core runs in child processes (:mod:`dq_planner.core_process`), forked by one
 server (:mod:`dq_planner.core_server`): one plans goal_pose, one serves compute_ik, one
 serves plan_to_pose and plan_cartesian_path, so that planning neither competes with the
 executor for the interpreter nor delays the other services.
-Frame conversions run in the node, each executor thread with its own clone of the chain
-(Pinocchio's Data is scratch that every kinematics call writes); the contract's collision
-queries are lent from a small pool, as many as run at once.
+Frame conversions run in the node on one chain whose calls hold a lock (Pinocchio's Data
+is scratch that every kinematics call writes; a clone per executor thread cost 0.25 MiB
+each); the contract's collision queries are lent from a small pool, as many as run at once.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import threading
 from dq_planner.collision import CollisionScene, RobotGeometry
 from dq_planner.core_process import CoreProcess
 from dq_planner.core_server import CoreProcessError, CoreServer
-from dq_planner.robot import RobotChain
+from dq_planner.robot import RobotChain, SharedChain
 from dq_planner.scene import PlanningScene
 import numpy as np
 
@@ -42,8 +42,8 @@ class RobotRuntime:
         Raises CoreProcessError (every child stopped again) when they cannot start.
         ``accelerations`` are the per-joint acceleration limits [rad/s^2 or m/s^2].
         """
-        self._chain, self.accelerations, self.geometry = chain, accelerations, geometry
-        self._local = threading.local()
+        self.accelerations, self.geometry = accelerations, geometry
+        self._shared = SharedChain(chain)
         self._scenes_lock = threading.Lock()
         self._kept_scenes: list[tuple[PlanningScene, CollisionScene]] = []
         server.load(chain, geometry)
@@ -64,11 +64,8 @@ class RobotRuntime:
 
     @property
     def chain(self) -> RobotChain:
-        """This thread's own clone of the chain."""
-        local = getattr(self._local, 'chain', None)
-        if local is None:
-            local = self._local.chain = self._chain.clone()
-        return local
+        """The chain, safe to call from any thread (a SharedChain)."""
+        return self._shared
 
     @contextmanager
     def collision_scene(self, scene: PlanningScene) -> Iterator[CollisionScene]:
