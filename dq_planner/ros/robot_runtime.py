@@ -27,8 +27,8 @@ import numpy as np
 
 # Which core process serves each kind of work.
 CORE_OF_ROLE = {'goal': 'goal', 'ik': 'ik', 'plan': 'plan', 'cartesian': 'plan'}
-# Collision queries kept between checks (each about 0.5 MiB on the shipped Panda): one
-# per executor thread grew the node by 11 MiB over the fault benchmark's concurrent edits.
+# Collision queries kept between checks (each about 0.55 MiB on the shipped Panda; one
+# per executor thread, as before, could hold 11 MiB for the 20 threads).
 KEPT_SCENES = 2
 
 
