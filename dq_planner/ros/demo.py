@@ -22,16 +22,16 @@ from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
+from dq_planner.ros import scene_messages
 from dq_planner.scene import PlanningScene, Primitive, SceneObject
 from dq_planner.scene import Pose as ScenePose
-from dq_planner_interfaces.msg import CollisionObject, PlannerErrorCode
+from dq_planner_interfaces.msg import PlannerErrorCode
 from dq_planner_interfaces.srv import ApplyPlanningScene, ComputeIK, PlanToPose
-from geometry_msgs.msg import Pose, PoseStamped
+from geometry_msgs.msg import PoseStamped
 import numpy as np
 import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from shape_msgs.msg import SolidPrimitive
 from trajectory_msgs.msg import JointTrajectory
 
 
@@ -202,12 +202,8 @@ def _around_a_box(client: DemoClient, params_file: Path) -> bool:
     print(f'5. apply_planning_scene: a 4 cm box at {np.round(centre, 3).tolist()}, halfway on '
           f'the straight way\n   to the tip moved by {list(direction)} m; plan_to_pose (not '
           f'executed) goes around it')
-    box = CollisionObject(id='demo_box', primitives=[SolidPrimitive(
-        type=SolidPrimitive.BOX, dimensions=list(BOX))], primitive_poses=[Pose()])
-    box.header.frame_id = chain.base_link
-    box.pose.position.x, box.pose.position.y, box.pose.position.z = (float(v) for v in centre)
-    box.pose.orientation.w = 1.0
-    added = client.call(client.scene, ApplyPlanningScene.Request(collision_objects=[box]))
+    added = client.call(client.scene, ApplyPlanningScene.Request(
+        collision_objects=scene_messages.messages_of_scene(scene, chain.base_link)))
     if added is None or not added.success:
         print(f'  the box was not added: {None if added is None else added.message}')
         return False

@@ -21,14 +21,14 @@ from dq_planner.params_file import chain_from_params_file
 from dq_planner.plot import draw_task
 from dq_planner.robot import RobotChain
 from dq_planner.ros import conversions as conv
+from dq_planner.ros import scene_messages
 from dq_planner.ros.demo import DemoClient
+from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 from dq_planner_interfaces.msg import CollisionObject
 from dq_planner_interfaces.srv import ApplyPlanningScene, PlanPickAndPlace
-from geometry_msgs.msg import Pose
 import numpy as np
 import rclpy
 from sensor_msgs.msg import JointState
-from shape_msgs.msg import SolidPrimitive
 
 
 HOME = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])  # the Panda's joints [rad]
@@ -51,14 +51,11 @@ def grasp_in_part() -> np.ndarray:
     return grasp
 
 
-def box_object(object_id: str, size: tuple, centre: np.ndarray, base_link: str
-               ) -> CollisionObject:
-    """A CollisionObject of one box of side lengths ``size`` at ``centre``."""
-    msg = CollisionObject(id=object_id, primitives=[SolidPrimitive(
-        type=SolidPrimitive.BOX, dimensions=list(size))], primitive_poses=[Pose()])
-    msg.header.frame_id = base_link
-    msg.pose = conv.matrix_to_pose(np.block([[np.eye(3), centre[:, None]], [0, 0, 0, 1]]))
-    return msg
+def boxes(base_link: str, *named: tuple[str, tuple, np.ndarray]) -> list[CollisionObject]:
+    """CollisionObject messages of boxes (id, side lengths, centre in ``base_link``) [m]."""
+    return scene_messages.messages_of_scene(PlanningScene(tuple(
+        SceneObject(name, Pose(tuple(centre)), (Primitive('box', size),))
+        for name, size, centre in named)), base_link)
 
 
 def pick_request(client: DemoClient) -> PlanPickAndPlace.Request:
@@ -127,9 +124,9 @@ def run(params_file: Path, output: Path | None) -> bool:
         client.spin_until(lambda: False, timeout=0.5)  # the node sees a few joint states
         base = chain.base_link
         print('1. apply_planning_scene: a table, a 4 x 4 x 8 cm part standing on it, a shelf')
-        added = client.call(scene, ApplyPlanningScene.Request(replace=True, collision_objects=[
-            box_object('table', *TABLE, base), box_object('shelf', *SHELF, base),
-            box_object('part', PART, PICK_AT, base)]))
+        added = client.call(scene, ApplyPlanningScene.Request(
+            replace=True, collision_objects=boxes(base, ('table', *TABLE), ('shelf', *SHELF),
+                                                  ('part', PART, PICK_AT))))
         if added is None or not added.success:
             print(f'  not applied: {None if added is None else added.message}')
             return False
@@ -143,8 +140,8 @@ def run(params_file: Path, output: Path | None) -> bool:
         if output is not None:
             picture(chain, names, trajectories, output)
         print('3. apply_planning_scene: the part on the shelf, as the executed task leaves it')
-        moved = client.call(scene, ApplyPlanningScene.Request(collision_objects=[
-            box_object('part', PART, PLACE_AT, base)]))
+        moved = client.call(scene, ApplyPlanningScene.Request(
+            collision_objects=boxes(base, ('part', PART, PLACE_AT))))
         ok &= moved is not None and moved.success
         return bool(ok)
     finally:
