@@ -117,26 +117,36 @@ def deadline_after(budget: float):
     return lambda: time.perf_counter() > end
 
 
-def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float, float]:
-    """Time a path as the node does, check it with the contract.
+def timed_and_checked(robot: Robot, path: np.ndarray, queries, timing: TimingConfig = TIMING):
+    """Return the path timed as the node times it and checked as it publishes, or None.
 
-    Returns (passed, check time [s], clearance [m], duration [s]): timed by
-    clear_timing.time_clear_of (rests where the cubic comes closer than the trajectory
-    clearance), checked against that clearance, as the node publishes.
+    As the pipeline: a path whose straight segments come closer than the trajectory
+    clearance is not timed; clear_timing.time_clear_of rests where the cubic would; the
+    contract checks the result against that clearance.
     """
     clearance = COLLISION.trajectory_clearance
-    started = time.perf_counter()
     if not path_is_clear(Avoidance(queries, COLLISION), path, clearance):
-        # As the pipeline: a path whose straight segments come too close is not timed.
-        return False, time.perf_counter() - started, np.nan, np.nan
+        return None
     try:
-        timed = time_clear_of(path, robot.chain.velocity_limits, robot.accelerations, TIMING,
+        timed = time_clear_of(path, robot.chain.velocity_limits, robot.accelerations, timing,
                               (robot.chain.lower, robot.chain.upper), queries, clearance)
         check_trajectory(robot.chain.joint_names, timed.times, timed.positions,
                          timed.velocities, np.zeros((0,)), robot.limits, queries, clearance)
     except UnsafeTrajectoryError:
-        return False, time.perf_counter() - started, np.nan, np.nan
+        return None
+    return timed
+
+
+def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float, float]:
+    """Time a path as the node does, check it with the contract (:func:`timed_and_checked`).
+
+    Returns (passed, check time [s], clearance [m], duration [s]).
+    """
+    started = time.perf_counter()
+    timed = timed_and_checked(robot, path, queries)
     elapsed = time.perf_counter() - started
+    if timed is None:
+        return False, elapsed, np.nan, np.nan
     _, samples, _ = collision_samples(timed.times, timed.positions, timed.velocities,
                                       queries.motion_rates)
     return True, elapsed, min(queries.clearance(q) for q in samples), float(timed.times[-1])

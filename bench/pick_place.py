@@ -35,16 +35,14 @@ import sys
 import time
 
 import coal
-from collision_benchmark import PARAMS, Robot
+from collision_benchmark import PARAMS, Robot, timed_and_checked
 from common import ROOT, start_node, stats_ms, write_table
-from dq_planner.clear_timing import time_clear_of
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import densify, path_is_clear, rrt_connect
 from dq_planner.planner import Avoidance
 from dq_planner.ros import conversions as conv
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
-from dq_planner.trajectory_contract import check_trajectory, UnsafeTrajectoryError
 import numpy as np
 import yourdfpy
 
@@ -158,21 +156,6 @@ def feasible(robot: Robot, task: Task, scenes: dict) -> bool:
     return True
 
 
-def _timed(robot: Robot, path: np.ndarray, queries):
-    """The path timed as the node times it and checked by the contract (None if refused)."""
-    clearance = COLLISION.trajectory_clearance
-    if not path_is_clear(Avoidance(queries, COLLISION), path, clearance):
-        return None
-    try:
-        timed = time_clear_of(path, robot.chain.velocity_limits, robot.accelerations, TIMING,
-                              (robot.chain.lower, robot.chain.upper), queries, clearance)
-        check_trajectory(robot.chain.joint_names, timed.times, timed.positions,
-                         timed.velocities, np.zeros((0,)), robot.limits, queries, clearance)
-    except UnsafeTrajectoryError:
-        return None
-    return conv.trajectory_message(robot.chain.joint_names, timed)
-
-
 def by_hand(robot: Robot, task: Task, scenes: dict) -> list | None:
     """The task chained from IK, RRTConnect and IK every centimetre; None where it fails."""
     chain, q, stages = robot.chain, HOME, []
@@ -205,9 +188,10 @@ def by_hand(robot: Robot, task: Task, scenes: dict) -> list | None:
                 if states is None:
                     return None
                 path = states
-        msg = _timed(robot, densify(path), queries)
-        if msg is None:
+        timed = timed_and_checked(robot, densify(path), queries, TIMING)
+        if timed is None:
             return None
+        msg = conv.trajectory_message(chain.joint_names, timed)
         stages.append((stage, msg))
         q = np.array(msg.points[-1].positions)
     return stages
@@ -287,26 +271,17 @@ class NodeClient:
         self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout)
         return future.result()
 
-    def plan(self, task: Task):
-        """Put the task's scene into the node and plan it; return (stages or None, seconds)."""
-        from dq_planner_interfaces.msg import CollisionObject
+    def plan(self, task: Task, world: PlanningScene):
+        """Put ``world`` (the task's scene) into the node and plan the task.
+
+        Returns (stages or None, seconds).
+        """
+        from dq_planner.ros.scene_messages import messages_of_scene
         from dq_planner_interfaces.srv import ApplyPlanningScene, PlanPickAndPlace
         from geometry_msgs.msg import PoseStamped
         from sensor_msgs.msg import JointState
-        from shape_msgs.msg import SolidPrimitive
-        objects = []
-        named = [('table', task.table), ('shelf', task.shelf),
-                 ('part', (task.part_size, task.part_at)),
-                 *((f'box{k}', box) for k, box in enumerate(task.clutter))]
-        for name, (size, pose) in named:
-            msg = CollisionObject(id=name, primitives=[SolidPrimitive(
-                type=SolidPrimitive.BOX, dimensions=list(size))],
-                primitive_poses=[conv.matrix_to_pose(np.eye(4))])
-            msg.header.frame_id = 'panda_link0'
-            msg.pose = conv.matrix_to_pose(pose)
-            objects.append(msg)
-        applied = self.call(self.scene, ApplyPlanningScene.Request(collision_objects=objects,
-                                                                   replace=True))
+        applied = self.call(self.scene, ApplyPlanningScene.Request(
+            collision_objects=messages_of_scene(world, 'panda_link0'), replace=True))
         assert applied is not None and applied.success, applied
         place = PoseStamped(pose=conv.matrix_to_pose(task.place))
         place.header.frame_id = 'panda_link0'
@@ -352,7 +327,7 @@ def main() -> None:
         for task, scenes, ok in tasks:
             if not ok:
                 continue
-            stages, seconds = client.plan(task)
+            stages, seconds = client.plan(task, scenes['pre_grasp'])
             results['dq_planner (node)'].append((stages, seconds))
             started = time.perf_counter()
             stages = by_hand(robot, task, scenes)
