@@ -186,11 +186,11 @@ def sphere_kernel(model: pin.Model, geometry: pin.GeometryModel, spheres: dict[i
         joint.append(obj.parentJoint)
         if i in spheres:
             c, r = spheres[i].centres, spheres[i].radii
-            middle = (c.min(axis=0) + c.max(axis=0)) / 2
+            middle, reach = collision_kernel.enclosing_sphere(c, r)
             kind.append(collision_kernel.SPHERES)
             dims.append(np.zeros(3))
             centre.append(middle)
-            radius.append(float((np.linalg.norm(c - middle, axis=1) + r).max()))
+            radius.append(reach)
             ranges.append((count, count + len(r)))
             centres.append(c)
             radii.append(r)

@@ -55,6 +55,17 @@ cdef inline void _compose(const double* a, const double* b, double* out) noexcep
     _apply(a, b + 9, out + 9)
 
 
+def enclosing_sphere(centres, radii) -> tuple:
+    """Return (centre (3,), radius) of a sphere holding the spheres (k, 3), (k,) [m].
+
+    Centred on the middle of the centres' bounding box: not the smallest, but cheap and
+    exact in what it holds.
+    """
+    centres, radii = np.asarray(centres, dtype=float), np.asarray(radii, dtype=float)
+    middle = (centres.min(axis=0) + centres.max(axis=0)) / 2
+    return middle, float((np.linalg.norm(centres - middle, axis=1) + radii).max())
+
+
 cdef inline double _square(const double* x, const double* y) noexcept nogil:
     """Return the squared distance between the points x and y (3,)."""
     cdef double dx = x[0] - y[0], dy = x[1] - y[1], dz = x[2] - y[2]
@@ -140,11 +151,10 @@ cdef class SphereKernel:
             start = len(first)
             for a in range(body_first[body], body_last[body], GROUP):
                 b = min(a + GROUP, body_last[body])
-                middle = (centre[a:b].min(axis=0) + centre[a:b].max(axis=0)) / 2
+                middle, r = enclosing_sphere(centre[a:b], radius[a:b])
                 first.append(a)
                 centres.append(middle)
-                radii.append(float((np.linalg.norm(centre[a:b] - middle, axis=1)
-                                    + radius[a:b]).max()))
+                radii.append(r)
             body_first[body], body_last[body] = start, len(first)
         first.append(len(radius))
         self.group_first = np.array(first, dtype=np.intc)
