@@ -52,7 +52,7 @@ def grasp_in_part() -> np.ndarray:
 
 
 def boxes(base_link: str, *named: tuple[str, tuple, np.ndarray]) -> list[CollisionObject]:
-    """Return the messages of boxes (id, side lengths, centre in ``base_link``) [m]."""
+    """Return a message per box named by (id, side lengths, centre in ``base_link``) [m]."""
     return scene_messages.messages_of_scene(PlanningScene(tuple(
         SceneObject(name, Pose(tuple(centre)), (Primitive('box', size),))
         for name, size, centre in named)), base_link)
