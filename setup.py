@@ -19,6 +19,7 @@ setup(
         (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.xml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
         (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf') + glob('urdf/*.srdf')),
+        (f'share/{PACKAGE}/urdf/meshes/panda', glob('urdf/meshes/panda/*')),
     ],
     # The IK's inner loop and the collision bounds, compiled: see dq_planner/*.pyx.
     # setuptools runs Cython on a .pyx source at build time (not when colcon reads this

@@ -27,7 +27,7 @@ import pinocchio as pin
 
 
 ROBOTS = (
-    (Robot('panda (shipped, capsules)', ROOT / 'urdf/panda.urdf', 'panda_link0',
+    (Robot('panda (shipped, meshes)', ROOT / 'urdf/panda.urdf', 'panda_link0',
            'panda_hand_tcp'), ROOT / 'urdf/panda.srdf'),
     (Robot('ur5e (shipped, capsules)', ROOT / 'urdf/ur5e.urdf', 'base_link', 'tool0'),
      ROOT / 'urdf/ur5e.srdf'),

@@ -1,98 +1,93 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""How far the real Panda sticks out of the shipped collision bodies.
+"""Does the geometry the node plans with contain the robot's collision meshes?
 
-example-robot-data's collision meshes of the Panda (the same kinematics as
-urdf/panda.urdf), placed by yourdfpy's FK of their own URDF, against the union of the
-shipped capsules and box placed by yourdfpy's FK of urdf/panda.urdf, over random
-configurations within the limits. Two measures per link: its mesh's vertices, and its
-surface (the triangles split until no edge is longer than 5 mm). Positive: outside.
-Usage: python bench/containment.py [--configurations N]
+For every mesh body of the shipped Panda and of example-robot-data's mesh arms, in the
+body's own frame (containment does not depend on the configuration): the mesh as trimesh
+reads it from the file the URDF names, its surface split until no edge is longer than
+2 mm; the shape coal is asked for exact distances (the mesh's convex hull when the mesh is
+convex, else its triangles); and the kernel's spheres. Positive distances are outside.
+The shipped Panda's mesh files are compared byte for byte with example-robot-data's copy
+of franka_description's collision meshes.
+Usage: python bench/containment.py
 """
 
 from __future__ import annotations
 
-import argparse
+import hashlib
+from pathlib import Path
 
-from common import ERD, ROOT, write_table
-from lxml import etree
+import coal
+from collision_kernel import ROBOTS
+from common import ERD, write_table
+from dq_planner.collision import RobotGeometry
 import numpy as np
-from scipy.spatial.transform import Rotation
+from scipy.spatial import ConvexHull
 import trimesh
-import yourdfpy
 
 
-JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
-LINKS = [f'panda_link{i}' for i in range(8)] + ['panda_hand']
-PANDA = ERD / 'panda_description'
+FRANKA = ERD / 'panda_description/meshes/collision'
 
 
-def shipped_bodies() -> list[tuple[str, str, np.ndarray, tuple[float, ...]]]:
-    """Return (link, 'cylinder' (a capsule) or 'box', origin, dimensions) of the shipped URDF."""
-    bodies = []
-    for link in etree.parse(str(ROOT / 'urdf/panda.urdf')).getroot().iterfind('link'):
-        for collision in link.iterfind('collision'):
-            origin, shape = collision.find('origin'), collision.find('geometry')[0]
-            pose = np.eye(4)
-            pose[:3, :3] = Rotation.from_euler(
-                'xyz', [float(v) for v in origin.get('rpy').split()]).as_matrix()
-            pose[:3, 3] = [float(v) for v in origin.get('xyz').split()]
-            dims = ((float(shape.get('length')), float(shape.get('radius')))
-                    if shape.tag == 'cylinder'
-                    else tuple(float(v) for v in shape.get('size').split()))
-            bodies.append((link.get('name'), shape.tag, pose, dims))
-    return bodies
+def digest(path: str) -> str:
+    """Return the sha256 of a file's bytes."""
+    return hashlib.sha256(open(path, 'rb').read()).hexdigest()
 
 
-def outside(points: np.ndarray, kind: str, pose: np.ndarray, dims) -> np.ndarray:
-    """Return the signed distance [m] of points to a placed capsule or box."""
-    local = (points - pose[:3, 3]) @ pose[:3, :3]
-    if kind == 'cylinder':
-        axial = np.clip(local[:, 2], -dims[0] / 2, dims[0] / 2)
-        return np.linalg.norm(local - np.outer(axial, [0.0, 0.0, 1.0]), axis=1) - dims[1]
-    excess = np.abs(local) - np.array(dims) / 2
-    return np.linalg.norm(np.maximum(excess, 0.0), axis=1) + np.minimum(excess.max(axis=1), 0)
+def outside_hull(points: np.ndarray, hull: coal.ConvexBase) -> float:
+    """Return how far [m] the points reach out of a coal polytope (<= 0: all inside).
+
+    The largest signed distance to the polytope's face planes (scipy's hull of its
+    vertices): outside, a lower bound of the distance; inside, minus the depth.
+    """
+    planes = ConvexHull(np.asarray(hull.points())).equations
+    return float((points @ planes[:, :3].T + planes[:, 3]).max(axis=1).max())
+
+
+def outside_spheres(points: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> float:
+    """Return the largest distance [m] of a point outside the union of the spheres."""
+    gaps = np.linalg.norm(points[:, None] - centres[None], axis=2) - radii
+    return float(gaps.min(axis=1).max())
 
 
 def main() -> None:
-    """Measure every link; write bench/results/containment.md."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--configurations', type=int, default=100)
-    args = parser.parse_args()
-    real = yourdfpy.URDF.load(str(PANDA / 'urdf/panda.urdf'), load_meshes=False,
-                              build_collision_scene_graph=False)
-    shipped = yourdfpy.URDF.load(str(ROOT / 'urdf/panda.urdf'), load_meshes=False,
-                                 build_collision_scene_graph=False)
-    points = {}
-    for name in LINKS:
-        [collision] = real.link_map[name].collisions
-        mesh = trimesh.load(str(PANDA / collision.geometry.mesh.filename.split(
-            'panda_description/')[1]))
-        surface, _ = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, 0.005)
-        points[name] = (np.asarray(mesh.vertices), np.asarray(surface))
-    bodies = shipped_bodies()
-    lower = np.array([real.joint_map[j].limit.lower for j in JOINTS])
-    upper = np.array([real.joint_map[j].limit.upper for j in JOINTS])
-    worst = {name: [-np.inf, -np.inf] for name in LINKS}
-    for q in np.random.default_rng(0).uniform(lower, upper, (args.configurations, 7)):
-        cfg = dict(zip(JOINTS, q))
-        real.update_cfg({j: cfg.get(j, 0.0) for j in real.actuated_joint_names})
-        shipped.update_cfg(cfg)
-        placed = [(kind, np.array(shipped.get_transform(link, 'panda_link0')) @ pose, dims)
-                  for link, kind, pose, dims in bodies]
-        for name, sets in points.items():
-            world = np.array(real.get_transform(name, 'panda_link0'))
-            for k, local in enumerate(sets):
-                at = local @ world[:3, :3].T + world[:3, 3]
-                gap = np.min([outside(at, *body) for body in placed], axis=0)
-                worst[name][k] = max(worst[name][k], float(gap.max()))
-    rows = [[name, 1e3 * w[0], 1e3 * w[1]] for name, w in worst.items()]
-    write_table('containment', 'The shipped Panda bodies against the real collision meshes',
-                ['link', 'vertices outside [mm]', 'surface outside [mm]'], rows,
-                f'{args.configurations} random configurations within the limits (seed 0); '
-                'the largest distance of a mesh point outside the union of all shipped '
-                "bodies, placed there. Meshes: example-robot-data's collision meshes of the "
-                'Panda. panda_link0 never moves and is not checked against the scene.')
+    """Measure every mesh body; write bench/results/containment.md."""
+    rows = []
+    for robot, _ in ROBOTS:
+        geometry = RobotGeometry(robot.chain(), package_dirs=[str(ERD.parent.parent)])
+        for name, obj, spheres in zip(geometry.names, geometry.geometry.geometryObjects,
+                                      geometry.spheres):
+            if not Path(obj.meshPath).is_file():
+                continue
+            mesh = trimesh.load(obj.meshPath, force='mesh')
+            mesh.apply_scale(np.asarray(obj.meshScale))
+            vertices, faces = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces,
+                                                               0.002)
+            surface = np.asarray(vertices)
+            convex = isinstance(obj.geometry, coal.ConvexBase)
+            franka = FRANKA / obj.meshPath.rsplit('/', 1)[1]
+            source = ('franka_description' if franka.is_file()
+                      and digest(obj.meshPath) == digest(str(franka)) else '')
+            rows.append([robot.name, name, source or '-', len(mesh.faces),
+                         'convex hull' if convex else 'triangles',
+                         1e3 * outside_hull(surface, obj.geometry) if convex else 0.0,
+                         1e2 * (mesh.convex_hull.volume / mesh.volume - 1)
+                         if mesh.is_watertight else float('nan'),
+                         len(spheres.radii),
+                         1e3 * outside_spheres(surface, spheres.centres, spheres.radii),
+                         1e3 * spheres.overshoot])
+    write_table(
+        'containment', 'Planning geometry against the collision meshes it stands for',
+        ['robot', 'body', 'mesh file is', 'triangles', 'exact queries on',
+         'mesh surface outside it [mm]', 'hull larger than mesh [%]', 'spheres',
+         'mesh surface outside the spheres [mm]', 'spheres beyond the hull, max [mm]'],
+        rows,
+        'Each body in its own frame (containment holds in every configuration). Surface: the '
+        "mesh's triangles split until no edge is longer than 2 mm, vertices included; "
+        'negative distances are inside. "Mesh file is franka_description": byte-equal to '
+        "example-robot-data's copy of franka_description's collision mesh. A hull larger "
+        'than its mesh by more than 1 % is not used: that mesh keeps its triangles (a body '
+        'inside them then counts as clear of them; the spheres still bound it).')
 
 
 if __name__ == '__main__':

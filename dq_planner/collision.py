@@ -10,6 +10,11 @@ pairs never or always in collision over random configurations. :meth:`RobotGeome
 adds a planning scene's objects and gives a :class:`CollisionScene`, which answers
 distances, the closest pair and the velocity-damper rows of a planning step.
 
+A mesh that is convex (its hull no larger than it by CONVEX_VOLUME_EXCESS) is queried as
+its convex hull, a polytope for coal's GJK (about 45x faster than its triangles, and a body
+inside it counts as penetration, which a surface query misses); other meshes keep their
+triangles.
+
 Every query starts from the compiled kernel (:mod:`dq_planner.collision_kernel`): the
 bodies as spheres that contain them, all pairs bounded from below in one call per
 configuration (or per batch). Only the pairs the bounds cannot clear get coal's exact
@@ -37,11 +42,20 @@ from dq_planner.sphere_fit import body_spheres, Spheres
 from lxml import etree
 import numpy as np
 import pinocchio as pin
+from scipy.spatial import ConvexHull, QhullError
 
 
 # Random configurations are drawn with this seed when pairs are sampled at load.
 SAMPLE_SEED = 0
 _PACKAGE_URI = re.compile(r'^package://([^/]+)/(.*)$')
+# This package's own meshes (the shipped Panda's) are found without a ROS environment too:
+# at a checkout's root, or in the share of the prefix this module is installed in.
+OWN_PACKAGE = 'dq_planner'
+_HERE = Path(__file__).resolve()
+_OWN_ROOTS = (_HERE.parents[1], *[_HERE.parents[4] / 'share' / OWN_PACKAGE
+                                  for _ in range(len(_HERE.parents) > 4)])
+# A mesh whose convex hull's volume exceeds its own by at most this fraction is its hull.
+CONVEX_VOLUME_EXCESS = 0.01
 
 
 @dataclass(frozen=True)
@@ -75,6 +89,21 @@ def package_directories(environ: dict[str, str] | None = None) -> list[str]:
     for entry in filter(None, environ.get('ROS_PACKAGE_PATH', '').split(':')):
         found += [entry, str(Path(entry).parent)]
     return found
+
+
+def with_own_meshes(urdf_xml: str, package_dirs: list[str]) -> str:
+    """Return the URDF with ``package://dq_planner/`` made a path when no package dir has it.
+
+    With a ROS environment the package's share is on AMENT_PREFIX_PATH; without one, a
+    checkout holds the same files at its root and an install in its prefix's share.
+    """
+    prefix = f'package://{OWN_PACKAGE}/'
+    if prefix not in urdf_xml or any((Path(d) / OWN_PACKAGE).is_dir() for d in package_dirs):
+        return urdf_xml
+    for root in _OWN_ROOTS:
+        if (root / 'urdf' / 'meshes').is_dir():
+            return urdf_xml.replace(prefix, f'{root}/')
+    return urdf_xml
 
 
 def check_meshes(urdf_xml: str, package_dirs: list[str]) -> None:
@@ -118,6 +147,32 @@ def _bounding_sphere(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, floa
         return np.zeros(3), float(np.hypot(geometry.radius, geometry.halfLength))
     geometry.computeLocalAABB()
     return np.array(geometry.aabb_center), float(geometry.aabb_radius)
+
+
+def convex_hull_of_mesh(geometry: coal.CollisionGeometry) -> coal.ConvexBase | None:
+    """Return a closed convex mesh's hull as a coal polytope, else None.
+
+    Convex: the hull's volume is within CONVEX_VOLUME_EXCESS of the mesh's own (signed,
+    by the divergence theorem), so the hull holds the mesh and adds almost nothing. Open,
+    flat and concave meshes give None.
+    """
+    if not isinstance(geometry, coal.BVHModelBase) or geometry.num_tris < 4:
+        return None
+    points = np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
+    corners = points[np.array([[geometry.tri_indices(i)[k] for k in range(3)]
+                               for i in range(geometry.num_tris)])]
+    volume = abs(float(np.einsum('ij,ij->i', corners[:, 0],
+                                 np.cross(corners[:, 1], corners[:, 2])).sum())) / 6
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        return None
+    if volume <= 0 or hull.volume > volume * (1 + CONVEX_VOLUME_EXCESS):
+        return None
+    vertices = coal.StdVec_Vec3s()
+    for point in points[hull.vertices]:
+        vertices.append(point)
+    return coal.Convex.convexHull(vertices, True, None)
 
 
 def shape_of(primitive: Primitive) -> coal.CollisionGeometry:
@@ -237,9 +292,10 @@ class RobotGeometry:
         """
         self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
         self.package_dirs = package_directories() if package_dirs is None else package_dirs
-        check_meshes(chain.urdf_xml, self.package_dirs)
+        urdf_xml = with_own_meshes(chain.urdf_xml, self.package_dirs)
+        check_meshes(urdf_xml, self.package_dirs)
         try:
-            full = pin.buildGeomFromUrdfString(chain.full_model, chain.urdf_xml,
+            full = pin.buildGeomFromUrdfString(chain.full_model, urdf_xml,
                                                pin.GeometryType.COLLISION, None,
                                                self.package_dirs)
         except ValueError as error:
@@ -256,6 +312,10 @@ class RobotGeometry:
                       for i, link in enumerate(self.links)]
         self.spheres = spheres if spheres is not None else [
             body_spheres(o.geometry) for o in self.geometry.geometryObjects]
+        for obj in self.geometry.geometryObjects:  # fitted on the mesh, queried as hull
+            hull = convex_hull_of_mesh(obj.geometry)
+            if hull is not None:
+                obj.geometry = hull
         sample = disabled is None and config.self_collision and config.sampled_pairs > 0
         if disabled is None:
             link_pairs = disabled_pairs_of_srdf(srdf_xml) if srdf_xml else set()

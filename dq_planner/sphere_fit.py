@@ -92,6 +92,8 @@ def shape_points(geometry: coal.CollisionGeometry) -> np.ndarray:
         return np.vstack([np.column_stack((ring, np.full(len(ring), z))) for z in (-h, h)])
     if isinstance(geometry, coal.Sphere | coal.Capsule):
         raise TypeError('spheres and capsules are covered in closed form')
+    if isinstance(geometry, coal.ConvexBase):
+        return np.asarray(geometry.points(), dtype=float).reshape(-1, 3)
     return np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
 
 
@@ -266,7 +268,7 @@ def body_spheres(geometry: coal.CollisionGeometry, overshoot: float = OVERSHOOT)
     if isinstance(geometry, coal.Capsule):
         return capsule_spheres(geometry.radius, geometry.halfLength, overshoot)
     points = shape_points(geometry)
-    if isinstance(geometry, coal.Box | coal.Cylinder):
+    if isinstance(geometry, coal.Box | coal.Cylinder | coal.ConvexBase):
         return _cached_hull_spheres(points, None)
     triangles = np.array([[geometry.tri_indices(i)[k] for k in range(3)]
                           for i in range(geometry.num_tris)])

@@ -5,16 +5,51 @@
 Independent of dq_planner's geometry (Pinocchio's GeometryModel, its reduction, pairs and
 padding): the URDF's ``<collision>`` elements are read here with yourdfpy and lxml
 (a cylinder named in ``<collision_checking><capsule>`` is a capsule, as the URDF says),
-every link is placed by yourdfpy's forward kinematics, and each clearance is one
-``coal.distance`` between two shapes the test built.
+meshes with trimesh (``package://dq_planner/`` is this checkout; a closed convex mesh is
+the polytope of its own faces, another mesh its triangles), every link is placed by
+yourdfpy's forward kinematics, and each clearance is one ``coal.distance`` between two
+shapes the test built.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import coal
 from lxml import etree
 import numpy as np
+import trimesh
 import yourdfpy
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def mesh_shape(filename: str, package_dirs=()) -> coal.CollisionGeometry:
+    """Return the coal shape of a URDF mesh: a polytope if closed and convex, else triangles.
+
+    ``package://dq_planner/...`` is read from this checkout, other packages from
+    ``package_dirs``.
+    """
+    path = filename.removeprefix('file://')
+    if filename.startswith('package://'):
+        package, relative = filename.removeprefix('package://').split('/', 1)
+        roots = [ROOT] if package == 'dq_planner' else [Path(d) / package for d in package_dirs]
+        path = next(str(r / relative) for r in roots if (r / relative).is_file())
+    mesh = trimesh.load(path, force='mesh')
+    points = coal.StdVec_Vec3s()
+    for point in np.asarray(mesh.vertices, dtype=float):
+        points.append(point)
+    triangles = coal.StdVec_Triangle()
+    for a, b, c in np.asarray(mesh.faces):
+        triangles.append(coal.Triangle(int(a), int(b), int(c)))
+    if mesh.is_watertight and mesh.convex_hull.volume <= 1.01 * mesh.volume:
+        return coal.Convex(points, triangles)
+    model = coal.BVHModelOBBRSS()
+    model.beginModel(len(mesh.faces), len(mesh.vertices))
+    model.addSubModel(points, triangles)
+    model.endModel()
+    return model
 
 
 def _transform(matrix: np.ndarray) -> coal.Transform3s:
@@ -24,10 +59,12 @@ def _transform(matrix: np.ndarray) -> coal.Transform3s:
 class ArmGeometry:
     """The arm's collision shapes by link, placed at joint positions by yourdfpy."""
 
-    def __init__(self, urdf_path, base_link: str, others: dict | None = None) -> None:
-        """Read the URDF's collision shapes (boxes, spheres, cylinders, capsules).
+    def __init__(self, urdf_path, base_link: str, others: dict | None = None,
+                 package_dirs=()) -> None:
+        """Read the URDF's collision shapes (boxes, spheres, cylinders, capsules, meshes).
 
         ``others``: positions of joints the queries do not name (fingers; else zero).
+        ``package_dirs``: where packages other than dq_planner are found.
         """
         self.others = dict(others or {})
         self.robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False,
@@ -48,7 +85,7 @@ class ArmGeometry:
                     kind = coal.Capsule if collision.name in capsules else coal.Cylinder
                     shape = kind(geometry.cylinder.radius, geometry.cylinder.length)
                 else:
-                    raise AssertionError(f'{link.name}: only primitives are modelled here')
+                    shape = mesh_shape(geometry.mesh.filename, package_dirs)
                 self.shapes.append((link.name, shape, origin))
 
     def attach(self, link: str, shape: coal.CollisionGeometry, origin: np.ndarray) -> None:

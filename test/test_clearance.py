@@ -24,20 +24,20 @@ from scene_geometry import ArmGeometry, box
 
 HOME = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
 FLOOR = CollisionConfig().trajectory_clearance  # 5 mm less the 0.5 mm tolerance
-# Scenes of bench/collision_benchmark.py (Panda, 3 boxes, seed 16, scenes 13 and 23) where
-# the loop's own points came to 0.36 mm and -2.7 mm (a step of 0.1 rad per joint past a
+# Scenes of bench/collision_benchmark.py (Panda, 3 boxes, seed 16, scenes 10 and 13) where
+# the loop's own points came to 0.29 mm and 1.42 mm (a step of 0.1 rad per joint past a
 # damper linearised at its start): (start, goal configuration, boxes (centre, size)).
 CLOSE_STEPS = {
-    'scene 13': ([2.780784, 0.730067, -0.464362, -1.884364, -2.838377, 2.750046, -0.02847],
-                 [2.594432, 1.136782, -2.307362, -1.499952, 1.853319, 3.114226, 1.219678],
-                 [((-0.257146, 0.485637, 0.368207), (0.106223, 0.041561, 0.056814)),
-                  ((-0.165306, 0.492597, 0.476794), (0.084907, 0.094626, 0.118744)),
-                  ((-0.196183, 0.47892, 0.554444), (0.072756, 0.044272, 0.111379))]),
-    'scene 23': ([-2.88306, -0.841167, 1.098097, -1.334038, -0.490762, 2.792835, 1.780893],
-                 [2.121153, 1.321237, 1.180201, -2.571722, -1.286668, 2.101461, 0.465898],
-                 [((0.175133, -0.408042, 0.61706), (0.088848, 0.056955, 0.118491)),
-                  ((0.024634, -0.348191, 0.386047), (0.051952, 0.075871, 0.051525)),
-                  ((0.189147, -0.442082, 0.645146), (0.096983, 0.114977, 0.089081))]),
+    'scene 10': ([-2.540413, -1.186321, 0.693404, -1.525462, -0.232523, 3.09738, -1.023037],
+                 [2.855555, -1.519693, 1.82261, -1.249981, -1.726859, 3.316561, -0.190688],
+                 [((0.444961, -0.406975, 0.682309), (0.062689, 0.05055, 0.082555)),
+                  ((0.439051, -0.511425, 0.437517), (0.116974, 0.116308, 0.100851)),
+                  ((0.469855, -0.34753, 0.663354), (0.098443, 0.110749, 0.049981))]),
+    'scene 13': ([2.333896, -0.497987, 1.153462, -0.27118, 1.146876, 3.300665, -2.664624],
+                 [1.214346, -1.203255, 2.474243, -0.383137, 2.21731, 3.203046, 0.760922],
+                 [((-0.108448, -0.452706, 0.89942), (0.109628, 0.041826, 0.106496)),
+                  ((-0.148017, -0.449731, 0.842964), (0.083571, 0.061175, 0.093612)),
+                  ((-0.269661, -0.527677, 0.773143), (0.101724, 0.073208, 0.10866))]),
 }
 
 
@@ -61,7 +61,7 @@ def boxes_scene(boxes):
 
 @pytest.mark.parametrize('name', list(CLOSE_STEPS))
 def test_the_loop_keeps_the_trajectory_clearance_at_every_point(shipped, arm, name):
-    # Bug tried: _clear_step's halving removed (the points come to 0.36 mm and -2.7 mm).
+    # Bug tried: _clear_step's halving removed (the points come to 0.29 mm and 1.42 mm).
     chain, _, geometry = shipped
     start, goal, boxes = CLOSE_STEPS[name]
     avoidance = Avoidance(geometry.scene(boxes_scene(boxes)), CollisionConfig())

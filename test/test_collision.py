@@ -10,6 +10,7 @@ quadprog; the contract's sampling with the motion of the shapes themselves.
 import pickle
 import warnings
 
+import coal
 from conftest import ARMS, ERD, URDF_DIR
 import daqp  # noqa: F401 (the step's solver must be installed)
 from dq_planner import load_chain
@@ -26,6 +27,7 @@ from dq_planner.timing import time_parametrize
 from dq_planner.trajectory_contract import (check_trajectory, COLLISION_SAMPLE_MOTION,
                                             collision_samples, Limits, UnsafeTrajectoryError)
 import numpy as np
+import pinocchio as pin
 import pytest
 import quadprog
 from scene_geometry import ArmGeometry, box
@@ -151,7 +153,8 @@ def test_the_fingers_are_placed_where_the_scene_says(geometries, opening):
     near = PANDA_READY + rng.normal(scale=0.05, size=(40, 7))
     for q in near:
         expected = arm.clearance(PANDA_JOINTS, q, obstacle, exclude=('panda_link0',))
-        assert scene.clearance(q) == pytest.approx(expected, abs=1e-6)
+        # GJK on the hand's two polytopes (qhull's and the mesh's own faces): within 10 um
+        assert scene.clearance(q) == pytest.approx(expected, abs=1e-5)
     assert (scene.clearance(PANDA_READY) > 0.02) == (opening == 0.04)  # open: 2 cm around
 
 
@@ -610,3 +613,24 @@ def test_conservative_advancement_lands_on_the_first_contact_at_the_worst_closin
         assert got is not None and got[0] == expected, (within, got, expected)
         assert scene.clearance(samples[expected]) == pytest.approx(clearance[expected],
                                                                    abs=1e-9)
+
+
+def test_a_ball_inside_a_link_mesh_is_a_penetration(geometries):
+    # Bug tried: meshes queried as their triangles (convex_hull_of_mesh returning None):
+    # coal's distance between a mesh and a ball within it is the gap to its surface, so the
+    # ball buried in the forearm reads as clear.
+    robot = geometries['panda']
+    forearm = robot.names.index('panda_link5')
+    shape = robot.geometry.geometryObjects[forearm].geometry
+    corners = shape.points() if isinstance(shape, coal.ConvexBase) else shape.vertices()
+    for q in (PANDA_READY, np.array([0.4, -0.2, 0.3, -2.2, 0.5, 1.6, -0.3])):
+        data = robot.model.createData()
+        pin.forwardKinematics(robot.model, data, robot.chain.pinocchio_configuration(q))
+        obj = robot.geometry.geometryObjects[forearm]
+        middle = np.asarray(corners).mean(axis=0)  # inside the mesh: it is convex
+        inside = (data.oMi[obj.parentJoint] * obj.placement).act(middle)
+        at = (robot.chain.base_from_world @ np.append(inside, 1.0))[:3]
+        ball = PlanningScene((SceneObject('ball', Pose(tuple(float(v) for v in at)),
+                                          (Primitive('sphere', (0.01,)),)),))
+        contact = robot.scene(ball).closest(q, 0.0)
+        assert contact is not None and contact.clearance < -0.01, contact

@@ -147,17 +147,18 @@ def test_joint_state_faults(client):
     assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
     assert 'panda_joint3' in response.message and 'not finite' in response.message
     # slightly outside a limit: clamped and planned; far outside: refused
+    # (joint 7: joint 6 at its lower limit puts link7 into link5's mesh here)
     q = PANDA_HOME.copy()
-    q[5] = -0.0175 - 5e-4
+    q[6] = 2.8973 + 5e-4
     client.play_state(PANDA_JOINTS, q)
     response = client.call('plan_to_pose', request)
     assert response.success, response.message
-    assert response.trajectory.points[0].positions[5] == pytest.approx(-0.0175)
-    q[5] = -0.3
+    assert response.trajectory.points[0].positions[6] == pytest.approx(2.8973)
+    q[6] = 3.3
     client.play_state(PANDA_JOINTS, q)
     response = client.call('plan_to_pose', request)
     assert response.error_code.val == PlannerErrorCode.INVALID_START_STATE
-    assert 'panda_joint6' in response.message
+    assert 'panda_joint7' in response.message
     # extra joints are ignored
     client.play_state(PANDA_JOINTS + ('panda_finger_joint1',), np.append(PANDA_HOME, 0.02))
     assert client.call('plan_to_pose', request).success
@@ -353,8 +354,8 @@ def test_goal_before_any_joint_state_and_bad_goals_are_logged(tmp_path, ros, cli
     ({'planner.beta': 1}, 'expected a floating-point number'),
     ({'ik.mode': 'quick'}, 'ik.mode'),
     ({'urdf_path': '', 'robot_description': (URDF_DIR / 'panda.urdf').read_text().replace(
-        '<cylinder length="0.03" radius="0.06"/>',
-        '<mesh filename="package://no_such_pkg/meshes/link0.stl"/>')},
+        'package://dq_planner/urdf/meshes/panda/link0.stl',
+        'package://no_such_pkg/meshes/link0.stl')},
      "collision mesh package://no_such_pkg/meshes/link0.stl: package 'no_such_pkg' is not found"),
     ({'srdf_path': 'missing/robot.srdf'}, 'srdf_path: file not found: missing/robot.srdf'),
     ({'collision.influence_distance': 0.004}, 'must be above safety_distance'),

@@ -1,7 +1,8 @@
 <?xml version="1.0"?>
 <!-- Copyright 2026 The dq_planner Authors. SPDX-License-Identifier: Apache-2.0
 
-     Franka Emika Panda (FR3 predecessor), kinematics only (no meshes, no inertias).
+     Franka Emika Panda (FR3 predecessor): kinematics and collision geometry (no visual
+     meshes, no inertias).
      Written from Franka's published Denavit-Hartenberg parameters (Craig's convention):
        joint  a [m]    d [m]   alpha [rad]
        1      0        0.333   0
@@ -14,102 +15,59 @@
        flange 0        0.107   0
      and its published limits: position [rad], velocity [rad/s]; joint effort [Nm].
      The hand frame is rotated -pi/4 about the flange axis; the TCP lies 0.1034 m beyond it.
+     The links' and the hand's collision meshes are franka_description's (Apache-2.0, from
+     franka_ros as example-robot-data ships them; urdf/meshes/panda/), the real robot's
+     convex shells, so the node plans with geometry that contains the arm.
      The two fingers slide 0 to 0.04 m each along the hand's y axis (the second mimics the
      first); their collision boxes are franka_description's (Apache-2.0), as
      example-robot-data ships them. Acceleration limits are not URDF attributes: see
      config/panda.yaml. -->
 <robot name="panda">
   <link name="panda_link0">
-    <collision name="panda_link0_capsule">
-      <origin xyz="-0.075 0 0.06" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder length="0.03" radius="0.06"/></geometry>
+    <collision name="panda_link0_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/link0.stl"/></geometry>
     </collision>
-    <collision_checking>
-      <capsule name="panda_link0_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_link1">
-    <collision name="panda_link1_capsule">
-      <origin xyz="0 0 -0.1915" rpy="0 0 0"/>
-      <geometry><cylinder length="0.283" radius="0.06"/></geometry>
+    <collision name="panda_link1_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/link1.stl"/></geometry>
     </collision>
-    <collision_checking>
-      <capsule name="panda_link1_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_link2">
-    <collision name="panda_link2_capsule">
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder length="0.12" radius="0.06"/></geometry>
+    <collision name="panda_link2_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/link2.stl"/></geometry>
     </collision>
-    <collision_checking>
-      <capsule name="panda_link2_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_link3">
-    <collision name="panda_link3_capsule">
-      <origin xyz="0 0 -0.145" rpy="0 0 0"/>
-      <geometry><cylinder length="0.15" radius="0.06"/></geometry>
+    <collision name="panda_link3_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/link3.stl"/></geometry>
     </collision>
-    <collision_checking>
-      <capsule name="panda_link3_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_link4">
-    <collision name="panda_link4_capsule">
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder length="0.12" radius="0.06"/></geometry>
+    <collision name="panda_link4_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/link4.stl"/></geometry>
     </collision>
-    <collision_checking>
-      <capsule name="panda_link4_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_link5">
-    <collision name="panda_link5_capsule">
-      <origin xyz="0 0 -0.26" rpy="0 0 0"/>
-      <geometry><cylinder length="0.1" radius="0.06"/></geometry>
+    <collision name="panda_link5_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/link5.stl"/></geometry>
     </collision>
-    <collision name="panda_link5_forearm_capsule">
-      <origin xyz="0 0.08 -0.13" rpy="0 0 0"/>
-      <geometry><cylinder length="0.14" radius="0.025"/></geometry>
-    </collision>
-    <collision_checking>
-      <capsule name="panda_link5_capsule"/>
-      <capsule name="panda_link5_forearm_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_link6">
-    <collision name="panda_link6_capsule">
-      <origin xyz="0 0 -0.03" rpy="0 0 0"/>
-      <geometry><cylinder length="0.08" radius="0.05"/></geometry>
+    <collision name="panda_link6_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/link6.stl"/></geometry>
     </collision>
-    <collision_checking>
-      <capsule name="panda_link6_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_link7">
-    <collision name="panda_link7_capsule">
-      <origin xyz="0 0 0.01" rpy="0 0 0"/>
-      <geometry><cylinder length="0.14" radius="0.04"/></geometry>
+    <collision name="panda_link7_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/link7.stl"/></geometry>
     </collision>
-    <collision name="panda_link7_flange_capsule">
-      <origin xyz="0.04 0.04 0.09" rpy="1.57 0 -0.785"/>
-      <geometry><cylinder length="0.01" radius="0.015"/></geometry>
-    </collision>
-    <collision_checking>
-      <capsule name="panda_link7_capsule"/>
-      <capsule name="panda_link7_flange_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_link8"/>
   <link name="panda_hand">
-    <collision name="panda_hand_capsule">
-      <origin xyz="0 0 0.03" rpy="1.5707963267948966 0 0"/>
-      <geometry><cylinder length="0.15" radius="0.04"/></geometry>
+    <collision name="panda_hand_mesh">
+      <geometry><mesh filename="package://dq_planner/urdf/meshes/panda/hand.stl"/></geometry>
     </collision>
-    <collision_checking>
-      <capsule name="panda_hand_capsule"/>
-    </collision_checking>
   </link>
   <link name="panda_hand_tcp"/>
   <link name="panda_leftfinger">
