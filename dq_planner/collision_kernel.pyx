@@ -66,6 +66,30 @@ def enclosing_sphere(centres, radii) -> tuple:
     return middle, float((np.linalg.norm(centres - middle, axis=1) + radii).max())
 
 
+def compact_groups(centres) -> list:
+    """Return index arrays cutting the points (k, 3) into groups of at most GROUP.
+
+    Halved at the median along the widest extent until each part is small enough: nearby
+    spheres share a group, so a group's bounding sphere is small (a sphere fit's order is
+    its greedy order, which scatters a run of spheres over the whole body). The groups
+    come in spatial order.
+    """
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    parts, done = [np.arange(len(centres))], []
+    while parts:
+        part = parts.pop()
+        if len(part) <= GROUP:
+            if len(part):
+                done.append(part)
+            continue
+        points = centres[part]
+        axis = int(np.argmax(points.max(axis=0) - points.min(axis=0)))
+        order = part[np.argsort(points[:, axis], kind='stable')]
+        half = len(order) // 2
+        parts += [order[half:], order[:half]]
+    return done
+
+
 cdef inline double _square(const double* x, const double* y) noexcept nogil:
     """Return the squared distance between the points x and y (3,)."""
     cdef double dx = x[0] - y[0], dy = x[1] - y[1], dz = x[2] - y[2]
@@ -140,21 +164,26 @@ cdef class SphereKernel:
         self.placed = np.zeros(self.bodies, dtype=np.intc)
 
     def _group(self) -> None:
-        """Cut each body's spheres into runs of GROUP with a bounding sphere each.
+        """Cut each body's spheres into groups of at most GROUP with a bounding sphere each.
 
-        A body's spheres keep their order; bodies' ranges become ranges of groups.
+        The groups are compact (see :func:`compact_groups`): a body's spheres are reordered
+        group by group, and bodies' ranges become ranges of groups.
         """
         first, centres, radii = [], [], []
         body_first, body_last = np.asarray(self.body_first), np.asarray(self.body_last)
         centre, radius = np.asarray(self.sphere_centre), np.asarray(self.sphere_radius)
         for body in range(self.bodies):
-            start = len(first)
-            for a in range(body_first[body], body_last[body], GROUP):
-                b = min(a + GROUP, body_last[body])
-                middle, r = enclosing_sphere(centre[a:b], radius[a:b])
-                first.append(a)
+            start, a, b = len(first), body_first[body], body_last[body]
+            groups = compact_groups(centre[a:b])
+            order = a + np.concatenate([np.zeros(0, dtype=int)] + groups)
+            centre[a:b], radius[a:b] = centre[order], radius[order]
+            at = a
+            for size in map(len, groups):
+                middle, r = enclosing_sphere(centre[at:at + size], radius[at:at + size])
+                first.append(at)
                 centres.append(middle)
                 radii.append(r)
+                at += size
             body_first[body], body_last[body] = start, len(first)
         first.append(len(radius))
         self.group_first = np.array(first, dtype=np.intc)
