@@ -197,7 +197,7 @@ def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
     radii = radii.copy()
     pending = triangles
     for level in range(SUBDIVISIONS + 1):
-        worst = (np.linalg.norm(pending[:, :, None] - centres[None, None], axis=3)
+        worst = (cdist(pending.reshape(-1, 3), centres).reshape(len(pending), 3, -1)
                  - radii).max(axis=1)  # (m, spheres): the farthest corner's excess
         pending, worst = pending[(worst > 0).all(axis=1)], worst[(worst > 0).all(axis=1)]
         if not len(pending):
