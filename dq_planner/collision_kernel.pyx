@@ -266,33 +266,37 @@ cdef class SphereKernel:
                                                 &self.sphere_world[k, 0])) - radii
         return best
 
-    cdef double _spheres_to_primitive(self, int a, int b, double best) noexcept nogil:
-        """Return min(best, the smallest distance of body a's spheres to primitive b)."""
-        cdef int g, i, kind = self.body_kind[b]
-        cdef double d, x, y, z
+    cdef inline double _to_primitive(self, int b, const double* p) noexcept nogil:
+        """Return the distance of the world point p to primitive b (<= 0 inside)."""
+        cdef double x, y, z
         cdef double local[3]
         cdef double* f = &self.body_frame[b, 0]
         cdef double* dims = &self.body_dims[b, 0]
+        x, y, z = p[0] - f[9], p[1] - f[10], p[2] - f[11]
+        local[0] = f[0] * x + f[3] * y + f[6] * z  # R^T (p - t)
+        local[1] = f[1] * x + f[4] * y + f[7] * z
+        local[2] = f[2] * x + f[5] * y + f[8] * z
+        if self.body_kind[b] == _BOX:
+            return _point_box(local, dims)
+        if self.body_kind[b] == _BALL:
+            return sqrt(local[0] * local[0] + local[1] * local[1]
+                        + local[2] * local[2]) - dims[0]
+        return _point_cylinder(local, dims)
+
+    cdef double _spheres_to_primitive(self, int a, int b, double best) noexcept nogil:
+        """Return min(best, the smallest distance of body a's spheres to primitive b).
+
+        A group whose bounding sphere is at least ``best`` from the primitive itself (not
+        from its bounding sphere: a shelf's board has a large one) is skipped.
+        """
+        cdef int g, i
+        cdef double d
         self._place_spheres(a)
         for g in range(self.body_first[a], self.body_last[a]):
-            if _apart(&self.group_world[g, 0], &self.bound_world[b, 0],
-                      best + self.group_radius[g] + self.bound_radius[b]):
+            if self._to_primitive(b, &self.group_world[g, 0]) - self.group_radius[g] >= best:
                 continue
             for i in range(self.group_first[g], self.group_first[g + 1]):
-                x = self.sphere_world[i, 0] - f[9]
-                y = self.sphere_world[i, 1] - f[10]
-                z = self.sphere_world[i, 2] - f[11]
-                local[0] = f[0] * x + f[3] * y + f[6] * z  # R^T (p - t)
-                local[1] = f[1] * x + f[4] * y + f[7] * z
-                local[2] = f[2] * x + f[5] * y + f[8] * z
-                if kind == _BOX:
-                    d = _point_box(local, dims)
-                elif kind == _BALL:
-                    d = sqrt(local[0] * local[0] + local[1] * local[1]
-                             + local[2] * local[2]) - dims[0]
-                else:
-                    d = _point_cylinder(local, dims)
-                d -= self.sphere_radius[i]
+                d = self._to_primitive(b, &self.sphere_world[i, 0]) - self.sphere_radius[i]
                 if d < best:
                     best = d
         return best
@@ -307,6 +311,9 @@ cdef class SphereKernel:
                 out[k] = cap
             elif self.body_kind[b] == _SPHERES:
                 out[k] = self._spheres_to_spheres(a, b, cap + self.pad[k]) - self.pad[k]
+            elif (self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a]
+                  >= cap + self.pad[k]):
+                out[k] = cap
             else:
                 out[k] = self._spheres_to_primitive(a, b, cap + self.pad[k]) - self.pad[k]
 
