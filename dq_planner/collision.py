@@ -506,6 +506,23 @@ class CollisionScene:
         return Contact(self.names[self._pair_first[best_k]],
                        self.names[self._pair_second[best_k]], float(best))
 
+    def is_clear(self, q: np.ndarray, within: float) -> bool:
+        """Return whether no pair at q is closer than ``within`` [m]: closest's None, sooner.
+
+        For a yes or no (a sampling planner's validity check): pairs the bounds cannot
+        clear get exact queries, likeliest first, and the first one closer ends it.
+        """
+        if not self.pair_count:
+            return True
+        clear = max(within, 0.0)
+        bounds = self.kernel.bounds(q, clear)
+        due = np.flatnonzero(bounds < clear)
+        if not len(due):
+            return True
+        self._place(q)
+        return all(self._distance(k).min_distance - self._pad[k] >= within
+                   for k in due[np.argsort(bounds[due])])
+
     def first_contact(self, samples: np.ndarray, joint_steps: np.ndarray,
                       within: float = 0.0) -> tuple[int, Contact] | None:
         """Return (index, pair) of the first sample closer than ``within`` [m], or None.

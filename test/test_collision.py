@@ -634,3 +634,22 @@ def test_a_ball_inside_a_link_mesh_is_a_penetration(geometries):
                                           (Primitive('sphere', (0.01,)),)),))
         contact = robot.scene(ball).closest(q, 0.0)
         assert contact is not None and contact.clearance < -0.01, contact
+
+
+def test_is_clear_answers_as_closest_does(geometries):
+    # Bug tried: is_clear trusting the bounds (no exact query): it refuses 16 (at 0 mm) and
+    # 39 (at 5 mm) of the 400 configurations that closest clears here.
+    rng = np.random.default_rng(8)
+    robot = geometries['panda']
+    boxes = PlanningScene(tuple(
+        SceneObject(f'b{i}', Pose(tuple(rng.uniform((-0.6, -0.6, 0.0), (0.6, 0.6, 0.9)))),
+                    (Primitive('box', tuple(rng.uniform(0.05, 0.4, 3))),))
+        for i in range(6)))
+    scene = robot.scene(boxes)
+    answers = set()
+    for q in robot.chain.random_configuration(rng, 400):
+        for within in (0.0, 0.005, 0.05):
+            clear = scene.is_clear(q, within)
+            assert clear == (scene.closest(q, within) is None)
+            answers.add(clear)
+    assert answers == {True, False}
