@@ -516,12 +516,14 @@ class CollisionScene:
             return True
         clear = max(within, 0.0)
         bounds = self.kernel.bounds(q, clear)
-        due = np.flatnonzero(bounds < clear)
-        if not len(due):
+        if bounds.min() >= clear:
             return True
+        due = np.flatnonzero(bounds < clear)
         self._place(q)
-        return all(self._distance(k).min_distance - self._pad[k] >= within
-                   for k in due[np.argsort(bounds[due])])
+        for k in due[np.argsort(bounds[due])] if len(due) > 1 else due:
+            if self._distance(k).min_distance - self._pad[k] < within:
+                return False
+        return True
 
     def first_contact(self, samples: np.ndarray, joint_steps: np.ndarray,
                       within: float = 0.0) -> tuple[int, Contact] | None:
