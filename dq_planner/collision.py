@@ -436,6 +436,7 @@ class CollisionScene:
         self.geometry = geometry
         self.names = names
         self._joints = np.array(joints)
+        self._body_joint = [int(j) for j in joints]  # plain ints: the damper loop's lookups
         self._pair_first = np.array([a for a, _, _ in pairs], dtype=int)
         self._pair_second = np.array([b for _, b, _ in pairs], dtype=int)
         self._pad = robot.config.padding * np.array([n for _, _, n in pairs], dtype=float)
@@ -576,40 +577,41 @@ class CollisionScene:
         if not len(near):
             return np.zeros((0, dof)), np.zeros(0), None
         self._place(q)
-        rows, bounds, closest = [], [], None
-        jacobians = {}
-        for k in near:
+        found, best = [], None  # (pair, clearance, coal's result)
+        for k in near.tolist():
             result = self._distance(k)
             d = result.min_distance - self._pad[k]
-            if d >= config.influence_distance:
-                continue
-            normal = np.asarray(result.normal)
-            if closest is None or d < closest.clearance:
-                closest = Contact(self.names[self._pair_first[k]],
-                                  self.names[self._pair_second[k]], float(d),
-                                  self._escape(k, result, normal))
-            if not jacobians:
-                pin.computeJointJacobians(self.model, self.data)
-            row = np.zeros(dof)
+            if d < config.influence_distance:
+                found.append((k, d, result))
+                if best is None or d < best[1]:
+                    best = found[-1]
+        if not found:
+            return np.zeros((0, dof)), np.zeros(0), None
+        pin.computeJointJacobians(self.model, self.data)
+        jacobians = {}  # joint -> (its Jacobian, its origin)
+        rows = np.zeros((len(found), dof))
+        for row, (k, _, result) in zip(rows, found):
+            a, b, c = np.asarray(result.normal).tolist()
             for body, point, sign in ((self._pair_first[k], result.getNearestPoint1(), 1.0),
                                       (self._pair_second[k], result.getNearestPoint2(), -1.0)):
-                joint = int(self._joints[body])
+                joint = self._body_joint[body]
                 if joint == 0:
                     continue
                 if joint not in jacobians:
-                    jacobians[joint] = pin.getJointJacobian(self.model, self.data, joint,
-                                                            pin.LOCAL_WORLD_ALIGNED)
-                jacobian = jacobians[joint]
-                (x, y, z), (a, b, c) = np.asarray(point) - self.data.oMi[joint].translation, normal
-                # n . (v + w x r) = n . v + (r x n) . w
-                row += sign * (normal @ jacobian[:3]
-                               + np.array((y * c - z * b, z * a - x * c, x * b - y * a))
-                               @ jacobian[3:])
-            rows.append(row)
-            bounds.append(config.damper_gain * (d - config.safety_distance))
-        if not rows:
-            return np.zeros((0, dof)), np.zeros(0), None
-        return np.array(rows), np.array(bounds), closest
+                    jacobians[joint] = (pin.getJointJacobian(self.model, self.data, joint,
+                                                             pin.LOCAL_WORLD_ALIGNED),
+                                        self.data.oMi[joint].translation)
+                jacobian, origin = jacobians[joint]
+                x, y, z = (np.asarray(point) - origin).tolist()
+                # n . (v + w x r) = n . v + (r x n) . w: the wrench (n, r x n) on the twist
+                row += sign * (np.array((a, b, c, y * c - z * b, z * a - x * c, x * b - y * a))
+                               @ jacobian)
+        k, d, result = best
+        closest = Contact(self.names[self._pair_first[k]], self.names[self._pair_second[k]],
+                          float(d), self._escape(k, result, np.asarray(result.normal)))
+        bounds = config.damper_gain * (np.array([f[1] for f in found])
+                                       - config.safety_distance)
+        return rows, bounds, closest
 
     def _escape(self, k: int, result: coal.DistanceResult,
                 normal: np.ndarray) -> tuple[float, float, float]:
