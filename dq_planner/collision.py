@@ -52,8 +52,9 @@ _PACKAGE_URI = re.compile(r'^package://([^/]+)/(.*)$')
 # at a checkout's root, or in the share of the prefix this module is installed in.
 OWN_PACKAGE = 'dq_planner'
 _HERE = Path(__file__).resolve()
-_OWN_ROOTS = (_HERE.parents[1], *[_HERE.parents[4] / 'share' / OWN_PACKAGE
-                                  for _ in range(len(_HERE.parents) > 4)])
+_OWN_ROOTS = [_HERE.parents[1]]  # a checkout: <root>/dq_planner/collision.py
+if len(_HERE.parents) > 4:  # an install: <prefix>/lib/pythonX.Y/site-packages/dq_planner/
+    _OWN_ROOTS.append(_HERE.parents[4] / 'share' / OWN_PACKAGE)
 # A mesh whose convex hull's volume exceeds its own by at most this fraction is its hull.
 CONVEX_VOLUME_EXCESS = 0.01
 

@@ -35,7 +35,10 @@ def mesh_shape(filename: str, package_dirs=()) -> coal.CollisionGeometry:
     if filename.startswith('package://'):
         package, relative = filename.removeprefix('package://').split('/', 1)
         roots = [ROOT] if package == 'dq_planner' else [Path(d) / package for d in package_dirs]
-        path = next(str(r / relative) for r in roots if (r / relative).is_file())
+        found = [r / relative for r in roots if (r / relative).is_file()]
+        if not found:
+            raise FileNotFoundError(f'{filename}: not in {roots}')
+        path = str(found[0])
     mesh = trimesh.load(path, force='mesh')
     points = coal.StdVec_Vec3s()
     for point in np.asarray(mesh.vertices, dtype=float):

@@ -26,6 +26,7 @@ from dq_planner.step import _within, constrained_step
 from dq_planner.timing import time_parametrize
 from dq_planner.trajectory_contract import (check_trajectory, COLLISION_SAMPLE_MOTION,
                                             collision_samples, Limits, UnsafeTrajectoryError)
+from lxml import etree
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -653,3 +654,15 @@ def test_is_clear_answers_as_closest_does(geometries):
             assert clear == (scene.closest(q, within) is None)
             answers.add(clear)
     assert answers == {True, False}
+
+
+def test_the_shipped_panda_is_franka_descriptions_meshes():
+    # Bug tried: link5.stl scaled by 0.98 (trimesh) in urdf/meshes/panda: the bytes differ.
+    root = etree.parse(str(URDF_DIR / 'panda.urdf')).getroot()
+    named = {m.get('filename').rsplit('/', 1)[1]
+             for m in root.iterfind('link/collision/geometry/mesh')}
+    shipped = {path.name for path in (URDF_DIR / 'meshes/panda').glob('*.stl')}
+    assert named == shipped == {f'link{i}.stl' for i in range(8)} | {'hand.stl'}
+    franka = ERD / 'robots/panda_description/meshes/collision'
+    for name in shipped:
+        assert (URDF_DIR / 'meshes/panda' / name).read_bytes() == (franka / name).read_bytes()
