@@ -57,11 +57,20 @@ def constrained_step(jacobian: np.ndarray, twist: np.ndarray, lower: np.ndarray,
     """Return :func:`bounded_step`'s dq subject also to ``rows @ dq <= bounds``.
 
     ``rows`` (m x dof) and ``bounds`` (m,) are the collision dampers; with m = 0 this is
-    :func:`bounded_step`. Returns zeros if the solver finds no solution (the caller's loop
-    then stalls with its reason rather than stepping into a collision).
+    :func:`bounded_step`. When the box-bounded step already keeps every row it is the
+    optimum (a convex problem's relaxation whose optimum is feasible), and no QP is
+    solved; most steps near a body that is not closing in are such. Returns zeros if the
+    solver finds no solution (the caller's loop then stalls with its reason rather than
+    stepping into a collision).
     """
     if not len(rows):
         return bounded_step(jacobian, twist, lower, upper, damping, posture)
+    step = bounded_least_squares(jacobian, twist, lower, upper, damping)
+    if np.all(rows @ step <= bounds):  # the box's optimum keeps the dampers: it is the QP's
+        if posture is not None:
+            step = step + _within(null_space_projection(jacobian, posture), step, lower,
+                                  upper, rows, bounds)
+        return step
     dof = jacobian.shape[1]
     hessian = jacobian.T @ jacobian + damping * np.eye(dof)
     upper_all = np.concatenate((np.minimum(upper, 1e30), bounds))

@@ -327,9 +327,13 @@ def step_problem(panda, rng):
 
 
 def test_the_constrained_step_is_the_qp_optimum(panda):
+    # Bug tried: the QP skipped when the box's step keeps any row instead of every row
+    # (np.any): the steps leave quadprog's optimum.
     rng = np.random.default_rng(7)
-    for _ in range(50):
+    binding = []
+    for i in range(100):
         jacobian, twist, rows, bounds, lower, upper = step_problem(panda, rng)
+        bounds = bounds * (1.0 if i % 2 else 30.0)  # every other problem: rows that may not bind
         step = constrained_step(jacobian, twist, lower, upper, 1e-4, rows, bounds)
         hessian = jacobian.T @ jacobian + 1e-4 * np.eye(7)
         constraints = np.vstack((-rows, np.eye(7), -np.eye(7))).T
@@ -337,6 +341,8 @@ def test_the_constrained_step_is_the_qp_optimum(panda):
                                      np.concatenate((-bounds, lower, -upper)))[0]
         assert np.allclose(step, expected, atol=1e-8)
         assert np.all(rows @ step <= bounds + 1e-9)
+        binding.append(bool(np.any(rows @ expected > bounds - 1e-9)))
+    assert 10 < sum(binding) < 90  # both kinds were tried: rows binding and rows slack
 
 
 def test_the_posture_pull_keeps_the_dampers_and_the_task(panda):
