@@ -38,7 +38,7 @@ from dq_planner.config import CollisionConfig
 from dq_planner.errors import UrdfError
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene, Primitive
-from dq_planner.sphere_fit import body_spheres, Spheres
+from dq_planner.sphere_fit import body_spheres, mesh_triangles, Spheres
 from lxml import etree
 import numpy as np
 import pinocchio as pin
@@ -160,8 +160,7 @@ def convex_hull_of_mesh(geometry: coal.CollisionGeometry) -> coal.ConvexBase | N
     if not isinstance(geometry, coal.BVHModelBase) or geometry.num_tris < 4:
         return None
     points = np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
-    corners = points[np.array([[geometry.tri_indices(i)[k] for k in range(3)]
-                               for i in range(geometry.num_tris)])]
+    corners = points[mesh_triangles(geometry)]
     volume = abs(float(np.einsum('ij,ij->i', corners[:, 0],
                                  np.cross(corners[:, 1], corners[:, 2])).sum())) / 6
     try:
@@ -436,8 +435,7 @@ class CollisionScene:
                       if frozenset((object_of[part], object_of[item])) not in allowed]
         self.geometry = geometry
         self.names = names
-        self._joints = np.array(joints)
-        self._body_joint = [int(j) for j in joints]  # plain ints: the damper loop's lookups
+        self._body_joint = [int(j) for j in joints]  # each body's joint, plain ints
         self._pair_first = np.array([a for a, _, _ in pairs], dtype=int)
         self._pair_second = np.array([b for _, b, _ in pairs], dtype=int)
         self._pad = robot.config.padding * np.array([n for _, _, n in pairs], dtype=float)

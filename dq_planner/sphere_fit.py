@@ -97,6 +97,12 @@ def shape_points(geometry: coal.CollisionGeometry) -> np.ndarray:
     return np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
 
 
+def mesh_triangles(geometry: coal.BVHModelBase) -> np.ndarray:
+    """Return a mesh's triangles as vertex indices (m, 3)."""
+    return np.array([[geometry.tri_indices(i)[k] for k in range(3)]
+                     for i in range(geometry.num_tris)], dtype=int).reshape(-1, 3)
+
+
 def _hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return (A, b, triangles (m, 3, 3)) of the hull A x <= b of the points.
 
@@ -270,6 +276,4 @@ def body_spheres(geometry: coal.CollisionGeometry, overshoot: float = OVERSHOOT)
     points = shape_points(geometry)
     if isinstance(geometry, coal.Box | coal.Cylinder | coal.ConvexBase):
         return _cached_hull_spheres(points, None)
-    triangles = np.array([[geometry.tri_indices(i)[k] for k in range(3)]
-                          for i in range(geometry.num_tris)])
-    return _cached_hull_spheres(points, points[triangles])
+    return _cached_hull_spheres(points, points[mesh_triangles(geometry)])
