@@ -14,7 +14,6 @@ Usage: python bench/containment.py
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import coal
@@ -27,11 +26,6 @@ import trimesh
 
 
 FRANKA = ERD / 'panda_description/meshes/collision'
-
-
-def digest(path: str) -> str:
-    """Return the sha256 of a file's bytes."""
-    return hashlib.sha256(open(path, 'rb').read()).hexdigest()
 
 
 def outside_hull(points: np.ndarray, hull: coal.ConvexBase) -> float:
@@ -67,7 +61,7 @@ def main() -> None:
             convex = isinstance(obj.geometry, coal.ConvexBase)
             franka = FRANKA / obj.meshPath.rsplit('/', 1)[1]
             source = ('franka_description' if franka.is_file()
-                      and digest(obj.meshPath) == digest(str(franka)) else '')
+                      and Path(obj.meshPath).read_bytes() == franka.read_bytes() else '')
             rows.append([robot.name, name, source or '-', len(mesh.faces),
                          'convex hull' if convex else 'triangles',
                          1e3 * outside_hull(surface, obj.geometry) if convex else 0.0,
