@@ -42,7 +42,6 @@ from dq_planner.sphere_fit import body_spheres, mesh_triangles, Spheres
 from lxml import etree
 import numpy as np
 import pinocchio as pin
-from scipy.spatial import ConvexHull, QhullError
 
 
 # Random configurations are drawn with this seed when pairs are sampled at load.
@@ -150,8 +149,8 @@ def _bounding_sphere(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, floa
     return np.array(geometry.aabb_center), float(geometry.aabb_radius)
 
 
-def convex_hull_of_mesh(geometry: coal.CollisionGeometry) -> coal.ConvexBase | None:
-    """Return a closed convex mesh's hull as a coal polytope, else None.
+def convex_hull_vertices(geometry: coal.CollisionGeometry) -> np.ndarray | None:
+    """Return the hull's corners (n, 3) [m, mesh frame] of a closed convex mesh, else None.
 
     Convex: the hull's volume is within CONVEX_VOLUME_EXCESS of the mesh's own (signed,
     by the divergence theorem), so the hull holds the mesh and adds almost nothing. Open,
@@ -163,16 +162,24 @@ def convex_hull_of_mesh(geometry: coal.CollisionGeometry) -> coal.ConvexBase | N
     corners = points[mesh_triangles(geometry)]
     volume = abs(float(np.einsum('ij,ij->i', corners[:, 0],
                                  np.cross(corners[:, 1], corners[:, 2])).sum())) / 6
+    # Imported here, as in sphere_fit: the geometry is built in a child of the core server,
+    # and the processes it is sent to stay without scipy (about 35 MiB each).
+    from scipy.spatial import ConvexHull, QhullError
     try:
         hull = ConvexHull(points)
     except QhullError:
         return None
     if volume <= 0 or hull.volume > volume * (1 + CONVEX_VOLUME_EXCESS):
         return None
-    vertices = coal.StdVec_Vec3s()
-    for point in points[hull.vertices]:
-        vertices.append(point)
-    return coal.Convex.convexHull(vertices, True, None)
+    return points[hull.vertices]
+
+
+def convex_polytope(vertices: np.ndarray) -> coal.ConvexBase:
+    """Return coal's polytope (queried by GJK) of the convex hull of ``vertices`` (n, 3)."""
+    points = coal.StdVec_Vec3s()
+    for point in vertices:
+        points.append(point)
+    return coal.Convex.convexHull(points, True, None)
 
 
 def shape_of(primitive: Primitive) -> coal.CollisionGeometry:
@@ -284,11 +291,13 @@ class RobotGeometry:
     def __init__(self, chain: RobotChain, config: CollisionConfig = CollisionConfig(),
                  srdf_xml: str = '', package_dirs: list[str] | None = None,
                  disabled: set[frozenset[str]] | None = None,
-                 spheres: list[Spheres] | None = None) -> None:
+                 spheres: list[Spheres] | None = None,
+                 hulls: list[np.ndarray | None] | None = None) -> None:
         """Build the geometry; raises UrdfError for a mesh that cannot be found.
 
-        ``disabled`` (body-name pairs) replaces the SRDF and sampling, and ``spheres``
-        (per body, in its own frame) the fitting, for unpickling.
+        ``disabled`` (body-name pairs) replaces the SRDF and sampling, ``spheres`` (per
+        body, in its own frame) the fitting, and ``hulls`` (per body, the corners of the
+        convex hull it is queried as, or None) the convexity test, for unpickling.
         """
         self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
         self.package_dirs = package_directories() if package_dirs is None else package_dirs
@@ -312,10 +321,11 @@ class RobotGeometry:
                       for i, link in enumerate(self.links)]
         self.spheres = spheres if spheres is not None else [
             body_spheres(o.geometry) for o in self.geometry.geometryObjects]
-        for obj in self.geometry.geometryObjects:  # fitted on the mesh, queried as hull
-            hull = convex_hull_of_mesh(obj.geometry)
-            if hull is not None:
-                obj.geometry = hull
+        self.hulls = hulls if hulls is not None else [
+            convex_hull_vertices(o.geometry) for o in self.geometry.geometryObjects]
+        for obj, hull in zip(self.geometry.geometryObjects, self.hulls):
+            if hull is not None:  # fitted on the mesh, queried as its hull
+                obj.geometry = convex_polytope(hull)
         sample = disabled is None and config.self_collision and config.sampled_pairs > 0
         if disabled is None:
             link_pairs = disabled_pairs_of_srdf(srdf_xml) if srdf_xml else set()
@@ -332,7 +342,7 @@ class RobotGeometry:
     def __reduce__(self) -> tuple:
         """Rebuild from the URDF in the receiving process, with the same pairs."""
         return (RobotGeometry, (self.chain, self.config, self.srdf_xml, self.package_dirs,
-                                self.disabled, self.spheres))
+                                self.disabled, self.spheres, self.hulls))
 
     def placed_at(self, joint_positions: tuple[tuple[str, float], ...]
                   ) -> tuple[pin.Model, list[pin.SE3]]:

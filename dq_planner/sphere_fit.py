@@ -27,8 +27,6 @@ import tempfile
 
 import coal
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
-from scipy.spatial.distance import cdist
 
 
 # How far [m] the spheres may reach beyond the body they cover, before the final check.
@@ -108,6 +106,10 @@ def _hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     A flat or degenerate point set is replaced by its bounding box, thickened to 1 mm.
     """
+    # scipy is imported where it is used (here and below): spheres are fitted in a child
+    # of the core server, and the node and core processes that receive them stay without
+    # it (about 35 MiB a process).
+    from scipy.spatial import ConvexHull, QhullError
     try:
         hull = ConvexHull(points)
     except QhullError:
@@ -144,6 +146,7 @@ def hull_spheres(points: np.ndarray, overshoot: float = HULL_OVERSHOOT,
     contain; by default the hull's. A concave mesh has parts inside its hull that the
     hull's samples miss.
     """
+    from scipy.spatial.distance import cdist
     normals, offsets, triangles = _hull(points)
 
     def depth(x: np.ndarray) -> np.ndarray:  # distance inside the hull (< 0 outside)
@@ -200,6 +203,7 @@ def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
     that no sphere holds is cut into four, down to SUBDIVISIONS levels, and a piece still
     unheld then grows the sphere that holds it with the least growth.
     """
+    from scipy.spatial.distance import cdist
     radii = radii.copy()
     pending = triangles
     for level in range(SUBDIVISIONS + 1):

@@ -623,7 +623,7 @@ def test_conservative_advancement_lands_on_the_first_contact_at_the_worst_closin
 
 
 def test_a_ball_inside_a_link_mesh_is_a_penetration(geometries):
-    # Bug tried: meshes queried as their triangles (convex_hull_of_mesh returning None):
+    # Bug tried: meshes queried as their triangles (convex_hull_vertices returning None):
     # coal's distance between a mesh and a ball within it is the gap to its surface, so the
     # ball buried in the forearm reads as clear.
     robot = geometries['panda']
