@@ -35,7 +35,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            f'dq_planner_node = {PACKAGE}.ros.node:main',
+            f'dq_planner_node = {PACKAGE}.ros.start:main',
             f'dq_planner_demo = {PACKAGE}.ros.demo:main',
             f'dq_planner_demo_pick = {PACKAGE}.ros.demo_pick:main',
             f'dq_planner_plot = {PACKAGE}.plot:main',

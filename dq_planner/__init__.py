@@ -6,15 +6,19 @@ The core imports no ROS: quaternions are (w, x, y, z), poses are 4x4 matrices or
 :class:`DualQuaternion`, joint coordinates are one number per chain joint (rad or m).
 """
 
-from dq_planner.config import IkConfig, PlannerConfig, TimingConfig
-from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.errors import (ConfigError, DqPlannerError, InvalidInputError, JointLimitError,
-                               UrdfError)
-from dq_planner.ik import IkResult, solve_ik
-from dq_planner.planner import plan_to_pose, PlanResult, PlanStatus
-from dq_planner.robot import load_chain, RobotChain
-from dq_planner.sclerp import sclerp, screw_path
+import importlib
 
+# Each public name and the module it comes from, imported when first asked for (PEP 562):
+# a process that needs only part of the core (the node's launcher, which starts the core
+# server before anything else) does not pay for importing all of it.
+_SOURCES = {
+    'ConfigError': 'errors', 'DqPlannerError': 'errors', 'InvalidInputError': 'errors',
+    'JointLimitError': 'errors', 'UrdfError': 'errors',
+    'IkConfig': 'config', 'PlannerConfig': 'config', 'TimingConfig': 'config',
+    'DualQuaternion': 'dual_quaternion', 'IkResult': 'ik', 'solve_ik': 'ik',
+    'PlanResult': 'planner', 'PlanStatus': 'planner', 'plan_to_pose': 'planner',
+    'RobotChain': 'robot', 'load_chain': 'robot', 'sclerp': 'sclerp', 'screw_path': 'sclerp',
+}
 
 __all__ = [
     'ConfigError', 'DqPlannerError', 'DualQuaternion', 'IkConfig', 'IkResult',
@@ -22,3 +26,15 @@ __all__ = [
     'RobotChain', 'TimingConfig', 'UrdfError', 'load_chain', 'plan_to_pose', 'sclerp',
     'screw_path', 'solve_ik',
 ]
+
+
+def __getattr__(name: str) -> object:
+    """Import a public name's module on first use."""
+    if name not in _SOURCES:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    return getattr(importlib.import_module(f'dq_planner.{_SOURCES[name]}'), name)
+
+
+def __dir__() -> list[str]:
+    """List the public names too (they are not attributes until first used)."""
+    return sorted(set(globals()) | set(__all__))

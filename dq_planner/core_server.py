@@ -1,9 +1,9 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""One warm process that forks the core processes: one start-up, replacements in ms.
+"""The parent's handle on the core server: one warm process that forks the core processes.
 
-The server (``python -m dq_planner.core_server``) imports the core (Pinocchio, coal,
-OMPL, TOPPRA), receives the robot (its chain and collision geometry, pickled), warms the
+The server (``python -m dq_planner.fork_server``) imports the core (Pinocchio, coal, OMPL,
+TOPPRA), receives the robot (its chain and collision geometry, pickled), warms the
 core up once and freezes its objects for the garbage collector (``gc.freeze``), so that
 the children it forks share its pages copy-on-write and start warm: a core process is a
 fork, ready in milliseconds. A child that dies or hangs is replaced by another fork, not
@@ -14,13 +14,13 @@ leaves their locks behind), ignores SIGINT and exits when its socket closes. It 
 each child's socket and a pidfd (which the parent signals and polls, with no risk of a
 reused pid) over its own socket, and reaps its children as they end (SIGCHLD),
 reporting how each ended.
-This module imports no ROS.
+This module imports neither ROS nor the core (Pinocchio, coal): a node starts the server
+first thing, so that the server imports the core while the node imports rclpy.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-import gc
 from multiprocessing import reduction
 from multiprocessing.connection import Connection
 import os
@@ -31,13 +31,14 @@ import socket
 import subprocess
 import sys
 import threading
-import time
+from typing import TYPE_CHECKING
 
-from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig
-from dq_planner.core_child import Robot, serve, warm_up
 from dq_planner.errors import DqPlannerError
-from dq_planner.robot import RobotChain
+
+if TYPE_CHECKING:
+    from dq_planner.collision import RobotGeometry
+    from dq_planner.robot import RobotChain
 
 
 # Time for the server to import the core and warm it up on the robot [s]: generous, for a
@@ -47,8 +48,6 @@ STARTUP_TIMEOUT = 300.0
 REQUEST_TIMEOUT = 30.0
 # Time a child is given to exit after its socket closed, before SIGKILL [s].
 EXIT_WAIT = 2.0
-# How many ends of children the server remembers until asked.
-MAX_ENDINGS = 64
 # The directory this dq_planner package was imported from.
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
 
@@ -170,7 +169,7 @@ class CoreServer:
         # directory goes first on the path, and -P keeps the working directory off it.
         path = os.pathsep.join(filter(None, (_PACKAGE_ROOT, os.environ.get('PYTHONPATH'))))
         self._process = subprocess.Popen(
-            [sys.executable, '-P', '-m', 'dq_planner.core_server', str(child.fileno())],
+            [sys.executable, '-P', '-m', 'dq_planner.fork_server', str(child.fileno())],
             pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL,
             env=dict(os.environ, PYTHONPATH=path, OPENBLAS_NUM_THREADS='1'))
         child.close()
@@ -223,154 +222,3 @@ class CoreServer:
         except subprocess.TimeoutExpired:
             self._process.kill()
             self._process.wait(timeout=EXIT_WAIT)
-
-
-# -- the server side ------------------------------------------------------------------
-def _preload() -> None:
-    """Import what the core imports on first use (TOPP-RA, OMPL): a second of start-up.
-
-    A missing one is left to fail where it is used, with its own message.
-    """
-    try:
-        import ompl.base  # noqa: F401
-        import ompl.geometric  # noqa: F401
-        import toppra.algorithm  # noqa: F401
-        import toppra.constraint  # noqa: F401
-    except ImportError:
-        pass
-
-
-def _built(spec: RobotSpec) -> tuple[bool, object]:
-    """Return (True, (chain, geometry)) of a spec, or (False, the reason)."""
-    try:
-        chain = RobotChain(spec.urdf_xml, spec.base_link, spec.tip_link)
-        return True, (chain, RobotGeometry(chain, spec.collision, spec.srdf_xml))
-    except DqPlannerError as error:
-        return False, str(error)
-    except Exception as error:
-        return False, f'{type(error).__name__}: {error}'
-
-
-def _words(status: int) -> str:
-    """Return a wait status in words."""
-    if os.WIFSIGNALED(status):
-        return f'was killed by {signal.Signals(os.WTERMSIG(status)).name}'
-    return f'exited with code {os.WEXITSTATUS(status)}'
-
-
-class _Server:
-    """The server's state: the warm robot, and how each reaped child ended."""
-
-    def __init__(self, control: socket.socket) -> None:
-        self.control = control
-        self.connection = Connection(os.dup(control.fileno()))
-        self.robot: Robot | None = None
-        self.endings: dict[int, str] = {}
-
-    def load(self, chain: RobotChain, geometry: RobotGeometry | None) -> None:
-        gc.unfreeze()
-        self.robot = Robot(chain, geometry)
-        try:
-            warm_up(self.robot, True)
-        except Exception as error:  # reported to the parent, which raises it
-            self.robot = None
-            self.connection.send(f'{type(error).__name__}: {error}')
-            return
-        gc.collect()
-        gc.freeze()  # the children's garbage collection leaves these pages shared
-        self.connection.send(None)
-
-    def build(self, spec: RobotSpec) -> None:
-        """Build the robot in a forked child (the parser stays out of the server)."""
-        parent, child = socket.socketpair()
-        pid = os.fork()
-        if pid == 0:
-            try:
-                parent.close()
-                connection = Connection(child.detach())
-                connection.send(_built(spec))
-            finally:
-                os._exit(0)
-        child.close()
-        _preload()  # meanwhile: what the warm-up would import, on the machine's other core
-        with Connection(parent.detach()) as connection:
-            try:
-                answer = connection.recv()
-            except EOFError:
-                answer = (False, f'the process building the robot {self.ending(pid)}')
-        self.connection.send(answer)
-
-    def spawn(self) -> None:
-        parent, child = socket.socketpair()
-        pid = os.fork()
-        if pid == 0:  # the child: serve on its socket, then end without finalizing
-            try:
-                parent.close()
-                self.connection.close()
-                self.control.close()
-                serve(Connection(child.detach()), self.robot)
-            finally:
-                sys.stdout.flush()
-                sys.stderr.flush()
-                os._exit(0)
-        child.close()
-        pidfd = os.pidfd_open(pid)
-        self.connection.send(pid)
-        reduction.sendfds(self.control, [parent.fileno(), pidfd])
-        parent.close()
-        os.close(pidfd)
-
-    def ending(self, pid: int) -> str:
-        end = time.monotonic() + 1.0
-        while pid not in self.endings and time.monotonic() < end:
-            self.reap()
-            time.sleep(0.005)
-        return self.endings.pop(pid, 'closed its socket but still runs')
-
-    def reap(self) -> None:
-        while True:
-            try:
-                pid, status = os.waitpid(-1, os.WNOHANG)
-            except ChildProcessError:
-                return
-            if pid == 0:
-                return
-            self.endings[pid] = _words(status)
-            if len(self.endings) > MAX_ENDINGS:  # children closed normally: nobody asks
-                del self.endings[next(iter(self.endings))]
-
-
-def main() -> None:
-    """Serve the socket whose file descriptor is the only argument until it closes."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    server = _Server(socket.socket(fileno=int(sys.argv[1])))
-    # Children are reaped as they end (no zombies), and how each ended is kept.
-    signal.signal(signal.SIGCHLD, lambda signum, frame: server.reap())
-    while True:
-        try:
-            message = server.connection.recv()
-        except (EOFError, OSError):
-            break
-        if message is None:
-            break
-        kind, payload = message
-        if kind == 'robot':
-            server.load(*payload)
-        elif kind == 'build':
-            server.build(payload)
-        elif kind == 'spawn':
-            server.spawn()
-        elif kind == 'ending':
-            server.connection.send(server.ending(payload))
-    # OMPL's nanobind bindings report "leaked" objects when the interpreter finalizes,
-    # into the node's log: nothing is left to finalize here, so skip it.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
-
-
-if __name__ == '__main__':
-    # Serve from the imported module, so that its children's pickled answers name their
-    # modules (dq_planner.core_child), not __main__.
-    from dq_planner import core_server
-    core_server.main()

@@ -14,7 +14,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import importlib
 import logging
+import sys
+import types
 
 from dq_planner.config import TimingConfig
 from dq_planner.errors import DqPlannerError, InvalidInputError
@@ -38,6 +41,32 @@ CORNER_ANGLE = np.radians(10.0)
 MIN_GRID_POINTS = 5
 
 logging.getLogger('toppra').setLevel(logging.WARNING)
+
+
+class _DeferredModule(types.ModuleType):
+    """A stand-in for a module, which imports the real one when an attribute is read."""
+
+    def __getattr__(self, attribute: str) -> object:
+        if sys.modules.get(self.__name__) is self:
+            del sys.modules[self.__name__]
+            importlib.import_module(self.__name__)
+        return getattr(sys.modules[self.__name__], attribute)
+
+
+def import_toppra() -> types.ModuleType:
+    """Import toppra and the parts used here (about 0.8 s), leaving matplotlib.pyplot out.
+
+    toppra 0.6 imports matplotlib.pyplot at the top of its algorithm module, for plotting
+    helpers that are never called here: 0.4 s and 16 MiB in each process that times (the
+    core server and the processes it forks share toppra). Until something reads one of
+    its attributes, pyplot is a stand-in that then imports it.
+    """
+    if 'toppra' not in sys.modules and 'matplotlib.pyplot' not in sys.modules:
+        sys.modules['matplotlib.pyplot'] = _DeferredModule('matplotlib.pyplot')
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+    return toppra
 
 
 class TimingError(DqPlannerError):
@@ -147,11 +176,8 @@ def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
     dof = path.shape[1]
     if len(path) == 1:
         return TimedTrajectory(np.zeros(1), path, np.zeros((1, dof)))
-    # Imported on first use: toppra imports matplotlib.pyplot and scipy (about 1 s), which
-    # the node process and the IK process never need.
-    import toppra
-    import toppra.algorithm
-    import toppra.constraint
+    # Imported on first use: toppra imports scipy (about 1 s), which the node never needs.
+    toppra = import_toppra()
     path = _dense_enough(path)
     arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
     geometric = toppra.SplineInterpolator(arc, path)

@@ -290,25 +290,21 @@ config/panda.yaml and config/ur5e.yaml of the package are examples. Other ROS ar
 """
 
 
-def main(args: list[str] | None = None) -> int:
+def main(args: list[str] | None = None, server: CoreServer | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; return 0, or 1 when it cannot start.
 
     ``--describe`` prints the parameters instead (there is no ``ros2 param describe``
     without a running graph and the ros2 CLI). On a signal the node stops taking work,
     cancels what is in progress and answers it (move_to_pose goals get an aborted result),
-    then ends with 0.
+    then ends with 0. ``server``: the core server, already started by the executable
+    (:mod:`dq_planner.ros.start`), or None to start one here; closed at the end.
     """
     argv = sys.argv[1:] if args is None else args
-    if argv[:1] in (['--help'], ['-h']):
-        print(USAGE, end='')
-        return 0
-    if argv[:1] == ['--describe']:
-        print(describe_parameters())
-        return 0
-    missing = missing_params_files(argv)
-    if missing:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'--params-file {missing}: no such file')
-        return 1
+    code = _answer_without_node(argv)
+    if code is not None:
+        if server is not None:
+            server.close()
+        return code
     stop = threading.Event()
     # Our own handlers (not rclpy's, which shut the context down under the running
     # callbacks): a signal asks the loop below to stop; a second one is ignored.
@@ -318,8 +314,7 @@ def main(args: list[str] | None = None) -> int:
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     _use_bounded_middleware_memory()
     _return_large_buffers()
-    # The core server imports the core while rclpy starts and the robot is parsed.
-    server = CoreServer()
+    server = server or CoreServer()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as error:
@@ -351,6 +346,21 @@ def main(args: list[str] | None = None) -> int:
         server.close()
         rclpy.try_shutdown()
     return code
+
+
+def _answer_without_node(argv: list[str]) -> int | None:
+    """Answer --help, --describe and a missing params file (the exit code); None: run."""
+    if argv[:1] in (['--help'], ['-h']):
+        print(USAGE, end='')
+        return 0
+    if argv[:1] == ['--describe']:
+        print(describe_parameters())
+        return 0
+    missing = missing_params_files(argv)
+    if missing:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f'--params-file {missing}: no such file')
+        return 1
+    return None
 
 
 def _use_bounded_middleware_memory() -> None:
