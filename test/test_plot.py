@@ -3,6 +3,8 @@
 """dq_planner_plot writes a picture of a real plan, from a params file or a saved plan."""
 
 import json
+import subprocess
+import sys
 
 from conftest import ROOT
 from dq_planner.plot import main
@@ -27,3 +29,20 @@ def test_an_unreachable_goal_is_drawn_and_reported(tmp_path):
     code = main(['--params-file', str(ROOT / 'config/panda.yaml'), '--goal', '2', '0', '0.5',
                  '-o', str(picture)])
     assert code == 1 and picture.exists()
+
+
+def test_a_process_that_timed_a_path_still_plots(tmp_path):
+    # toppra is imported with a stand-in for matplotlib.pyplot (timing.import_toppra): a
+    # process that times first and draws afterwards must get the real pyplot. Bug tried:
+    # the stand-in as a plain module (no __getattr__): "module 'matplotlib.pyplot' has no
+    # attribute 'switch_backend'".
+    script = ('import sys\nfrom dq_planner.timing import import_toppra\nimport_toppra()\n'
+              "assert type(sys.modules['matplotlib.pyplot']).__name__ == '_DeferredModule'\n"
+              'from dq_planner.plot import main\nsys.exit(main(sys.argv[1:]))\n')
+    picture = tmp_path / 'plan.png'
+    done = subprocess.run(
+        [sys.executable, '-c', script, '--params-file', str(ROOT / 'config/panda.yaml'),
+         '--goal', '0.45', '0.25', '0.3', '0', '1', '0', '0', '-o', str(picture)],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert picture.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
