@@ -67,6 +67,36 @@ def path_is_clear(avoidance: Avoidance, path: np.ndarray, within: float | None =
     return avoidance.scene.first_contact(samples, joint_steps, safety) is None
 
 
+def shortcut(avoidance: Avoidance, path: np.ndarray,
+             should_stop: Callable[[], bool] | None = None) -> np.ndarray:
+    """Return the indices of ``path``'s points (k, dof) that straight segments join clear.
+
+    Greedy from the start: each point kept is joined to the farthest later point whose
+    straight joint segment keeps every pair beyond the safety distance, found by bisection
+    over the points (the segment to the next point is the path's own, assumed clear), each
+    candidate checked as :func:`segment_is_clear` checks one. ``should_stop`` returning
+    True keeps the rest of the path as it is. Every joined segment is one of the checked
+    ones; the path's own points in between are dropped.
+    """
+    kept = [0]
+    last = len(path) - 1
+    while kept[-1] < last:
+        if should_stop is not None and should_stop():
+            return np.concatenate((kept, np.arange(kept[-1] + 1, last + 1)))
+        if segment_is_clear(avoidance, path[kept[-1]], path[last]):
+            kept.append(last)
+            break
+        low, high = kept[-1] + 1, last - 1
+        while low < high:
+            middle = (low + high + 1) // 2
+            if segment_is_clear(avoidance, path[kept[-1]], path[middle]):
+                low = middle
+            else:
+                high = middle - 1
+        kept.append(low)
+    return np.array(kept)
+
+
 def joint_motion(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
                  avoidance: Avoidance | None, budget: float,
                  should_stop: Callable[[], bool] | None = None

@@ -24,7 +24,7 @@ from dq_planner.config import IkConfig, PlannerConfig
 from dq_planner.differential import pose_error
 from dq_planner.dual_quaternion import DualQuaternion
 from dq_planner.ik import solve_ik
-from dq_planner.joint_space import joint_motion, path_is_clear
+from dq_planner.joint_space import densify, joint_motion, MAX_JOINT_STEP, path_is_clear, shortcut
 from dq_planner.planner import as_goal, Avoidance, plan_to_pose, PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
 from dq_planner.sclerp import distance_from_screw
@@ -125,6 +125,8 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         screw.success, screw.status = False, PlanStatus.STALLED
         screw.message = ('the screw path collides between two of its points (the dampers '
                          f'act at the points only); {screw.message}')
+    if screw.success and screw.detours:
+        screw = _shortcut_detour(chain, screw, target, avoidance, stopped)
     if screw.success and refuse_screw is not None and (reason := refuse_screw(screw)):
         screw.success, screw.status = False, PlanStatus.STALLED
         screw.message = f'the timed screw was refused: {reason}; {screw.message}'
@@ -158,6 +160,35 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         path, poses, position_error, orientation_error, screw.iterations,
         screw.reanchors, np.linspace(0.0, 1.0, len(path)), deviation)
     return MotionPlan(result, Motion.JOINT, screw=screw)
+
+
+def _shortcut_detour(chain: RobotChain, screw: PlanResult, target: DualQuaternion,
+                     avoidance: Avoidance, should_stop: Callable[[], bool]) -> PlanResult:
+    """Return a detour with its path shortcut in joint space (:func:`shortcut`).
+
+    The dampers bend the screw around an obstacle a step at a time; the timed bends made
+    detours last 1.7-3x IK + RRTConnect's simplified path (bench/results/cluttered.md).
+    The straight segments are densified as joint-space paths are; each point's progress
+    is interpolated between the kept points' own.
+    """
+    kept = shortcut(avoidance, screw.path, should_stop)
+    if len(kept) == len(screw.path):
+        return screw
+    corners = screw.path[kept]
+    path = densify(corners)
+    # Each densified point's position along its segment, as a fraction of the segment.
+    counts = np.maximum(1, np.ceil(np.abs(np.diff(corners, axis=0)).max(axis=1)
+                                   / MAX_JOINT_STEP)).astype(int)
+    at = np.concatenate(([0.0], np.concatenate([i + np.arange(1, n + 1) / n
+                                                for i, n in enumerate(counts)])))
+    progress = np.interp(at, np.arange(len(kept)), screw.progress[kept])
+    poses = [chain.tip_pose(q) for q in path]
+    deviation = distance_from_screw(np.array([p.position() for p in poses]), poses[0],
+                                    target)
+    message = (f'{screw.message}; the detour shortcut in joint space to {len(kept) - 1} '
+               f'straight segments')
+    return replace(screw, message=message, path=path, poses=poses, progress=progress,
+                   screw_deviation=deviation)
 
 
 def _goal_in_collision(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,

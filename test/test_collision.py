@@ -19,7 +19,8 @@ from dq_planner.collision import check_meshes, package_directories, RobotGeometr
 from dq_planner.config import CollisionConfig
 from dq_planner.errors import StartStateInCollisionError, UrdfError
 from dq_planner.ik import solve_ik
-from dq_planner.joint_space import path_is_clear
+from dq_planner.joint_space import densify, MAX_JOINT_STEP, path_is_clear
+from dq_planner.motion import Motion, plan_motion
 from dq_planner.planner import Avoidance, plan_to_pose
 from dq_planner.scene import ObjectChange, Operation, PlanningScene, Pose, Primitive, SceneObject
 from dq_planner.step import _within, constrained_step
@@ -439,6 +440,33 @@ def test_the_loop_goes_around_a_box_on_the_screw(geometries):
         else:
             with pytest.raises(UnsafeTrajectoryError, match="in collision .*'shelf'"):
                 check_trajectory(*args)
+
+
+def test_a_detour_is_shortcut_to_straight_joint_segments_that_keep_clear(geometries):
+    # The dampers bend the screw around the box a step at a time; plan_motion then joins
+    # the detour's points by the longest straight joint segments that keep the safety
+    # distance. Bugs tried: no shortcut (99 segments, 1.96 rad of joint travel against
+    # 1.66) and a shortcut that joins the last point unchecked (one segment, through the
+    # box by the tests' model).
+    chain = geometries['panda'].chain
+    goal, avoidance, centre = shelf_on_the_way(geometries['panda'])
+    plan = plan_motion(chain, PANDA_READY, goal, avoidance=avoidance)
+    assert plan.motion is Motion.SCREW_DETOUR and 'shortcut' in plan.result.message
+    path = plan.result.path
+    detour = plan_to_pose(chain, PANDA_READY, goal, avoidance=avoidance).path
+    assert np.allclose(path[[0, -1]], detour[[0, -1]])
+    steps = np.diff(path, axis=0)
+    directions = steps / np.linalg.norm(steps, axis=1, keepdims=True)
+    bends = np.count_nonzero(np.einsum('ij,ij->i', directions[:-1], directions[1:]) < 1 - 1e-9)
+    assert bends <= 4, bends
+    assert np.abs(steps).max() <= MAX_JOINT_STEP + 1e-12
+    travel = [np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for p in (path, detour)]
+    assert travel[0] < 0.9 * travel[1], travel
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    obstacle = [box((0.1, 0.05, 0.1), centre)]
+    assert min(arm.clearance(PANDA_JOINTS, q, obstacle) for q in densify(path, 0.002)) > 0.0045
+    assert np.allclose([p.position() for p in plan.result.poses],
+                       [chain.forward_kinematics(q)[:3, 3] for q in path])
 
 
 def test_collision_samples_keep_every_shape_within_a_centimetre(geometries):
