@@ -140,7 +140,9 @@ def timed_and_checked(robot: Robot, path: np.ndarray, queries, timing: TimingCon
 def checked(robot: Robot, path: np.ndarray, queries) -> tuple[bool, float, float, float]:
     """Time a path as the node does, check it with the contract (:func:`timed_and_checked`).
 
-    Returns (passed, check time [s], clearance [m], duration [s]).
+    Returns (passed, check time [s], clearance [m], duration [s]). The check time is the
+    timing's and the contract's, which the node spends too; the clearance, the
+    benchmark's own judgement, is measured after it and belongs to no planner's time.
     """
     started = time.perf_counter()
     timed = timed_and_checked(robot, path, queries)
@@ -180,9 +182,10 @@ def run_dq(robot, q0, goal, queries, budget):
     if not plan.success:
         return False, time.perf_counter() - started, np.nan, np.nan, clock.seconds, \
             clock.calls, 0.0
+    planned = time.perf_counter() - started
     passed, check, clearance, _ = checked(robot, plan.path, queries)
-    return (passed, time.perf_counter() - started, clearance, plan.screw_deviation,
-            clock.seconds, clock.calls, check)
+    return (passed, planned + check, clearance, plan.screw_deviation, clock.seconds,
+            clock.calls, check)
 
 
 def run_pipeline(robot, q0, goal, queries, budget):
@@ -193,8 +196,9 @@ def run_pipeline(robot, q0, goal, queries, budget):
                        avoidance=Avoidance(queries, COLLISION), deadline=deadline)
     if not plan.result.success:
         return False, time.perf_counter() - started, np.nan, np.nan
-    passed, _, clearance, duration = checked(robot, plan.result.path, queries)
-    return passed, time.perf_counter() - started, clearance, duration
+    planned = time.perf_counter() - started
+    passed, check, clearance, duration = checked(robot, plan.result.path, queries)
+    return passed, planned + check, clearance, duration
 
 
 def run_blind(robot, q0, goal, queries, budget) -> bool:
@@ -218,8 +222,9 @@ def run_ompl(robot, q0, goal, queries, budget):
     states = rrt_connect(chain, q0, ik.q, avoidance, remaining, None) if remaining > 0 else None
     if states is None:
         return False, time.perf_counter() - started, np.nan, np.nan
-    passed, _, clearance, duration = checked(robot, densify(states), queries)
-    return passed, time.perf_counter() - started, clearance, duration
+    planned = time.perf_counter() - started
+    passed, check, clearance, duration = checked(robot, densify(states), queries)
+    return passed, planned + check, clearance, duration
 
 
 def qp_table(problems) -> list[list]:
