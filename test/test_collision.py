@@ -21,7 +21,8 @@ from dq_planner.errors import StartStateInCollisionError, UrdfError
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import densify, MAX_JOINT_STEP, path_is_clear
 from dq_planner.motion import Motion, plan_motion
-from dq_planner.planner import Avoidance, plan_to_pose
+from dq_planner.planner import (Avoidance, BEST_ERROR_ITERATIONS, DETOUR_ITERATIONS,
+                                plan_to_pose, PlanStatus, PROGRESS_FRACTION, PROGRESS_LENGTH)
 from dq_planner.scene import ObjectChange, Operation, PlanningScene, Pose, Primitive, SceneObject
 from dq_planner.step import _within, constrained_step
 from dq_planner.timing import time_parametrize
@@ -440,6 +441,33 @@ def test_the_loop_goes_around_a_box_on_the_screw(geometries):
         else:
             with pytest.raises(UnsafeTrajectoryError, match="in collision .*'shelf'"):
                 check_trajectory(*args)
+
+
+def test_a_detour_that_gets_no_closer_stops_early(geometries):
+    # A 60 cm wall between the tip and its goal: the dampers slide the arm along it but
+    # not around it. The loop gives up once its closest approach (measured here by FK)
+    # has not shrunk by 1 % for BEST_ERROR_ITERATIONS, so the fallback starts sooner.
+    # Bug tried: no such check (the loop went on to the detour cap, 509 iterations and
+    # 245 without getting 1 % closer).
+    chain = geometries['panda'].chain
+    start = chain.forward_kinematics(PANDA_READY)
+    goal = start.copy()
+    goal[1, 3] += 0.4
+    wall = box_scene(start[:3, 3] + (0.0, 0.2, 0.0), size=(0.6, 0.02, 0.6))
+    avoidance = Avoidance(geometries['panda'].scene(wall), CollisionConfig())
+    result = plan_to_pose(chain, PANDA_READY, goal, avoidance=avoidance)
+    assert not result.success and result.status is PlanStatus.STALLED, result.message
+    best, best_at, longest_wait = np.inf, 0, 0
+    for i, q in enumerate(result.path):
+        tip = chain.forward_kinematics(q)
+        cosine = (np.trace(goal[:3, :3].T @ tip[:3, :3]) - 1.0) / 2.0
+        error = (np.linalg.norm(tip[:3, 3] - goal[:3, 3])
+                 + PROGRESS_LENGTH * np.arccos(np.clip(cosine, -1.0, 1.0)))
+        if error < (1.0 - PROGRESS_FRACTION) * best:
+            best, best_at = error, i
+        longest_wait = max(longest_wait, i - best_at)
+    assert longest_wait <= BEST_ERROR_ITERATIONS + 1, longest_wait
+    assert result.iterations < DETOUR_ITERATIONS / 2, result.iterations
 
 
 def test_a_detour_is_shortcut_to_straight_joint_segments_that_keep_clear(geometries):
