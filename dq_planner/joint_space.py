@@ -5,14 +5,17 @@
 Straight interpolation when it is clear; otherwise OMPL's RRTConnect (PyPI ``ompl``) in the
 joint space within the limits, with states checked by the same coal model as everything
 else (a state is valid when every pair is beyond the safety distance) and motions checked
-at OMPL's resolution, then OMPL's path simplification. The path handed back is
-interpolated so that no joint moves more than ``MAX_JOINT_STEP`` between points, and is
-checked again so that no link point moves more than ``CHECK_MOTION`` between checks.
+at OMPL's resolution, then OMPL's path simplification. The simplified path is checked so
+that no link point moves more than ``CHECK_MOTION`` between checks; when OMPL's coarser
+checks missed a near contact, the search runs again with every motion it tries checked
+that way (several times slower, so only then). The path handed back is interpolated so
+that no joint moves more than ``MAX_JOINT_STEP`` between points.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+import functools
 import time
 
 from dq_planner.planner import Avoidance
@@ -114,20 +117,29 @@ def joint_motion(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
             return densify(np.array([q_start, goal])), 'straight in joint space'
     started = time.perf_counter()
     states = rrt_connect(chain, q_start, goals, avoidance, budget, should_stop)
+    strict = states is not None and not path_is_clear(avoidance, states)
+    if strict:
+        remaining = budget - (time.perf_counter() - started)
+        states = (rrt_connect(chain, q_start, goals, avoidance, remaining, should_stop,
+                              strict=True) if remaining > 0 else None)
     if states is None:
         return None, (f'RRTConnect found no collision-free joint path within '
-                      f'{budget:.3g} s')
-    path = densify(states)
-    if not path_is_clear(avoidance, path):
-        return None, 'the joint path failed its collision check after simplification'
-    return path, (f'RRTConnect in joint space, simplified to {len(states)} states in '
-                  f'{time.perf_counter() - started:.3g} s')
+                      f'{budget:.3g} s' + ('; its first path came closer than the safety '
+                                           'distance between its checks' if strict else ''))
+    how = ' with every motion checked, its first path too close' if strict else ''
+    return densify(states), (f'RRTConnect in joint space{how}, simplified to {len(states)} '
+                             f'states in {time.perf_counter() - started:.3g} s')
 
 
 def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
                 avoidance: Avoidance, budget: float,
-                should_stop: Callable[[], bool] | None) -> np.ndarray | None:
-    """Return RRTConnect's simplified states from q_start to any of ``goals``, or None."""
+                should_stop: Callable[[], bool] | None, strict: bool = False
+                ) -> np.ndarray | None:
+    """Return RRTConnect's simplified states from q_start to any of ``goals``, or None.
+
+    Motions are checked at OMPL's resolution, a few centimetres of link motion; ``strict``
+    checks each as :func:`segment_is_clear` does instead, search and simplification alike.
+    """
     from ompl import base as ob, geometric as og, util as ou
     ou.setLogLevel(ou.LOG_NONE)  # its Info/Debug lines would mix into the node's log
     dof = chain.dof
@@ -156,11 +168,13 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
             goal[i] = float(q_goal[i])
         targets.addState(goal)
     setup.setGoal(targets)
-    # OMPL checks motions at this fraction of the space's extent: a joint step whose link
-    # motion, by the geometry's motion rates, is at most a few centimetres.
-    rates = float(np.linalg.norm(scene.motion_rates))
-    information.setStateValidityCheckingResolution(
-        min(0.01, 4.0 * CHECK_MOTION / (rates * space.getMaximumExtent())))
+    if strict:
+        validator = _segment_validator_type(ob)(information, avoidance, dof)
+        information.setMotionValidator(validator)
+    else:  # a joint step whose link motion, by the motion rates, is a few centimetres
+        rates = float(np.linalg.norm(scene.motion_rates))
+        information.setStateValidityCheckingResolution(
+            min(0.01, 4.0 * CHECK_MOTION / (rates * space.getMaximumExtent())))
     setup.setPlanner(og.RRTConnect(information))
     deadline = time.perf_counter() + budget
 
@@ -176,3 +190,26 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
     solution = setup.getSolutionPath()
     return np.array([[solution.getState(k)[i] for i in range(dof)]
                      for k in range(solution.getStateCount())])
+
+
+@functools.cache
+def _segment_validator_type(ob):
+    """Return the OMPL motion validator class that checks a motion by segment_is_clear."""
+
+    class SegmentValidator(ob.MotionValidator):
+        """Accepts a motion when :func:`segment_is_clear` does.
+
+        OMPL's own validator checks states at a fraction of the space's extent, which
+        misses contacts the final check finds.
+        """
+
+        def __init__(self, information, avoidance: Avoidance, dof: int) -> None:
+            super().__init__(information)
+            self._avoidance, self._dof = avoidance, dof
+
+        def checkMotion(self, a, b) -> bool:  # noqa: N802 (OMPL's name)
+            dof = self._dof
+            return segment_is_clear(self._avoidance, np.array([a[i] for i in range(dof)]),
+                                    np.array([b[i] for i in range(dof)]))
+
+    return SegmentValidator
