@@ -5,8 +5,9 @@
 For each robot (the shipped capsule robots and example-robot-data's mesh robots), with no
 obstacles and with 10 random boxes, balls and cylinders, over random configurations
 within the limits: the kernel's bounds of every pair for one configuration and for a
-batch of 64, ``CollisionScene.closest(q, within=5 mm)`` (the planner's "is it clear"
-query: the kernel, then coal only for the pairs it cannot clear), ``clearance(q)`` (the
+batch of 64, which bounds of a batch of 64 are below 5 mm (``below_batch``: the
+planner's batch checks), ``CollisionScene.closest(q, within=5 mm)`` (the kernel, then
+coal only for the pairs it cannot clear), ``clearance(q)`` (the
 exact smallest distance), and, as the baseline in the same run, coal's exact distance of
 every pair (``pinocchio.computeDistances``). The bounds' quality against coal on the
 same configurations: how much lower than the exact distance they are for pairs closer
@@ -77,6 +78,7 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray) 
 
     one = per_call_us(lambda q: kernel.bounds(q, SAFETY), qs)
     batch = per_call_us(lambda b: kernel.bounds_batch(b, SAFETY), batches)
+    flags = per_call_us(lambda b: kernel.below_batch(b, SAFETY), batches)
     closest = per_call_us(lambda q: scene.closest(q, within=SAFETY), qs)
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
@@ -89,7 +91,7 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray) 
         above += int((bounds[separated] > distances[separated] + 1e-9).sum())
         below.append((distances - bounds)[separated & (distances < 0.1)])
     below = np.concatenate(below) * 1e3
-    return [kernel.pair_count, one, batch, closest, clearance, coal_all,
+    return [kernel.pair_count, one, batch, flags, closest, clearance, coal_all,
             coal_all / closest, np.median(below), below.max(), above]
 
 
@@ -116,6 +118,7 @@ def main() -> None:
         'collision_kernel', 'Collision checks: the compiled kernel against coal',
         ['robot', 'bodies', 'spheres', 'largest overshoot [mm]', 'geometry built [s]',
          'obstacles', 'pairs', 'kernel, 1 config [us]', 'kernel, batch of 64 [us]',
+         'below 5 mm, batch of 64 [us]',
          'closest(q, 5 mm) [us]', 'clearance(q) [us]', 'coal, every pair [us]',
          'coal / closest', 'bound below exact, p50 [mm]', 'bound below exact, max [mm]',
          'bounds above exact'],

@@ -484,7 +484,7 @@ class CollisionScene:
 
         Exact: the kernel clears most pairs, coal decides the others.
         """
-        hits = self.kernel.bounds(q, 0.0)[:self._self_count] < 0.0
+        hits = self.kernel.below(q, 0.0)[:self._self_count]
         if hits.any():
             self._place(q)
             for k in np.flatnonzero(hits):
@@ -519,18 +519,16 @@ class CollisionScene:
     def is_clear(self, q: np.ndarray, within: float) -> bool:
         """Return whether no pair at q is closer than ``within`` [m]: closest's None, sooner.
 
-        For a yes or no (a sampling planner's validity check): pairs the bounds cannot
-        clear get exact queries, likeliest first, and the first one closer ends it.
+        For a yes or no (a sampling planner's validity check): pairs the kernel cannot
+        clear get exact queries, and the first one closer ends it.
         """
         if not self.pair_count:
             return True
-        clear = max(within, 0.0)
-        bounds = self.kernel.bounds(q, clear)
-        if bounds.min() >= clear:
+        due = np.flatnonzero(self.kernel.below(q, max(within, 0.0)))
+        if not len(due):
             return True
-        due = np.flatnonzero(bounds < clear)
         self._place(q)
-        for k in due[np.argsort(bounds[due])] if len(due) > 1 else due:
+        for k in due:
             if self._distance(k).min_distance - self._pad[k] < within:
                 return False
         return True
@@ -550,11 +548,11 @@ class CollisionScene:
         if not self.pair_count or not len(samples):
             return None
         clear = max(within, 0.0)  # a bound proves clearances from 0 up
-        bounds = self.kernel.bounds_batch(samples, clear)
+        below = self.kernel.below_batch(samples, clear)
         closing = np.maximum(self._pair_rates @ np.abs(joint_steps), 1e-12)
         due_from = np.zeros(self.pair_count, dtype=int)  # the next sample to check exactly
-        for i in np.flatnonzero(bounds.min(axis=1) < clear):
-            due = np.flatnonzero((bounds[i] < clear) & (due_from <= i))
+        for i in np.flatnonzero(below.any(axis=1)):
+            due = np.flatnonzero(below[i] & (due_from <= i))
             if len(due):
                 self._place(samples[i])
             for k in due:
@@ -581,8 +579,7 @@ class CollisionScene:
         dof = self.chain.dof
         if not self.pair_count:
             return np.zeros((0, dof)), np.zeros(0), None
-        near = np.flatnonzero(self.kernel.bounds(q, config.influence_distance)
-                              < config.influence_distance)
+        near = np.flatnonzero(self.kernel.below(q, config.influence_distance))
         if not len(near):
             return np.zeros((0, dof)), np.zeros(0), None
         self._place(q)

@@ -14,15 +14,17 @@ pair whose spheres are all at least ``cap`` apart gets ``cap`` (no root is taken
 those). Each is never larger than the
 bodies' exact distance: a bound of at least c proves the pair clear by c, and only pairs
 below need an exact query. A body's spheres come in groups of GROUP with a bounding
-sphere each, and a group too far to beat the closest pair found so far is skipped; a
-body's spheres are placed only once a pair needs them (its bounding sphere could not
-clear the pair), most are not.
+sphere each, and a group (or a sphere, against the other body's group) too far to beat
+the closest pair found so far is skipped; a group's spheres are placed only once a pair
+needs them, most are not. :meth:`SphereKernel.below` answers only which bounds are below
+the cap (the planner's "is it clear" checks), so a pair's loops stop at the first sphere
+distance below it.
 
 Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centres in
 their joint's frame, primitives in the world [m].
 """
 
-from libc.math cimport cos, fabs, fmax, fmin, INFINITY, sin, sqrt
+from libc.math cimport cos, fabs, INFINITY, sin, sqrt
 
 import numpy as np
 
@@ -101,20 +103,30 @@ cdef inline bint _apart(const double* x, const double* y, double reach) noexcept
     return reach <= 0.0 or _square(x, y) >= reach * reach
 
 
+cdef inline double _max(double x, double y) noexcept nogil:
+    """Return the larger of x and y (libm's fmax is a call: it orders NaNs)."""
+    return x if x > y else y
+
+
+cdef inline double _min(double x, double y) noexcept nogil:
+    """Return the smaller of x and y."""
+    return x if x < y else y
+
+
 cdef inline double _point_box(const double* p, const double* half) noexcept nogil:
     """Signed distance of a point (box frame) to a box of half sides ``half``."""
     cdef double dx = fabs(p[0]) - half[0], dy = fabs(p[1]) - half[1]
     cdef double dz = fabs(p[2]) - half[2]
-    cdef double ox = fmax(dx, 0.0), oy = fmax(dy, 0.0), oz = fmax(dz, 0.0)
-    return sqrt(ox * ox + oy * oy + oz * oz) + fmin(fmax(dx, fmax(dy, dz)), 0.0)
+    cdef double ox = _max(dx, 0.0), oy = _max(dy, 0.0), oz = _max(dz, 0.0)
+    return sqrt(ox * ox + oy * oy + oz * oz) + _min(_max(dx, _max(dy, dz)), 0.0)
 
 
 cdef inline double _point_cylinder(const double* p, const double* dims) noexcept nogil:
     """Signed distance of a point (cylinder frame, axis z) to (radius, half height)."""
     cdef double dr = sqrt(p[0] * p[0] + p[1] * p[1]) - dims[0]
     cdef double dz = fabs(p[2]) - dims[1]
-    cdef double orr = fmax(dr, 0.0), oz = fmax(dz, 0.0)
-    return sqrt(orr * orr + oz * oz) + fmin(fmax(dr, dz), 0.0)
+    cdef double orr = _max(dr, 0.0), oz = _max(dz, 0.0)
+    return sqrt(orr * orr + oz * oz) + _min(_max(dr, dz), 0.0)
 
 
 cdef class SphereKernel:
@@ -122,7 +134,7 @@ cdef class SphereKernel:
 
     cdef int dof, joints, bodies, pairs
     cdef int[::1] parent, prismatic, body_kind, body_joint, body_first, body_last
-    cdef int[::1] first, second, group_first, placed
+    cdef int[::1] first, second, group_first, placed, group_placed
     cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
     cdef double[:, ::1] group_centre
     cdef double[::1] bound_radius, sphere_radius, pad, group_radius
@@ -190,6 +202,7 @@ cdef class SphereKernel:
         self.group_centre = np.array(centres, dtype=float).reshape(-1, 3)
         self.group_radius = np.array(radii, dtype=float)
         self.group_world = np.zeros((len(radii), 3))
+        self.group_placed = np.zeros(len(radii), dtype=np.intc)
         self.body_first, self.body_last = (np.ascontiguousarray(body_first, dtype=np.intc),
                                            np.ascontiguousarray(body_last, dtype=np.intc))
 
@@ -234,20 +247,33 @@ cdef class SphereKernel:
             self.placed[b] = 0
 
     cdef inline void _place_spheres(self, int b) noexcept nogil:
-        """Place body b's groups and spheres, once per configuration (the first pair that
-        its bounding sphere cannot clear asks; most pairs never do)."""
-        cdef int g, s
+        """Place body b's group centres, once per configuration (the first pair that its
+        bounding sphere cannot clear asks; most pairs never do)."""
+        cdef int g
         cdef double* m = &self.world[self.body_joint[b], 0]
         if self.placed[b]:
             return
         self.placed[b] = 1
         for g in range(self.body_first[b], self.body_last[b]):
             _apply(m, &self.group_centre[g, 0], &self.group_world[g, 0])
-            for s in range(self.group_first[g], self.group_first[g + 1]):
-                _apply(m, &self.sphere_centre[s, 0], &self.sphere_world[s, 0])
+            self.group_placed[g] = 0
 
-    cdef double _spheres_to_spheres(self, int a, int b, double best) noexcept nogil:
-        """Return min(best, the smallest distance between the spheres of bodies a and b)."""
+    cdef inline void _place_group(self, int b, int g) noexcept nogil:
+        """Place the spheres of body b's group g, once per configuration."""
+        cdef int s
+        cdef double* m = &self.world[self.body_joint[b], 0]
+        if self.group_placed[g]:
+            return
+        self.group_placed[g] = 1
+        for s in range(self.group_first[g], self.group_first[g + 1]):
+            _apply(m, &self.sphere_centre[s, 0], &self.sphere_world[s, 0])
+
+    cdef double _spheres_to_spheres(self, int a, int b, double best,
+                                    double stop) noexcept nogil:
+        """Return min(best, the smallest distance between the spheres of bodies a and b).
+
+        The first distance found below ``stop`` is returned at once (-inf: never).
+        """
         cdef int g, h, i, k
         cdef double radii
         self._place_spheres(a)
@@ -257,13 +283,20 @@ cdef class SphereKernel:
                 if _apart(&self.group_world[g, 0], &self.group_world[h, 0],
                           best + self.group_radius[g] + self.group_radius[h]):
                     continue
+                self._place_group(a, g)
+                self._place_group(b, h)
                 for i in range(self.group_first[g], self.group_first[g + 1]):
+                    if _apart(&self.sphere_world[i, 0], &self.group_world[h, 0],
+                              best + self.sphere_radius[i] + self.group_radius[h]):
+                        continue
                     for k in range(self.group_first[h], self.group_first[h + 1]):
                         radii = self.sphere_radius[i] + self.sphere_radius[k]
                         if not _apart(&self.sphere_world[i, 0], &self.sphere_world[k, 0],
                                       best + radii):
                             best = sqrt(_square(&self.sphere_world[i, 0],
                                                 &self.sphere_world[k, 0])) - radii
+                            if best < stop:
+                                return best
         return best
 
     cdef inline double _to_primitive(self, int b, const double* p) noexcept nogil:
@@ -283,8 +316,11 @@ cdef class SphereKernel:
                         + local[2] * local[2]) - dims[0]
         return _point_cylinder(local, dims)
 
-    cdef double _spheres_to_primitive(self, int a, int b, double best) noexcept nogil:
+    cdef double _spheres_to_primitive(self, int a, int b, double best,
+                                      double stop) noexcept nogil:
         """Return min(best, the smallest distance of body a's spheres to primitive b).
+
+        The first distance found below ``stop`` is returned at once (-inf: never).
 
         A group whose bounding sphere is at least ``best`` from the primitive itself (not
         from its bounding sphere: a shelf's board has a large one) is skipped.
@@ -295,27 +331,37 @@ cdef class SphereKernel:
         for g in range(self.body_first[a], self.body_last[a]):
             if self._to_primitive(b, &self.group_world[g, 0]) - self.group_radius[g] >= best:
                 continue
+            self._place_group(a, g)
             for i in range(self.group_first[g], self.group_first[g + 1]):
                 d = self._to_primitive(b, &self.sphere_world[i, 0]) - self.sphere_radius[i]
                 if d < best:
                     best = d
+                    if best < stop:
+                        return best
         return best
 
-    cdef void _bounds(self, const double* q, double cap, double* out) noexcept nogil:
+    cdef void _bounds(self, const double* q, double cap, bint below,
+                      double* out) noexcept nogil:
+        """out[k] = pair k's bound at q, capped at ``cap``; with ``below``, a pair whose
+        bound is below the cap gets the first sphere distance found below it instead."""
         cdef int k, a, b
+        cdef double reach
         self._place(q)
         for k in range(self.pairs):
             a, b = self.first[k], self.second[k]
+            reach = cap + self.pad[k]
             if _apart(&self.bound_world[a, 0], &self.bound_world[b, 0],
-                      cap + self.bound_radius[a] + self.bound_radius[b] + self.pad[k]):
+                      reach + self.bound_radius[a] + self.bound_radius[b]):
                 out[k] = cap
             elif self.body_kind[b] == _SPHERES:
-                out[k] = self._spheres_to_spheres(a, b, cap + self.pad[k]) - self.pad[k]
+                out[k] = self._spheres_to_spheres(
+                    a, b, reach, reach if below else -INFINITY) - self.pad[k]
             elif (self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a]
-                  >= cap + self.pad[k]):
+                  >= reach):
                 out[k] = cap
             else:
-                out[k] = self._spheres_to_primitive(a, b, cap + self.pad[k]) - self.pad[k]
+                out[k] = self._spheres_to_primitive(
+                    a, b, reach, reach if below else -INFINITY) - self.pad[k]
 
     def bounds(self, q, double cap=INFINITY):
         """Return (pairs,) lower bounds of the pairs' clearances at q (dof,) [m]."""
@@ -325,8 +371,31 @@ cdef class SphereKernel:
         if qv.shape[0] != self.dof:
             raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
         if self.pairs:
-            self._bounds(&qv[0], cap, &ov[0])
+            self._bounds(&qv[0], cap, False, &ov[0])
         return out
+
+    def below(self, q, double cap):
+        """Return (pairs,) whether each pair's bound at q (dof,) is below ``cap`` [m].
+
+        As ``bounds(q, cap) < cap``, sooner: a pair's sphere loop stops at the first
+        distance below the cap. Only the pairs marked can be closer than the cap.
+        """
+        return self.below_batch(np.reshape(q, (1, -1)), cap)[0]
+
+    def below_batch(self, qs, double cap):
+        """Return (n, pairs) whether each pair's bound is below ``cap`` at each of qs (n, dof)."""
+        cdef double[:, ::1] qv = np.ascontiguousarray(qs, dtype=float).reshape(-1, self.dof)
+        out = np.empty((qv.shape[0], self.pairs))
+        cdef double[:, ::1] ov = out
+        cdef Py_ssize_t i
+        width = np.shape(qs)[np.ndim(qs) - 1]  # no negative indices here (wraparound)
+        if width != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {width}')
+        if self.pairs:
+            with nogil:
+                for i in range(qv.shape[0]):
+                    self._bounds(&qv[i, 0], cap, True, &ov[i, 0])
+        return out < cap
 
     def bounds_batch(self, qs, double cap=INFINITY):
         """Return (n, pairs) lower bounds at each of the n configurations qs (n, dof)."""
@@ -337,7 +406,7 @@ cdef class SphereKernel:
         if self.pairs:
             with nogil:
                 for i in range(qv.shape[0]):
-                    self._bounds(&qv[i, 0], cap, &ov[i, 0])
+                    self._bounds(&qv[i, 0], cap, False, &ov[i, 0])
         return out
 
     def joint_placements(self, q):

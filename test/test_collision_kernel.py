@@ -195,6 +195,68 @@ def test_a_batch_is_the_configurations_one_by_one(geometries):
         assert batch == pytest.approx(np.array([scene.kernel.bounds(q, cap) for q in qs]))
 
 
+@pytest.mark.parametrize('name', list(SHIPPED) + list(MESH_ARMS))
+def test_below_is_the_bounds_under_the_cap_and_misses_no_closer_pair(geometries, name):
+    # below stops a pair's sphere loops at the first distance under the cap, and places a
+    # group's spheres only when a pair reaches them. Bug tried: a group's spheres not
+    # placed before the primitive loop (stale positions from the configuration before:
+    # flags differ, and the bounds tests above fail).
+    rng = np.random.default_rng(7)
+    scene = geometries[name].scene(random_scene(rng, 10))
+    qs = np.array(geometries[name].chain.random_configuration(rng, 64))
+    for cap in (0.0, 0.005, 0.05):
+        below = scene.kernel.below_batch(qs, cap)
+        assert np.array_equal(below, scene.kernel.bounds_batch(qs, cap) < cap)
+        assert np.array_equal(below[3], scene.kernel.below(qs[3], cap))
+        for q, flags in zip(qs[:16], below):
+            scene._place(q)
+            exact = np.array([scene._distance(k).min_distance - scene._pad[k]
+                              for k in range(scene.pair_count)])
+            assert np.all(flags[exact < cap]), (cap, np.flatnonzero(~flags & (exact < cap)))
+    assert 0 < below.mean() < 1
+
+
+@pytest.mark.parametrize('name', ['panda', 'erd_ur5'])
+def test_a_bound_is_its_smallest_sphere_distance_found_without_pruning(geometries, name):
+    # Every pair of spheres (every sphere and primitive: coal, 8 configurations) measured
+    # here, placed by Pinocchio; the kernel's groups and early exits must find the same
+    # smallest one. Bug tried: the sphere-against-group test with its own group's radius
+    # (every other test here passed; one pair in 300 configurations was 7.3 mm too high).
+    rng = np.random.default_rng(8)
+    geometry = geometries[name]
+    scene = geometry.scene(random_scene(rng, 10))
+    cap, request = 0.05, coal.DistanceRequest()
+    for n, q in enumerate(geometry.chain.random_configuration(rng, 300)):
+        scene._place(q)
+        placed = {}
+        for body, spheres in enumerate(geometry.spheres):
+            m = scene.geometry_data.oMg[body]
+            placed[body] = (spheres.centres @ m.rotation.T + m.translation, spheres.radii)
+        expected = []
+        pairs = scene.pair_count if n < 8 else len(geometry.self_pairs)  # coal: 8 only
+        for k in range(pairs):
+            a, b = int(scene._pair_first[k]), int(scene._pair_second[k])
+            centres, radii = placed[a]
+            if b in placed:
+                gaps = (np.linalg.norm(centres[:, None] - placed[b][0][None], axis=2)
+                        - radii[:, None] - placed[b][1][None])
+            else:
+                where, shape = scene.geometry_data.oMg[b], scene.geometry.geometryObjects[b]
+                gaps = []
+                for centre, radius in zip(centres, radii):
+                    result = coal.DistanceResult()
+                    coal.distance(coal.Sphere(radius), coal.Transform3s(np.eye(3), centre),
+                                  shape.geometry, coal.Transform3s(where.rotation,
+                                                                   where.translation),
+                                  request, result)
+                    gaps.append(result.min_distance)
+            expected.append(min(float(np.min(gaps)) - scene._pad[k], cap))
+        bounds, expected = scene.kernel.bounds(q, cap)[:pairs], np.array(expected)
+        apart = expected >= 0  # a penetration's depth is not searched for (closest's note)
+        assert bounds[apart] == pytest.approx(expected[apart], abs=1e-9)
+        assert np.all(bounds[~apart] < 0) and np.all(bounds[~apart] >= expected[~apart] - 1e-9)
+
+
 def test_a_fit_is_kept_and_a_damaged_one_is_fitted_again(tmp_path, monkeypatch):
     # Bug tried: a cached fit trusted as read (the halved radii are then used: the
     # containment assertion fails).
