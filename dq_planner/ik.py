@@ -73,7 +73,7 @@ class IkResult:
 def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
              seed: np.ndarray | None = None, timeout: float | None = None,
              config: IkConfig | None = None, avoidance: Avoidance | None = None,
-             **overrides: object) -> IkResult:
+             max_solutions: int | None = None, **overrides: object) -> IkResult:
     """Return joint coordinates that put the tip at ``target`` (base frame).
 
     Args:
@@ -84,6 +84,8 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         config: solver settings; ``overrides`` replace single fields (e.g. ``mode``).
         avoidance: when given, a solution with a pair closer than its safety distance is
             rejected and the search goes on.
+        max_solutions: in 'distance' mode, the search ends once it has found this many
+            distinct solutions (None: at the timeout).
     """
     started = time.perf_counter()
     config = config or _DEFAULTS
@@ -116,7 +118,8 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
             _keep_distinct(solutions, distance, q)
             if not found or distance < best_distance:
                 best_q, best_error, best_distance, found = q, error, distance, True
-            if config.mode == 'speed':
+            if config.mode == 'speed' or (max_solutions is not None
+                                          and len(solutions) >= max_solutions):
                 break
         elif not found and error[0] + error[1] < best_error[0] + best_error[1]:
             best_q, best_error = q, error

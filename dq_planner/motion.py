@@ -31,7 +31,8 @@ from dq_planner.sclerp import distance_from_screw
 import numpy as np
 
 
-# IK budget of the fallback [s]: the closest of the solutions found in it is the target.
+# IK budget of the fallback [s]: the closest of the solutions found in it (or of the first
+# FALLBACK_BRANCHES distinct ones) is the target.
 FALLBACK_IK_TIMEOUT = 0.05
 # Budget of the joint-space planner when the caller gives no deadline [s].
 DEFAULT_BUDGET = 1.0
@@ -134,7 +135,8 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         return MotionPlan(screw, Motion.SCREW_DETOUR if screw.detours else Motion.SCREW)
     if config.fallback == 'none' or screw.status is PlanStatus.CANCELLED:
         return MotionPlan(screw, Motion.SCREW)
-    solution = solve_ik(chain, target, q_start, config=settings, avoidance=avoidance)
+    solution = solve_ik(chain, target, q_start, config=settings, avoidance=avoidance,
+                        max_solutions=FALLBACK_BRANCHES)
     if not solution.success:
         screw.message += f'; no joint-space fallback: {solution.message}'
         return MotionPlan(screw, Motion.SCREW, goal_contact=solution.contact)

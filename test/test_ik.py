@@ -61,6 +61,21 @@ def test_distance_mode_lists_the_distinct_solutions_nearest_first(chains):
             assert np.all(q >= chain.lower) and np.all(q <= chain.upper)
 
 
+def test_distance_mode_ends_once_it_has_enough_distinct_solutions(panda):
+    # The joint-space fallback asks for its FALLBACK_BRANCHES solutions, not for the whole
+    # budget's. Bug tried: max_solutions ignored (every solve ran its 1 s: 3 solutions
+    # asked, 1096 found).
+    qs, targets = random_targets(panda, 5, seed=34)
+    for target in targets:
+        result = solve_ik(panda, target, panda.center, timeout=1.0, mode='distance',
+                          max_solutions=3)
+        assert result.success and len(result.solutions) == 3
+        assert result.attempts < 100, result.attempts
+        for q in result.solutions:
+            pose = yourdfpy_pose(*ARMS['panda'][:1], panda.joint_names, q, *ARMS['panda'][1:])
+            assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) < 1e-4
+
+
 def test_unreachable_target_fails_with_the_best_errors(panda):
     target = np.eye(4)
     target[:3, 3] = [2.0, 0.0, 0.5]  # 2 m away: beyond the Panda's reach of about 0.85 m
