@@ -2,9 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The planning pipeline: the screw first, joint space when the screw cannot be completed.
 
-1. The straight screw from the start pose to the goal (:func:`~dq_planner.planner.plan_to_pose`,
-   with the collision dampers): a ``SCREW`` motion, or ``SCREW_DETOUR`` where it was
-   steered around an obstacle.
+1. The straight screw from the start pose to the goal (:func:`~dq_planner.planner.plan_to_pose`):
+   first blind to collisions, kept when its path keeps the safety distance; else with the
+   collision dampers (not when the blind loop failed and step 2 may follow): a ``SCREW``
+   motion, or ``SCREW_DETOUR`` where it was steered around an obstacle.
 2. Otherwise, with ``planner.fallback = 'joint'``: a collision-free IK solution for the goal
    closest to the start, then a joint-space motion to it (straight when clear, else OMPL's
    RRTConnect, :mod:`dq_planner.joint_space`): a ``JOINT`` motion. A goal whose every IK
@@ -115,11 +116,12 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
     def screw_stop() -> bool:
         return (screw_end is not None and time.perf_counter() > screw_end) or stopped()
 
-    screw = plan_to_pose(chain, q_start, target, config, screw_stop, avoidance, on_progress)
+    screw, cleared = _straight_screw(chain, q_start, target, config, screw_stop, avoidance,
+                                     _monotone(on_progress), config.fallback == 'joint')
     if screw.status is PlanStatus.CANCELLED and not stopped():
         screw.status = PlanStatus.STALLED
         screw.message = screw.message.replace('cancelled', 'out of its share of the budget', 1)
-    if screw.success and avoidance is not None and not path_is_clear(
+    if screw.success and not cleared and not path_is_clear(
             avoidance, screw.path, avoidance.config.trajectory_clearance):
         # The loop keeps the clearance at its points; between two of them a step may still
         # cut a corner. A trajectory stopped at both ends of a segment runs along it.
@@ -162,6 +164,47 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         path, poses, position_error, orientation_error, screw.iterations,
         screw.reanchors, np.linspace(0.0, 1.0, len(path)), deviation)
     return MotionPlan(result, Motion.JOINT, screw=screw)
+
+
+def _straight_screw(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
+                    config: PlannerConfig, should_stop: Callable[[], bool],
+                    avoidance: Avoidance | None,
+                    on_progress: Callable[[float], None] | None,
+                    fallback: bool) -> tuple[PlanResult, bool]:
+    """Return the screw loop's plan: blind to collisions first, then with the dampers.
+
+    The loop without dampers is the cheap one (2-3 ms where the damped loop takes 6-60);
+    its plan is kept when its whole path keeps the safety distance (the damped loop would
+    follow the same screw). When it fails and a joint-space fallback may follow, the
+    damped loop is not tried: of 115 such goals in collision.md's scenes the dampers
+    completed 6, at a median of 23-57 ms for those that failed. Returns (the plan, whether
+    its path was checked clear already).
+    """
+    if avoidance is None:
+        return plan_to_pose(chain, q_start, target, config, should_stop, None,
+                            on_progress), True
+    avoidance.check_start(chain.check_configuration(q_start, field='q_start'))
+    blind = plan_to_pose(chain, q_start, target, config, should_stop, None, on_progress)
+    if blind.success and path_is_clear(avoidance, blind.path):
+        return blind, True
+    if not blind.success and (fallback or blind.status is PlanStatus.CANCELLED):
+        return blind, True
+    return plan_to_pose(chain, q_start, target, config, should_stop, avoidance,
+                        on_progress), False
+
+
+def _monotone(on_progress: Callable[[float], None] | None
+              ) -> Callable[[float], None] | None:
+    """Return on_progress reporting only progress beyond the best so far (or None)."""
+    if on_progress is None:
+        return None
+    best = [-np.inf]
+
+    def report(tau: float) -> None:
+        if tau > best[0]:
+            best[0] = tau
+            on_progress(tau)
+    return report
 
 
 def _shortcut_detour(chain: RobotChain, screw: PlanResult, target: DualQuaternion,

@@ -443,6 +443,34 @@ def test_the_loop_goes_around_a_box_on_the_screw(geometries):
                 check_trajectory(*args)
 
 
+@pytest.mark.parametrize('below', [0.062, 0.3])
+def test_the_blind_screw_is_taken_only_when_it_keeps_the_safety_distance(geometries, below):
+    # plan_motion runs the screw loop without dampers first and keeps its path when the
+    # whole path keeps the safety distance. A box 6.2 cm below the halfway point lets the
+    # blind path pass at 2.4 mm (the tests' model): the dampers steer around it; 30 cm
+    # below, the blind path is the plan. Bugs tried: the blind path checked for contact
+    # only (taken at 2.4 mm), and no blind loop first (the plan differs from it).
+    chain = geometries['panda'].chain
+    start = chain.forward_kinematics(PANDA_READY)
+    goal = start.copy()
+    goal[1, 3] += 0.4
+    centre = start[:3, 3] + (0.0, 0.2, -below)
+    avoidance = Avoidance(geometries['panda'].scene(box_scene(centre)), CollisionConfig())
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    obstacle = [box((0.1, 0.05, 0.1), centre)]
+    blind = plan_to_pose(chain, PANDA_READY, goal)
+    passes = min(arm.clearance(PANDA_JOINTS, q, obstacle) for q in densify(blind.path, 0.005))
+    plan = plan_motion(chain, PANDA_READY, goal, avoidance=avoidance)
+    assert plan.result.success, plan.result.message
+    kept = min(arm.clearance(PANDA_JOINTS, q, obstacle)
+               for q in densify(plan.result.path, 0.005))
+    if below < 0.1:
+        assert 0.0 < passes < avoidance.config.safety_distance, passes
+        assert plan.motion is Motion.SCREW_DETOUR and kept > 0.0045, (plan.motion, kept)
+    else:
+        assert plan.motion is Motion.SCREW and np.array_equal(plan.result.path, blind.path)
+
+
 def test_a_detour_that_gets_no_closer_stops_early(geometries):
     # A 60 cm wall between the tip and its goal: the dampers slide the arm along it but
     # not around it. The loop gives up once its closest approach (measured here by FK)
