@@ -51,10 +51,11 @@ MAX_JOINT_STEP = 0.1
 REANCHOR_ITERATIONS = 10
 # Iterations a plan may spend going around obstacles before it counts as stalled.
 DETOUR_ITERATIONS = 400
-# Iterations in which the weighted error's best must shrink by PROGRESS_FRACTION, even
-# while going around obstacles (when the windowed stall test pauses), or it stalls: of
-# the detours that reached their goals in the cluttered and collision benchmarks the
-# longest wait was 138 iterations; of those that did not, most waited 150 to 575 [-].
+# Once a plan has gone around obstacles (the windowed stall test pauses meanwhile), its
+# weighted error's best must shrink by PROGRESS_FRACTION within this many iterations (or
+# ``stall_iterations``, if more), or it stalls: of the detours that reached their goals in
+# the cluttered and collision benchmarks the longest wait was 138 iterations; of those
+# that did not, most waited 150 to 575 [-].
 BEST_ERROR_ITERATIONS = 150
 # A step that brings a pair closer than the trajectory clearance is halved up to this often
 # before the loop stops there [-].
@@ -227,7 +228,8 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
         if errors[-1] < (1.0 - PROGRESS_FRACTION) * best_error:
             best_error, best_at = errors[-1], iteration
         window = config.stall_iterations
-        if detours > DETOUR_ITERATIONS or iteration - best_at > BEST_ERROR_ITERATIONS:
+        if detours > DETOUR_ITERATIONS or (
+                detours and iteration - best_at > max(BEST_ERROR_ITERATIONS, window)):
             status = PlanStatus.STALLED
             break
         if contact is not None and lagging:  # going around: the error may grow meanwhile

@@ -42,6 +42,10 @@ if TYPE_CHECKING:
 
 # Relative slack on velocity and acceleration limits for round-off [-].
 LIMIT_SLACK = 1e-6
+# The resolution of builtin_interfaces/Duration, in which the times are published [s].
+NANOSECOND = 1e-9
+# Passes of fit_to_limits's uniform slowing on the rounded times (one or two suffice) [-].
+FIT_PASSES = 4
 # Slack on positions for round-off [rad or m].
 POSITION_SLACK = 1e-9
 # Largest final velocity that counts as at rest [rad/s or m/s].
@@ -154,12 +158,31 @@ def fit_to_limits(times: np.ndarray, positions: np.ndarray, velocities: np.ndarr
     keeps the positions' curve. (Slowing only the offending segments was tried and gave
     longer trajectories: reducing the velocity at a point raises its neighbours'
     accelerations.)
+
+    The times come back on whole nanoseconds, as a ``builtin_interfaces/Duration`` carries
+    them and the controller runs them: rounding a segment of duration h moves its
+    accelerations by up to about 1 ns / h (1e-4 on a path with points 10 um apart), so
+    the scale is found on the rounded times.
     """
     v = _inside_position_limits(times, positions, velocities, limits)
-    ratio = limit_ratios(cubic_segments(times, positions, v), limits.velocity,
-                         limits.acceleration).max()
-    scale = max(1.0, ratio * (1.0 + 1e-9))
-    return times * scale, v / scale
+    scale = 1.0
+    for _ in range(FIT_PASSES):
+        rounded = on_nanoseconds(times * scale)
+        ratio = limit_ratios(cubic_segments(rounded, positions, v / scale), limits.velocity,
+                             limits.acceleration).max()
+        if ratio <= 1.0:
+            break
+        # Rounding moves a ratio by up to about 2 ns over the shortest segment.
+        scale *= ratio * (1.0 + 4.0 * NANOSECOND / np.diff(rounded).min())
+    return rounded, v / scale
+
+
+def on_nanoseconds(times: np.ndarray) -> np.ndarray:
+    """Return times [s] rounded to whole nanoseconds, each at least 1 ns after the last."""
+    ticks = np.round(np.asarray(times) / NANOSECOND)
+    steps = np.arange(len(ticks))
+    ticks = np.maximum.accumulate(ticks - steps) + steps
+    return ticks * NANOSECOND
 
 
 def _inside_position_limits(times: np.ndarray, positions: np.ndarray,

@@ -56,6 +56,23 @@ def test_the_controllers_replay_of_timed_plans_stays_within_every_limit(plans, t
                          Limits(chain.lower, chain.upper, velocity, acceleration, 0.2))
 
 
+def test_a_dense_path_keeps_its_limits_as_the_message_carries_its_times(panda):
+    # 5000 points 0.06 mrad apart (as a Cartesian path of 10 um steps): a segment lasts
+    # about 50 us, and rounding it to the Duration's whole nanoseconds moves the cubic's
+    # accelerations by up to 1.4 %. Bug tried: the limits fitted on the unrounded times
+    # (the replay of the message 1.4 % over an acceleration limit; the node refused it).
+    path = np.linspace(panda.center, panda.clip(panda.center + 0.3), 5000)
+    timed = time_parametrize(path, panda.velocity_limits, ACCELERATION, FULL)
+    msg = JointTrajectory(joint_names=list(panda.joint_names))
+    for t, q, v in zip(timed.times, timed.positions, timed.velocities):
+        ns = int(round(t * 1e9))
+        msg.points.append(JointTrajectoryPoint(
+            positions=list(q), velocities=list(v),
+            time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
+    run = replay(msg, samples_per_segment=8)
+    assert violations(run, panda.lower, panda.upper, panda.velocity_limits, ACCELERATION) == {}
+
+
 def test_default_scaling_is_a_tenth_and_slows_the_motion(plans):
     chain, plan = plans[0]
     assert TimingConfig().velocity_scaling == 0.1 == TimingConfig().acceleration_scaling
