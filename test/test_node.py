@@ -228,8 +228,13 @@ def test_each_cartesian_stop_reason_through_the_node(panda):
     assert cut.error_code.val == PlannerErrorCode.PARTIAL_PATH and 0.0 < cut.fraction < 1.0
     kept = np.array([p.positions for p in cut.trajectory.points])
     assert np.allclose(kept, path[:expected], atol=1e-9)
-    # A budget too short for the path: cancelled where it got to, and said so.
-    late = panda.call('plan_cartesian_path', _square_request(timeout=0.002))
+    # A budget too short for the path (steps of 10 um: 40 000 of them): cancelled where it
+    # got to, and said so.
+    assert all(r.successful for r in panda.set_parameters(planner__max_linear_step=1e-5))
+    try:
+        late = panda.call('plan_cartesian_path', _square_request(timeout=0.05))
+    finally:
+        panda.set_parameters(planner__max_linear_step=0.01)
     assert late.stop_reason == PlanCartesianPath.Response.CANCELLED, late.message
     assert late.fraction < 1.0 and not late.success
     # A path tolerance the tip cannot hold between points even at the shortest step (it

@@ -75,27 +75,37 @@ def test_a_bad_goal_then_a_storm_leaves_goal_pose_served(node, client):
 
 
 def test_a_superseded_goal_is_never_published(node, client):
-    # 100 goals at 100 Hz, each a little apart (told apart by FK). A plan takes longer than
-    # 10 ms, so a plan is published only when the next goal was late (its delivery held
-    # up): nearly every superseded goal must go unpublished, and the last one be reached.
-    # Bug tried: the serial check before publishing and the cancels before timing and before
-    # the contract check removed: 36 of the 99 superseded goals were then published, 20-80
-    # ms after the next goal was sent (38-152 ms in the issue's storm).
+    # 100 goals at 100 Hz, each a little apart (told apart by FK). With steps of 0.2 mm a
+    # plan (about 560 points, timed and checked) takes some 20 ms in-process, longer than
+    # the 10 ms between goals (a plan of the shipped settings takes 4 ms and would end
+    # before the next goal), so a plan is published only when the next goal was late (its
+    # delivery held up): nearly every superseded goal must go unpublished, and the last
+    # one be reached.
+    # Bug tried: the serial check before publishing and the cancels removed: 13-34 of the
+    # 99 superseded goals were then published (3 runs); with it, 0 in 3 runs.
     goals = [moved_goal(0.12 * (i % 2) - 0.06, 0.002 * i - 0.1) for i in range(100)]
     before = len(client.trajectories)
-    for goal in goals:
-        client.goal_pub.publish(stamped(goal, 'panda_link0'))
-        time.sleep(0.01)
-    end = time.monotonic() + WAIT
-    while not (client.trajectories[before:] and reaches(client.trajectories[-1], goals[-1])):
-        assert time.monotonic() < end, node.output()[-3000:]
-        time.sleep(0.01)
-    wait_quiet(client, 0.5)
+    assert all(r.successful for r in client.set_parameters(
+        planner__max_linear_step=2e-4, planner__stall_iterations=10**6,
+        planner__max_iterations=10**6))
+    try:
+        for goal in goals:
+            client.goal_pub.publish(stamped(goal, 'panda_link0'))
+            time.sleep(0.01)
+        end = time.monotonic() + WAIT
+        while not (client.trajectories[before:]
+                   and reaches(client.trajectories[-1], goals[-1])):
+            assert time.monotonic() < end, node.output()[-3000:]
+            time.sleep(0.01)
+        wait_quiet(client, 0.5)
+    finally:
+        client.set_parameters(planner__max_linear_step=0.01, planner__stall_iterations=40,
+                              planner__max_iterations=3000)
     published = [next(i for i, goal in enumerate(goals) if reaches(msg, goal, 5e-4))
                  for msg in client.trajectories[before:]]
     assert published[-1] == len(goals) - 1
     superseded = published[:-1]
-    assert len(superseded) <= 10, f'superseded goals published: {superseded}'
+    assert len(superseded) <= 5, f'superseded goals published: {superseded}'
 
 
 def test_sigterm_while_planning_answers_the_action_and_ends_cleanly(tmp_path, client_factory):
