@@ -44,8 +44,9 @@ if TYPE_CHECKING:
 LIMIT_SLACK = 1e-6
 # The resolution of builtin_interfaces/Duration, in which the times are published [s].
 NANOSECOND = 1e-9
-# Passes of fit_to_limits's uniform slowing on the rounded times (one or two suffice) [-].
-FIT_PASSES = 4
+# Passes of fit_to_limits's uniform slowing on the rounded times, its margin growing from
+# 1e-9 fourfold each pass (to above 1 by the last) [-].
+FIT_PASSES = 16
 # Slack on positions for round-off [rad or m].
 POSITION_SLACK = 1e-9
 # Largest final velocity that counts as at rest [rad/s or m/s].
@@ -165,15 +166,17 @@ def fit_to_limits(times: np.ndarray, positions: np.ndarray, velocities: np.ndarr
     the scale is found on the rounded times.
     """
     v = _inside_position_limits(times, positions, velocities, limits)
-    scale = 1.0
+    scale, margin = 1.0, 1e-9
     for _ in range(FIT_PASSES):
         rounded = on_nanoseconds(times * scale)
         ratio = limit_ratios(cubic_segments(rounded, positions, v / scale), limits.velocity,
                              limits.acceleration).max()
         if ratio <= 1.0:
             break
-        # Rounding moves a ratio by up to about 2 ns over the shortest segment.
-        scale *= ratio * (1.0 + 4.0 * NANOSECOND / np.diff(rounded).min())
+        # Each rounding moves the ratios anew, by more on shorter segments: the margin
+        # grows until it covers that.
+        scale *= ratio * (1.0 + margin)
+        margin *= 4.0
     return rounded, v / scale
 
 

@@ -6,6 +6,7 @@ from builtin_interfaces.msg import Duration
 from conftest import random_targets
 from controller_replay import replay, replay_arrays, violations
 from dq_planner import InvalidInputError, plan_to_pose, TimingConfig
+from dq_planner.joint_space import densify
 from dq_planner.timing import acceleration_limits, gridpoints, time_parametrize
 from dq_planner.trajectory_contract import (check_trajectory, cubic_segments, Limits,
                                             segment_extremes, UnsafeTrajectoryError)
@@ -71,6 +72,23 @@ def test_a_dense_path_keeps_its_limits_as_the_message_carries_its_times(panda):
             time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
     run = replay(msg, samples_per_segment=8)
     assert violations(run, panda.lower, panda.upper, panda.velocity_limits, ACCELERATION) == {}
+
+
+@pytest.mark.parametrize('name', ['ur5e', 'panda'])
+def test_joint_space_paths_timed_at_full_scaling_pass_the_exact_check(chains, name):
+    # Straight joint motions as the fallback densifies them (points 0.05 rad apart), at
+    # full scaling, from 40 random starts. Bug tried: the slowing on the rounded times
+    # with a fixed margin of 4 ns over the shortest segment: the ratio crept down
+    # (1.0000022, 1.0000009, 1.0000003) and stopped above the limit (3.14018 against 3.14).
+    chain = chains[name]
+    accelerations = np.full(chain.dof, 3.14)
+    limits = Limits(chain.lower, chain.upper, chain.velocity_limits, accelerations)
+    rng = np.random.default_rng(62)
+    for a, b in zip(*[chain.random_configuration(rng, 40) for _ in range(2)]):
+        timed = time_parametrize(densify(np.array([a, b])), chain.velocity_limits,
+                                 accelerations, FULL, (chain.lower, chain.upper))
+        check_trajectory(chain.joint_names, timed.times, timed.positions, timed.velocities,
+                         np.zeros((len(timed.times), 0)), limits)
 
 
 def test_default_scaling_is_a_tenth_and_slows_the_motion(plans):
