@@ -122,6 +122,8 @@ def joint_motion(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
         remaining = budget - (time.perf_counter() - started)
         states = (rrt_connect(chain, q_start, goals, avoidance, remaining, should_stop,
                               strict=True) if remaining > 0 else None)
+        if states is not None and not path_is_clear(avoidance, states):
+            return None, 'the joint path failed its collision check after simplification'
     if states is None:
         return None, (f'RRTConnect found no collision-free joint path within '
                       f'{budget:.3g} s' + ('; its first path came closer than the safety '

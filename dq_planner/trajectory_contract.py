@@ -161,9 +161,9 @@ def fit_to_limits(times: np.ndarray, positions: np.ndarray, velocities: np.ndarr
     accelerations.)
 
     The times come back on whole nanoseconds, as a ``builtin_interfaces/Duration`` carries
-    them and the controller runs them: rounding a segment of duration h moves its
-    accelerations by up to about 1 ns / h (1e-4 on a path with points 10 um apart), so
-    the scale is found on the rounded times.
+    them and the controller runs them. The cubic's accelerations are differences of
+    near-equal terms, so rounding moves them by far more than 1 ns / h (1.4 % on a path
+    with points 10 um apart): the scale is found on the rounded times.
     """
     v = _inside_position_limits(times, positions, velocities, limits)
     scale, margin = 1.0, 1e-9
