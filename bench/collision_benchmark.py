@@ -38,7 +38,7 @@ from dq_planner.clear_timing import time_clear_of
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import densify, path_is_clear, rrt_connect
-from dq_planner.motion import plan_motion
+from dq_planner.motion import FALLBACK_BRANCHES, plan_motion
 from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
 from dq_planner.planner import Avoidance, plan_to_pose
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
@@ -215,7 +215,7 @@ def run_ompl(robot, q0, goal, queries, budget):
     started = time.perf_counter()
     avoidance = Avoidance(queries, COLLISION)
     ik = solve_ik(chain, goal, q0, timeout=min(0.05, budget), mode='distance',
-                  avoidance=avoidance)
+                  avoidance=avoidance, max_solutions=FALLBACK_BRANCHES)
     if not ik.success:
         return False, time.perf_counter() - started, np.nan, np.nan
     remaining = budget - (time.perf_counter() - started)
@@ -339,8 +339,10 @@ issue adds a joint-space fallback for them). Blind in collision: scenes where th
 collision-blind loop reaches the goal through a box (the contract refuses those now).
 OMPL: RRTConnect (dq_planner.joint_space.rrt_connect: motions checked at a few cm of link
 motion), then simplifySolution, to the one collision-free IK solution closest to the start
-(dq_planner's IK, distance mode, 50 ms). The mesh Panda: example-robot-data's, with its
-collision meshes and its SRDF (the same arm; its fingers shut, at zero)."""
+(dq_planner's IK, distance mode: the closest of the first {FALLBACK_BRANCHES} distinct
+solutions, at most 50 ms, as the pipeline's fallback takes it). The mesh Panda:
+example-robot-data's, with its collision meshes and its SRDF (the same arm; its fingers
+shut, at zero)."""
     write_table('collision', 'Collision avoidance: damped screw loop against IK + RRTConnect',
                 ['robot', 'boxes', 'planner', 'success', 'without the boxes', 'median [ms]',
                  'p95 [ms]',
