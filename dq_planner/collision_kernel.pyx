@@ -384,6 +384,14 @@ cdef class SphereKernel:
 
     def below_batch(self, qs, double cap):
         """Return (n, pairs) whether each pair's bound is below ``cap`` at each of qs (n, dof)."""
+        return self._batch(qs, cap, True) < cap
+
+    def bounds_batch(self, qs, double cap=INFINITY):
+        """Return (n, pairs) lower bounds at each of the n configurations qs (n, dof)."""
+        return self._batch(qs, cap, False)
+
+    def _batch(self, qs, double cap, bint below):
+        """Return (n, pairs) of :meth:`_bounds` at each of qs (n, dof), without the GIL."""
         cdef double[:, ::1] qv = np.ascontiguousarray(qs, dtype=float).reshape(-1, self.dof)
         out = np.empty((qv.shape[0], self.pairs))
         cdef double[:, ::1] ov = out
@@ -394,19 +402,7 @@ cdef class SphereKernel:
         if self.pairs:
             with nogil:
                 for i in range(qv.shape[0]):
-                    self._bounds(&qv[i, 0], cap, True, &ov[i, 0])
-        return out < cap
-
-    def bounds_batch(self, qs, double cap=INFINITY):
-        """Return (n, pairs) lower bounds at each of the n configurations qs (n, dof)."""
-        cdef double[:, ::1] qv = np.ascontiguousarray(qs, dtype=float).reshape(-1, self.dof)
-        out = np.empty((qv.shape[0], self.pairs))
-        cdef double[:, ::1] ov = out
-        cdef Py_ssize_t i
-        if self.pairs:
-            with nogil:
-                for i in range(qv.shape[0]):
-                    self._bounds(&qv[i, 0], cap, False, &ov[i, 0])
+                    self._bounds(&qv[i, 0], cap, below, &ov[i, 0])
         return out
 
     def joint_placements(self, q):
