@@ -96,8 +96,9 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
     config = config or PlannerConfig()
     target = as_goal(goal)
     settings = replace(ik or IkConfig(), mode='distance', timeout=FALLBACK_IK_TIMEOUT)
-    if avoidance is not None and config.fallback == 'joint':
+    if avoidance is not None:
         avoidance.check_start(chain.check_configuration(q_start, field='q_start'))
+    if avoidance is not None and config.fallback == 'joint':
         # A goal whose IK solutions all collide is found out before the screw spends its
         # share of the budget (about 1 s) on it: the first collision-free one ends this.
         probe = solve_ik(chain, target, q_start, config=replace(settings, mode='speed'),
@@ -177,13 +178,13 @@ def _straight_screw(chain: RobotChain, q_start: np.ndarray, target: DualQuaterni
     its plan is kept when its whole path keeps the safety distance (the damped loop would
     follow the same screw). When it fails and a joint-space fallback may follow, the
     damped loop is not tried: of 115 such goals in collision.md's scenes the dampers
-    completed 6, at a median of 23-57 ms for those that failed. Returns (the plan, whether
-    its path was checked clear already).
+    completed 6, at a median of 23-57 ms for those that failed. The caller has checked
+    the start against ``avoidance``. Returns (the plan, whether its path was checked clear
+    already).
     """
     if avoidance is None:
         return plan_to_pose(chain, q_start, target, config, should_stop, None,
                             on_progress), True
-    avoidance.check_start(chain.check_configuration(q_start, field='q_start'))
     blind = plan_to_pose(chain, q_start, target, config, should_stop, None, on_progress)
     if blind.success and path_is_clear(avoidance, blind.path):
         return blind, True
