@@ -484,10 +484,11 @@ class CollisionScene:
 
         Exact: the kernel clears most pairs, coal decides the others.
         """
-        hits = self.kernel.below(q, 0.0)[:self._self_count]
-        if hits.any():
+        hits = np.zeros(self._self_count, dtype=bool)
+        due = [k for k in self.kernel.below(q, 0.0) if k < self._self_count]
+        if due:
             self._place(q)
-            for k in np.flatnonzero(hits):
+            for k in due:
                 hits[k] = self._distance(k).min_distance - self._pad[k] < 0.0
         return hits
 
@@ -520,14 +521,15 @@ class CollisionScene:
         """Return whether no pair at q is closer than ``within`` [m]: closest's None, sooner.
 
         For a yes or no (a sampling planner's validity check): pairs the kernel cannot
-        clear get exact queries, and the first one closer ends it.
+        clear get exact queries, and the first one closer ends it. ``q`` may be any
+        sequence of floats (dof,).
         """
         if not self.pair_count:
             return True
-        due = np.flatnonzero(self.kernel.below(q, max(within, 0.0)))
-        if not len(due):
+        due = self.kernel.below(q, max(within, 0.0))
+        if not due:
             return True
-        self._place(q)
+        self._place(np.asarray(q, dtype=float))
         for k in due:
             if self._distance(k).min_distance - self._pad[k] < within:
                 return False
@@ -579,12 +581,12 @@ class CollisionScene:
         dof = self.chain.dof
         if not self.pair_count:
             return np.zeros((0, dof)), np.zeros(0), None
-        near = np.flatnonzero(self.kernel.below(q, config.influence_distance))
-        if not len(near):
+        near = self.kernel.below(q, config.influence_distance)
+        if not near:
             return np.zeros((0, dof)), np.zeros(0), None
         self._place(q)
         found, best = [], None  # (pair, clearance, coal's result)
-        for k in near.tolist():
+        for k in near:
             result = self._distance(k)
             d = result.min_distance - self._pad[k]
             if d < config.influence_distance:

@@ -139,6 +139,7 @@ cdef class SphereKernel:
     cdef double[:, ::1] group_centre
     cdef double[::1] bound_radius, sphere_radius, pad, group_radius
     cdef double[:, ::1] world, sphere_world, bound_world, group_world
+    cdef double[::1] q_one, out_one
 
     def __init__(self, parent, placement, axis, prismatic, body_kind, body_joint,
                  body_first, body_last, body_frame, body_dims, bound_centre, bound_radius,
@@ -174,6 +175,7 @@ cdef class SphereKernel:
         self.sphere_world = np.zeros((len(self.sphere_radius), 3))
         self.bound_world = np.zeros((self.bodies, 3))
         self.placed = np.zeros(self.bodies, dtype=np.intc)
+        self.q_one, self.out_one = np.zeros(max(self.dof, 1)), np.zeros(max(self.pairs, 1))
 
     def _group(self) -> None:
         """Cut each body's spheres into groups of at most GROUP with a bounding sphere each.
@@ -374,13 +376,24 @@ cdef class SphereKernel:
             self._bounds(&qv[0], cap, False, &ov[0])
         return out
 
-    def below(self, q, double cap):
-        """Return (pairs,) whether each pair's bound at q (dof,) is below ``cap`` [m].
+    def below(self, q, double cap) -> list:
+        """Return the pairs (ascending) whose bound at q (dof,) is below ``cap`` [m].
 
-        As ``bounds(q, cap) < cap``, sooner: a pair's sphere loop stops at the first
-        distance below the cap. Only the pairs marked can be closer than the cap.
+        As ``np.flatnonzero(bounds(q, cap) < cap)``, sooner: a pair's sphere loop stops at
+        the first distance below the cap, and q may be any sequence of floats (a sampling
+        planner's state, read once) with no array made. Only the pairs listed can be
+        closer than the cap.
         """
-        return self.below_batch(np.reshape(q, (1, -1)), cap)[0]
+        cdef int i, k
+        if len(q) != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {len(q)}')
+        for i in range(self.dof):
+            self.q_one[i] = q[i]
+        if not self.pairs:
+            return []
+        with nogil:
+            self._bounds(&self.q_one[0], cap, True, &self.out_one[0])
+        return [k for k in range(self.pairs) if self.out_one[k] < cap]
 
     def below_batch(self, qs, double cap):
         """Return (n, pairs) whether each pair's bound is below ``cap`` at each of qs (n, dof)."""

@@ -156,8 +156,8 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
     space.setBounds(bounds)
     setup = og.SimpleSetup(space)
     scene, within = avoidance.scene, avoidance.config.safety_distance
-    setup.setStateValidityChecker(lambda s: scene.is_clear(
-        np.array([s[i] for i in range(dof)]), within))
+    setup.setStateValidityChecker(lambda s: scene.is_clear([s[i] for i in range(dof)],
+                                                           within))
     information = setup.getSpaceInformation()
     start = space.allocState()
     for i in range(dof):

@@ -207,7 +207,8 @@ def test_below_is_the_bounds_under_the_cap_and_misses_no_closer_pair(geometries,
     for cap in (0.0, 0.005, 0.05):
         below = scene.kernel.below_batch(qs, cap)
         assert np.array_equal(below, scene.kernel.bounds_batch(qs, cap) < cap)
-        assert np.array_equal(below[3], scene.kernel.below(qs[3], cap))
+        assert scene.kernel.below(qs[3], cap) == np.flatnonzero(below[3]).tolist()
+        assert scene.kernel.below(list(qs[3]), cap) == scene.kernel.below(qs[3], cap)
         for q, flags in zip(qs[:16], below):
             scene._place(q)
             exact = np.array([scene._distance(k).min_distance - scene._pad[k]
