@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import functools
 import importlib
 import logging
 import sys
@@ -182,17 +183,18 @@ def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
     arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
     geometric = toppra.SplineInterpolator(arc, path)
     # toppra's own grid refines where the path bends; the waypoints are added to it so that
-    # the solution can be read off at exactly the planned configurations.
-    grid = np.union1d(arc, gridpoints(geometric, arc[-1], max_error=GRID_ERROR))
+    # the solution can be read off at exactly the planned configurations. They are dense
+    # already: toppra's 100-point minimum on top of them took a third of the time for the
+    # same durations (median, 89 cluttered-scene plans).
+    grid = np.union1d(arc, gridpoints(geometric, arc[-1], max_error=GRID_ERROR,
+                                      min_points=MIN_GRID_POINTS))
     grid = grid[np.concatenate(([True], np.diff(grid) > DUPLICATE_DISTANCE))]
     at_waypoints = np.searchsorted(grid, arc - 0.5 * DUPLICATE_DISTANCE)
     velocity = velocity_limits * config.velocity_scaling
     acceleration = acceleration_limits * config.acceleration_scaling
     instance = toppra.algorithm.TOPPRA(
-        [toppra.constraint.JointVelocityConstraint(np.column_stack((-velocity, velocity))),
-         toppra.constraint.JointAccelerationConstraint(
-             np.column_stack((-acceleration, acceleration)))],
-        geometric, gridpoints=grid)
+        list(_constraints(tuple(velocity.tolist()), tuple(acceleration.tolist()))), geometric,
+        gridpoints=grid, solver_wrapper='seidel')
     _, sd, _ = instance.compute_parameterization(0.0, 0.0)
     if sd is None or not np.all(np.isfinite(sd)):
         raise TimingError('toppra found no time parametrization of the path')
@@ -205,6 +207,20 @@ def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
     velocities = np.clip(velocities, -velocity, velocity)
     velocities[0] = velocities[-1] = 0.0
     return TimedTrajectory(times, path, velocities)
+
+
+@functools.lru_cache(maxsize=16)
+def _constraints(velocity: tuple[float, ...], acceleration: tuple[float, ...]) -> tuple:
+    """Return toppra's joint velocity and acceleration constraints for the limits.
+
+    Kept per limits: toppra formats every limit into a string as it builds one (0.8 ms of
+    a 5 ms timing). They hold only the limits, so one serves any path and thread.
+    """
+    toppra = import_toppra()
+    velocity, acceleration = np.array(velocity), np.array(acceleration)
+    return (toppra.constraint.JointVelocityConstraint(np.column_stack((-velocity, velocity))),
+            toppra.constraint.JointAccelerationConstraint(
+                np.column_stack((-acceleration, acceleration))))
 
 
 def gridpoints(path: Callable[[np.ndarray, int], np.ndarray], length: float,
