@@ -385,6 +385,11 @@ class RobotGeometry:
         return CollisionScene(self, scene)
 
 
+# Samples of a path the kernel flags in its first call (first_contact); each next call
+# takes twice as many: a path into a contact stops early, a clear one costs few calls.
+FIRST_PIECE = 16
+
+
 class CollisionScene:
     """Distance queries of the robot against itself and one planning scene.
 
@@ -539,29 +544,38 @@ class CollisionScene:
                       within: float = 0.0) -> tuple[int, Contact] | None:
         """Return (index, pair) of the first sample closer than ``within`` [m], or None.
 
-        The kernel bounds every pair at every sample in one call; only pairs it cannot
-        clear by ``within`` get an exact query. ``joint_steps`` (dof,) bounds how far each
-        joint moves from one sample to the next [rad or m]: a pair's bodies then close in
-        by at most ``s_k`` per sample (its rates of the joints between them times the
-        steps), so an exact clearance c_k lets the pair skip its exact queries for the next
-        ``floor((c_k - within) / s_k)`` samples (conservative advancement). The answer is
-        that of checking every sample exactly.
+        ``joint_steps`` (dof,) bounds how far each joint moves from one sample to the next
+        [rad or m]: a pair's bodies then close in by at most ``s_k`` per sample (its rates
+        of the joints between them times the steps), so a clearance c_k, bounded by the
+        kernel or exact, lets the pair skip the next ``floor((c_k - within) / s_k)``
+        samples (conservative advancement). The kernel flags pairs in pieces of samples
+        (FIRST_PIECE, doubling), so a contact early on ends the check early; only flagged
+        pairs get an exact query. The answer is that of checking every sample exactly.
         """
         if not self.pair_count or not len(samples):
             return None
         clear = max(within, 0.0)  # a bound proves clearances from 0 up
-        below = self.kernel.below_batch(samples, clear)
         closing = np.maximum(self._pair_rates @ np.abs(joint_steps), 1e-12)
-        due_from = np.zeros(self.pair_count, dtype=int)  # the next sample to check exactly
-        for i in np.flatnonzero(below.any(axis=1)):
-            due = np.flatnonzero(below[i] & (due_from <= i))
-            if len(due):
+        due = np.zeros(self.pair_count, dtype=np.intc)  # samples known clear, per pair
+        start, size = 0, FIRST_PIECE
+        while start < len(samples):
+            end = min(start + size, len(samples))
+            below = self.kernel.below_path(samples[start:end], closing, clear, due)
+            for row in np.flatnonzero(below.any(axis=1)):
+                pairs = np.flatnonzero(below[row])
+                if not len(pairs):
+                    continue
+                i = start + int(row)
                 self._place(samples[i])
-            for k in due:
-                d = self._distance(k).min_distance - self._pad[k]
-                if d < within:
-                    return int(i), self.closest(samples[i], within)
-                due_from[k] = i + 1 + int(min((d - within) / closing[k], len(samples)))
+                for k in pairs:
+                    d = self._distance(k).min_distance - self._pad[k]
+                    if d < within:
+                        return i, self.closest(samples[i], within)
+                    # Clear for this many samples after i: the later rows skip it too.
+                    ahead = int(min((d - within) / closing[k], len(samples)))
+                    below[row + 1:row + 1 + ahead, k] = False
+                    due[k] = max(due[k], i + 1 + ahead - end)
+            start, size = end, 2 * size
         return None
 
     def clearance(self, q: np.ndarray) -> float:

@@ -36,6 +36,9 @@ cdef enum:
 
 # Spheres per group: a pair's sphere loops skip groups whose bounding spheres are too far.
 GROUP = 6
+# Along a path, how many samples' closing beyond the cap a near pair's spheres are searched
+# for: a pair clear by that margin is not tested for as many samples.
+cdef double LOOKAHEAD = 8.0
 # Body kinds, for the builder.
 SPHERES, BOX, BALL, CYLINDER = _SPHERES, _BOX, _BALL, _CYLINDER
 
@@ -127,6 +130,18 @@ cdef inline double _point_cylinder(const double* p, const double* dims) noexcept
     cdef double dz = fabs(p[2]) - dims[1]
     cdef double orr = _max(dr, 0.0), oz = _max(dz, 0.0)
     return sqrt(orr * orr + oz * oz) + _min(_max(dr, dz), 0.0)
+
+
+cdef inline int _skipped(double gap, double closing) noexcept nogil:
+    """Return the samples a pair clear by ``gap`` more than needed stays so [-].
+
+    Its bodies close in by at most ``closing`` per sample; at most 2**30 (a path's length).
+    """
+    if gap <= 0.0:
+        return 0
+    if gap >= closing * 1073741824.0:
+        return 1073741824
+    return <int>(gap / closing)
 
 
 cdef class SphereKernel:
@@ -342,28 +357,62 @@ cdef class SphereKernel:
                         return best
         return best
 
-    cdef void _bounds(self, const double* q, double cap, bint below,
-                      double* out) noexcept nogil:
+    cdef void _bounds(self, const double* q, double cap, bint below, double* out,
+                      int sample=0, int* due=NULL, const double* closing=NULL) noexcept nogil:
         """out[k] = pair k's bound at q, capped at ``cap``; with ``below``, a pair whose
-        bound is below the cap gets the first sphere distance found below it instead."""
+        bound is below the cap gets the first sphere distance found below it instead.
+
+        Along a path (``due`` given): q is sample ``sample``; a pair with due[k] > sample
+        is proven clear by the cap already (out[k] = cap, no test), and a pair cleared by
+        its bounding spheres' distance d (less its padding) is due again d - cap later,
+        at its bodies' closing speed of closing[k] [m per sample].
+        """
         cdef int k, a, b
-        cdef double reach
+        cdef double reach, gap
         self._place(q)
         for k in range(self.pairs):
+            if due != NULL and due[k] > sample:
+                out[k] = cap
+                continue
             a, b = self.first[k], self.second[k]
             reach = cap + self.pad[k]
             if _apart(&self.bound_world[a, 0], &self.bound_world[b, 0],
                       reach + self.bound_radius[a] + self.bound_radius[b]):
                 out[k] = cap
+                if due != NULL:
+                    gap = (sqrt(_square(&self.bound_world[a, 0], &self.bound_world[b, 0]))
+                           - self.bound_radius[a] - self.bound_radius[b] - reach)
+                    due[k] = sample + 1 + _skipped(gap, closing[k])
             elif self.body_kind[b] == _SPHERES:
-                out[k] = self._spheres_to_spheres(
-                    a, b, reach, reach if below else -INFINITY) - self.pad[k]
-            elif (self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a]
-                  >= reach):
-                out[k] = cap
+                if due == NULL:
+                    out[k] = self._spheres_to_spheres(
+                        a, b, reach, reach if below else -INFINITY) - self.pad[k]
+                else:
+                    out[k] = self._ahead(k, reach, self._spheres_to_spheres(
+                        a, b, reach + LOOKAHEAD * closing[k], reach), sample, due, closing)
             else:
-                out[k] = self._spheres_to_primitive(
-                    a, b, reach, reach if below else -INFINITY) - self.pad[k]
+                gap = (self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a]
+                       - reach)
+                if gap >= 0.0:
+                    out[k] = cap
+                    if due != NULL:
+                        due[k] = sample + 1 + _skipped(gap, closing[k])
+                elif due == NULL:
+                    out[k] = self._spheres_to_primitive(
+                        a, b, reach, reach if below else -INFINITY) - self.pad[k]
+                else:
+                    out[k] = self._ahead(k, reach, self._spheres_to_primitive(
+                        a, b, reach + LOOKAHEAD * closing[k], reach), sample, due, closing)
+
+    cdef inline double _ahead(self, int k, double reach, double found, int sample, int* due,
+                              const double* closing) noexcept nogil:
+        """Return pair k's bound from the sphere distance ``found`` (searched up to
+        LOOKAHEAD samples' closing beyond ``reach``); a pair clear by ``reach`` is due
+        again as many samples later as its margin beyond it allows."""
+        if found < reach:
+            return found - self.pad[k]
+        due[k] = sample + 1 + _skipped(found - reach, closing[k])
+        return reach - self.pad[k]
 
     def bounds(self, q, double cap=INFINITY):
         """Return (pairs,) lower bounds of the pairs' clearances at q (dof,) [m]."""
@@ -402,6 +451,41 @@ cdef class SphereKernel:
     def bounds_batch(self, qs, double cap=INFINITY):
         """Return (n, pairs) lower bounds at each of the n configurations qs (n, dof)."""
         return self._batch(qs, cap, False)
+
+    def below_path(self, samples, closing, double cap, due):
+        """Return (n, pairs) whether each pair's bound may be below ``cap`` at each sample.
+
+        As ``below_batch(samples, cap)``, for consecutive samples (n, dof) of a path
+        along which the bodies of pair k close in by at most closing[k] (pairs,) [m] from
+        one sample to the next: a pair whose bounding spheres are d apart (less its
+        padding) is skipped for the next floor((d - cap) / closing[k]) samples
+        (conservative advancement), so a flag may be missing only where the bound is at
+        least the cap. Only the pairs marked at a sample can be closer than the cap there.
+        ``due`` (pairs,) int32, read and updated: how many samples from the first one
+        given each pair is known clear for already; on return, from the sample after the
+        last (a path checked a piece at a time carries it on).
+        """
+        cdef double[:, ::1] qv = np.ascontiguousarray(samples, dtype=float).reshape(
+            -1, self.dof)
+        cdef double[::1] rate = np.maximum(np.ascontiguousarray(closing, dtype=float),
+                                           1e-12)
+        cdef int[::1] skip = due
+        out = np.empty((qv.shape[0], self.pairs))
+        cdef double[:, ::1] ov = out
+        cdef int i, k, n = qv.shape[0]
+        width = np.shape(samples)[np.ndim(samples) - 1]
+        if width != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {width}')
+        if rate.shape[0] != self.pairs or skip.shape[0] != self.pairs:
+            raise ValueError(f'expected {self.pairs} closing speeds and due counts, got '
+                             f'{rate.shape[0]} and {skip.shape[0]}')
+        if self.pairs:
+            with nogil:
+                for i in range(n):
+                    self._bounds(&qv[i, 0], cap, True, &ov[i, 0], i, &skip[0], &rate[0])
+                for k in range(self.pairs):
+                    skip[k] = skip[k] - n if skip[k] > n else 0
+        return out < cap
 
     def _batch(self, qs, double cap, bint below):
         """Return (n, pairs) of :meth:`_bounds` at each of qs (n, dof), without the GIL."""

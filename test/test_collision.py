@@ -706,6 +706,35 @@ def test_conservative_advancement_lands_on_the_first_contact_at_the_worst_closin
                                                                    abs=1e-9)
 
 
+def test_the_kernel_skips_a_pair_along_a_path_no_farther_than_its_worst_closing_speed(
+        tmp_path):
+    # The kernel's own conservative advancement (below_path, by the bounding spheres'
+    # margin), on the carriage closing in on the wall as fast as its rates allow: every
+    # sample whose clearance (by hand) is under the cap must be flagged, the path checked
+    # in one call and in pieces of 16 with the skips carried over. Bugs tried: the skip
+    # with the closing speed halved, and the carried count not reduced by the piece's
+    # length (either: samples 70-79, in contact, unflagged).
+    path = tmp_path / 'slide.urdf'
+    path.write_text(SLIDE_URDF)
+    chain = load_chain(path, 'base', 'carriage')
+    wall = SceneObject('wall', Pose((0.8, 0.0, 0.0)), (Primitive('box', (0.1, 0.1, 0.1)),))
+    scene = RobotGeometry(chain, CollisionConfig(self_collision=False)).scene(
+        PlanningScene((wall,)))
+    samples = (0.0037 + 0.01 * np.arange(80))[:, None]  # up to halfway into the wall
+    clearance = (0.8 - 0.05) - (samples[:, 0] + 0.05)
+    closing = scene._pair_rates @ np.array([0.01])
+    for cap in (0.0, 0.02, 0.1):
+        due = np.zeros(scene.pair_count, dtype=np.intc)
+        whole = scene.kernel.below_path(samples, closing, cap, due)[:, 0]
+        due = np.zeros(scene.pair_count, dtype=np.intc)
+        pieces = np.concatenate([scene.kernel.below_path(samples[i:i + 16], closing, cap,
+                                                         due)[:, 0]
+                                 for i in range(0, len(samples), 16)])
+        for flags in (whole, pieces):
+            assert np.all(flags[clearance < cap]), (cap, np.flatnonzero(
+                ~flags & (clearance < cap)))
+
+
 def test_a_ball_inside_a_link_mesh_is_a_penetration(geometries):
     # Bug tried: meshes queried as their triangles (convex_hull_vertices returning None):
     # coal's distance between a mesh and a ball within it is the gap to its surface, so the

@@ -218,6 +218,39 @@ def test_below_is_the_bounds_under_the_cap_and_misses_no_closer_pair(geometries,
 
 
 @pytest.mark.parametrize('name', ['panda', 'erd_ur5'])
+def test_a_path_flags_every_pair_closer_than_the_cap_at_every_sample(geometries, name):
+    # below_path skips a pair for as many samples as its bounding spheres' margin (or its
+    # spheres' margin) allows at its closing speed; on real robots among obstacles, every
+    # pair whose exact distance (coal, every sample) is under the cap must still be flagged
+    # there, in one call and in pieces. Random paths close in slower than the rates allow:
+    # test_collision's carriage is the sharp case (a halved closing speed passes here).
+    rng = np.random.default_rng(12)
+    geometry = geometries[name]
+    scene = geometry.scene(random_scene(rng, 10))
+    chain, cap = geometry.chain, 0.01
+    missed = near = 0
+    for a, b in zip(*[chain.random_configuration(rng, 12) for _ in range(2)]):
+        count = 60
+        samples = a + np.linspace(0.0, 1.0, count)[:, None] * (b - a)
+        closing = scene._pair_rates @ np.abs((b - a) / (count - 1))
+        due = np.zeros(scene.pair_count, dtype=np.intc)
+        flags = scene.kernel.below_path(samples, closing, cap, due)
+        due = np.zeros(scene.pair_count, dtype=np.intc)
+        pieces = np.vstack([scene.kernel.below_path(samples[i:i + 16], closing, cap, due)
+                            for i in range(0, count, 16)])
+        assert np.array_equal(pieces, flags)
+        assert not np.any(flags & ~scene.kernel.below_batch(samples, cap))
+        near += int(flags.any(axis=1).sum())
+        for q, flagged in zip(samples, flags):
+            scene._place(q)
+            exact = np.array([scene._distance(k).min_distance - scene._pad[k]
+                              for k in range(scene.pair_count)])
+            missed += int((~flagged & (exact < cap)).sum())
+    assert missed == 0
+    assert near > 100  # samples with a pair under the cap: the paths come close
+
+
+@pytest.mark.parametrize('name', ['panda', 'erd_ur5'])
 def test_a_bound_is_its_smallest_sphere_distance_found_without_pruning(geometries, name):
     # Every pair of spheres (every sphere and primitive: coal, 8 configurations) measured
     # here, placed by Pinocchio; the kernel's groups and early exits must find the same
