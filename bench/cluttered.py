@@ -7,10 +7,16 @@ table with boxes and cylinders on it, goals from above; a bookshelf with parts o
 boards, goals from the front. For every part two goals: the pre-grasp (the tool point
 10 cm back along the approach) and the grasp (the open fingers around the part). A goal
 counts when IK with a long budget (1 s) finds a collision-free solution for it. From the
-Panda's ready pose, dq_planner's pipeline (the screw, then the joint-space fallback)
-against IK + OMPL's RRTConnect + its simplification on the same collision model, each
-timed as the node times (full scaling) and checked by the trajectory contract, in the
-same run (bench/collision_benchmark.py's runners).
+Panda's ready pose, in the same run:
+
+- dq_planner through the node started from config/panda.yaml: the scene by
+  apply_planning_scene, each goal by plan_to_pose (full scaling, the fingers open in the
+  request's start state), timed by the client (DDS included); its trajectories judged by
+  the tests' own model (test/scene_geometry.py: coal shapes from the URDF's meshes placed
+  by yourdfpy's FK) along joint_trajectory_controller's cubic (test/controller_replay.py).
+- dq_planner's pipeline in this process, and IK + OMPL's RRTConnect + its simplification
+  on the same collision model, each timed as the node times (full scaling) and checked by
+  the trajectory contract (bench/collision_benchmark.py's runners).
 Usage: python bench/cluttered.py [--scenes N] [--seed S] [--budget SECONDS]
 """
 
@@ -19,14 +25,18 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 
+import coal
 from collision_benchmark import PARAMS, Robot, run_ompl, run_pipeline
-from common import stats_ms, write_table
+from common import ROOT, start_node, stats_ms, write_table
 from dq_planner.config import CollisionConfig
 from dq_planner.ik import solve_ik
 from dq_planner.planner import Avoidance
+from dq_planner.ros import conversions as conv
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 import numpy as np
+import pinocchio as pin
 
 
 READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
@@ -120,10 +130,100 @@ def standoff() -> np.ndarray:
 
 
 SCENES = {'table': table_scene, 'shelf': shelf_scene}
+NODE, PIPELINE, OMPL = 'dq_planner (node)', 'dq_planner pipeline (in-process)', 'IK + RRTConnect'
+JOINTS = tuple(f'panda_joint{i}' for i in range(1, 8))
+SAFETY = CollisionConfig().safety_distance
+TRAJECTORY_CLEARANCE = CollisionConfig().trajectory_clearance
+SCREW = 0  # dq_planner_interfaces/Motion: the straight screw; else a detour or joint motion
+
+
+class NodeClient:
+    """apply_planning_scene and plan_to_pose of a running node."""
+
+    def __init__(self) -> None:
+        """Create the clients; wait for the services."""
+        import rclpy
+        from dq_planner_interfaces.srv import ApplyPlanningScene, PlanToPose
+        rclpy.init()
+        self.rclpy, self.node = rclpy, rclpy.create_node('cluttered_bench')
+        self.scene = self.node.create_client(ApplyPlanningScene, 'apply_planning_scene')
+        self.planner = self.node.create_client(PlanToPose, 'plan_to_pose')
+        for client in (self.scene, self.planner):
+            assert client.wait_for_service(timeout_sec=60.0), 'the node has no services'
+
+    def call(self, client, request, timeout: float = 60.0):
+        """Call and return the response (None after ``timeout``)."""
+        future = client.call_async(request)
+        self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout)
+        return future.result()
+
+    def apply(self, objects: list[SceneObject]) -> None:
+        """Make ``objects`` the node's planning scene."""
+        from dq_planner.ros.scene_messages import messages_of_scene
+        from dq_planner_interfaces.srv import ApplyPlanningScene
+        applied = self.call(self.scene, ApplyPlanningScene.Request(
+            collision_objects=messages_of_scene(PlanningScene(tuple(objects)), 'panda_link0'),
+            replace=True))
+        assert applied is not None and applied.success, applied
+
+    def plan(self, goal: np.ndarray, budget: float):
+        """Plan from the ready pose (fingers open) to ``goal``.
+
+        Returns (trajectory or None, its motion kind (Motion's value), seconds).
+        """
+        from dq_planner_interfaces.srv import PlanToPose
+        from geometry_msgs.msg import PoseStamped
+        target = PoseStamped(pose=conv.matrix_to_pose(goal))
+        target.header.frame_id = 'panda_link0'
+        start = conv.joint_state(JOINTS, READY)
+        for name, value in OPEN:
+            start.name.append(name)
+            start.position.append(value)
+        request = PlanToPose.Request(goal=target, start_state=start, velocity_scaling=1.0,
+                                     acceleration_scaling=1.0, timeout=budget, execute=False)
+        started = time.perf_counter()
+        answer = self.call(self.planner, request)
+        seconds = time.perf_counter() - started
+        if answer is None or not answer.success:
+            return None, None, seconds
+        return answer.trajectory, answer.motion.val, seconds
+
+    def close(self) -> None:
+        """Destroy the client node."""
+        self.node.destroy_node()
+        self.rclpy.shutdown()
+
+
+class Judge:
+    """The tests' own model: the arm's URDF shapes against the scene's, along the replay."""
+
+    def __init__(self) -> None:
+        """Load the tests' model (test/) of the shipped Panda, its fingers open."""
+        sys.path.insert(0, str(ROOT / 'test'))
+        from controller_replay import replay
+        from scene_geometry import ArmGeometry
+        self.replay = replay
+        self.arm = ArmGeometry(ROOT / 'urdf/panda.urdf', 'panda_link0', dict(OPEN))
+
+    def __call__(self, objects: list[SceneObject], trajectory) -> float:
+        """Return the least clearance [m] to the objects over the controller's replay."""
+        obstacles = []
+        for obj in objects:
+            (primitive,) = obj.primitives
+            d = primitive.dimensions
+            shape = {'box': lambda: coal.Box(*d), 'sphere': lambda: coal.Sphere(d[0]),
+                     'cylinder': lambda: coal.Cylinder(d[1], d[0])}[primitive.shape]()
+            w, x, y, z = obj.pose.orientation
+            pose = np.eye(4)
+            pose[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
+            pose[:3, 3] = obj.pose.position
+            obstacles.append((shape, pose))
+        run = self.replay(trajectory, samples_per_segment=4)
+        return min(self.arm.clearance(JOINTS, q, obstacles) for q in run.q)
 
 
 def main() -> None:
-    """Plan every feasible goal of every scene with both planners; write the table."""
+    """Plan every feasible goal of every scene with each planner; write the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scenes', type=int, default=10, help='scenes per kind')
     parser.add_argument('--seed', type=int, default=3)
@@ -131,8 +231,8 @@ def main() -> None:
     args = parser.parse_args()
     robot = Robot('panda', PARAMS['panda'])
     collision = CollisionConfig()
-    results = {}  # (scene kind, goal kind, planner) -> runs
-    offered = {}
+    results = {}  # (scene kind, goal kind, planner) -> (success, s, clearance, duration)
+    offered, scenes = {}, []  # scenes: (kind, objects, feasible goals)
     for kind, make in SCENES.items():
         rng = np.random.default_rng(args.seed)
         made = 0
@@ -143,46 +243,94 @@ def main() -> None:
             if queries.clearance(READY) < 0.02:
                 continue  # a scene on the ready pose
             made += 1
+            feasible = []
             for goal_kind, goal in goals:
                 offered[kind, goal_kind] = offered.get((kind, goal_kind), 0) + 1
                 if not solve_ik(robot.chain, goal, READY, timeout=1.0,
                                 avoidance=avoidance).success:
                     continue
-                for planner, run in (('dq_planner pipeline', run_pipeline),
-                                     ('IK + RRTConnect', run_ompl)):
+                feasible.append((goal_kind, goal))
+                for planner, run in ((PIPELINE, run_pipeline), (OMPL, run_ompl)):
                     results.setdefault((kind, goal_kind, planner), []).append(
                         run(robot, READY, goal, queries, args.budget))
+            scenes.append((kind, objects, feasible))
+    node, log = start_node()
+    client, judge, trajectories = NodeClient(), Judge(), []
+    try:
+        for kind, objects, feasible in scenes:
+            client.apply(objects)
+            for goal_kind, goal in feasible:
+                trajectory, motion, seconds = client.plan(goal, args.budget)
+                trajectories.append((kind, goal_kind, objects, trajectory, motion, seconds))
+    finally:
+        client.close()
+        node.terminate()
+        node.wait()
+    motions = {}  # (scene kind, goal kind) -> the node's motion kind per goal
+    for kind, goal_kind, objects, trajectory, motion, seconds in trajectories:
+        results.setdefault((kind, goal_kind, NODE), []).append(
+            (False, seconds, np.nan, np.nan) if trajectory is None else
+            (True, seconds, judge(objects, trajectory),
+             conv.duration_to_seconds(trajectory.points[-1].time_from_start)))
+        motions.setdefault((kind, goal_kind), []).append(motion)
     rows = []
-    for (kind, goal_kind, planner), runs in results.items():
+    for (kind, goal_kind, planner), runs in sorted(results.items(), key=_order):
         ok = [r for r in runs if r[0]]
         _, median, p95 = stats_ms([r[1] for r in ok] or [np.nan])
         rows.append([kind, goal_kind, planner, f'{len(runs)} of {offered[kind, goal_kind]}',
                      f'{100 * len(ok) / len(runs):.0f} %', median, p95,
                      1e3 * min((r[2] for r in ok), default=np.nan),
+                     sum(r[2] < TRAJECTORY_CLEARANCE for r in ok) if planner == NODE else '',
+                     sum(r[2] < SAFETY for r in ok) if planner == NODE else '',
                      float(np.median([r[3] for r in ok])) if ok else np.nan])
     for kind, goal_kind in offered:
-        pairs = [(a, b) for a, b in zip(results.get((kind, goal_kind, 'dq_planner pipeline'), []),
-                                        results.get((kind, goal_kind, 'IK + RRTConnect'), []))
-                 if a[0] and b[0]]
-        if pairs:
-            time_ratio = np.median([a[1] for a, _ in pairs]) / np.median([b[1] for _, b in pairs])
-            duration_ratio = np.median([a[3] / b[3] for a, b in pairs])
-            rows.append([kind, goal_kind, 'dq_planner / RRTConnect, both solved',
-                         f'{len(pairs)}', '', f'time {time_ratio:.2f}x', '', '',
-                         f'duration {duration_ratio:.2f}x'])
+        for ours in (NODE, PIPELINE):
+            both = [(a, b, m) for a, b, m in zip(results.get((kind, goal_kind, ours), []),
+                                                 results.get((kind, goal_kind, OMPL), []),
+                                                 motions.get((kind, goal_kind), []))
+                    if a[0] and b[0]]
+            if not both:
+                continue
+            time_ratio = (np.median([a[1] for a, _, _ in both])
+                          / np.median([b[1] for _, b, _ in both]))
+            duration = f'duration {np.median([a[3] / b[3] for a, b, _ in both]):.2f}x'
+            if ours == NODE:  # the straight screw apart from the joint motions and detours
+                for name, pick in (('screw', lambda m: m == SCREW),
+                                   ('joint or detour', lambda m: m != SCREW)):
+                    ratios = [a[3] / b[3] for a, b, m in both if pick(m)]
+                    duration += (f'; {name} {np.median(ratios):.2f}x of {len(ratios)}'
+                                 if ratios else f'; {name}: none')
+            rows.append([kind, goal_kind, f'{ours} / RRTConnect, both solved', f'{len(both)}',
+                         '', f'time {time_ratio:.2f}x', '', '', '', '', duration])
     write_table(
         'cluttered', 'Cluttered scenes: tables and shelves, pre-grasp and grasp goals',
         ['scene', 'goal', 'planner', 'feasible goals', 'success', 'median [ms]', 'p95 [ms]',
-         'min clearance [mm]', 'median duration [s]'], rows,
+         'min clearance [mm]', f'closer than {TRAJECTORY_CLEARANCE * 1e3:g} mm',
+         f'closer than {SAFETY * 1e3:g} mm', 'median duration [s]'],
+        rows,
         f'{args.scenes} seeded scenes per kind (seed {args.seed}), the shipped Panda from its '
         f'ready pose with its fingers open (4 cm each), budget {args.budget:g} s per plan. '
         'Feasible: IK with a 1 s budget finds a collision-free solution (of the goals '
-        'offered). Times include timing at full scaling and the contract check; clearance '
-        "along the controller's cubic (the contract's samples), safety distance 5 mm. "
-        '"Both solved": medians over the goals both planners reached (durations: the '
-        'median of the per-goal ratios).')
+        'offered). The node: from config/panda.yaml, timed by its client (DDS included), '
+        "clearance by the tests' own model (URDF meshes, yourdfpy's FK) over the "
+        "controller's replay (4 samples per segment of its cubic), and the trajectories "
+        'closer than the trajectory clearance (the contract: the safety distance less 0.5 mm '
+        "between the planners' checked points) and than the safety distance by it. "
+        "Durations of the node's straight screws and of its joint motions and detours "
+        'apart. In-process: times include timing at full '
+        "scaling and the contract check; clearance by the planners' collision model along "
+        "the controller's cubic (the contract's samples). \"Both solved\": medians over the "
+        'goals both reached (durations: the median of the per-goal ratios). '
+        f'Node log: {log}')
     sys.stdout.flush()
     os._exit(0)  # OMPL's nanobind bindings report "leaked" objects at exit
+
+
+def _order(item) -> tuple:
+    """Sort rows by scene, goal and planner (node, in-process, RRTConnect)."""
+    (kind, goal_kind, planner), _ = item
+    return (list(SCENES).index(kind), goal_kind != 'pre-grasp',
+            (NODE, PIPELINE, OMPL).index(planner))
 
 
 if __name__ == '__main__':
