@@ -13,7 +13,9 @@ distances, the closest pair and the velocity-damper rows of a planning step.
 A mesh that is convex (its hull no larger than it by CONVEX_VOLUME_EXCESS) is queried as
 its convex hull, a polytope for coal's GJK (about 45x faster than its triangles, and a body
 inside it counts as penetration, which a surface query misses); other meshes keep their
-triangles.
+triangles, and their hull (which holds them) answers first: a pair whose hulls are clear
+by a threshold is clear by it, without the triangles (0.2-1 ms a query). The velocity
+dampers steer by those hulls alone (they only shape the step; every check is exact).
 
 Every query starts from the compiled kernel (:mod:`dq_planner.collision_kernel`): the
 bodies as spheres that contain them, all pairs bounded from below in one call per
@@ -149,12 +151,13 @@ def _bounding_sphere(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, floa
     return np.array(geometry.aabb_center), float(geometry.aabb_radius)
 
 
-def convex_hull_vertices(geometry: coal.CollisionGeometry) -> np.ndarray | None:
-    """Return the hull's corners (n, 3) [m, mesh frame] of a closed convex mesh, else None.
+def mesh_hull(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, bool] | None:
+    """Return (the hull's corners (n, 3) [m, mesh frame], whether it is the mesh) of a mesh.
 
-    Convex: the hull's volume is within CONVEX_VOLUME_EXCESS of the mesh's own (signed,
-    by the divergence theorem), so the hull holds the mesh and adds almost nothing. Open,
-    flat and concave meshes give None.
+    None for what is not a mesh of at least 4 triangles with a solid hull. The hull is the
+    mesh when the mesh is closed and convex: the hull's volume is within
+    CONVEX_VOLUME_EXCESS of the mesh's own (signed, by the divergence theorem), so it
+    holds the mesh and adds almost nothing. Any hull holds its mesh.
     """
     if not isinstance(geometry, coal.BVHModelBase) or geometry.num_tris < 4:
         return None
@@ -169,9 +172,7 @@ def convex_hull_vertices(geometry: coal.CollisionGeometry) -> np.ndarray | None:
         hull = ConvexHull(points)
     except QhullError:
         return None
-    if volume <= 0 or hull.volume > volume * (1 + CONVEX_VOLUME_EXCESS):
-        return None
-    return points[hull.vertices]
+    return points[hull.vertices], 0 < volume and hull.volume <= volume * (1 + CONVEX_VOLUME_EXCESS)
 
 
 def convex_polytope(vertices: np.ndarray) -> coal.ConvexBase:
@@ -292,12 +293,12 @@ class RobotGeometry:
                  srdf_xml: str = '', package_dirs: list[str] | None = None,
                  disabled: set[frozenset[str]] | None = None,
                  spheres: list[Spheres] | None = None,
-                 hulls: list[np.ndarray | None] | None = None) -> None:
+                 hulls: list[tuple[np.ndarray, bool] | None] | None = None) -> None:
         """Build the geometry; raises UrdfError for a mesh that cannot be found.
 
         ``disabled`` (body-name pairs) replaces the SRDF and sampling, ``spheres`` (per
-        body, in its own frame) the fitting, and ``hulls`` (per body, the corners of the
-        convex hull it is queried as, or None) the convexity test, for unpickling.
+        body, in its own frame) the fitting, and ``hulls`` (per body, :func:`mesh_hull`'s
+        answer) the hulls and the convexity test, for unpickling.
         """
         self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
         self.package_dirs = package_directories() if package_dirs is None else package_dirs
@@ -322,10 +323,10 @@ class RobotGeometry:
         self.spheres = spheres if spheres is not None else [
             body_spheres(o.geometry) for o in self.geometry.geometryObjects]
         self.hulls = hulls if hulls is not None else [
-            convex_hull_vertices(o.geometry) for o in self.geometry.geometryObjects]
+            mesh_hull(o.geometry) for o in self.geometry.geometryObjects]
         for obj, hull in zip(self.geometry.geometryObjects, self.hulls):
-            if hull is not None:  # fitted on the mesh, queried as its hull
-                obj.geometry = convex_polytope(hull)
+            if hull is not None and hull[1]:  # fitted on the mesh, queried as its hull
+                obj.geometry = convex_polytope(hull[0])
         sample = disabled is None and config.self_collision and config.sampled_pairs > 0
         if disabled is None:
             link_pairs = disabled_pairs_of_srdf(srdf_xml) if srdf_xml else set()
@@ -462,6 +463,12 @@ class CollisionScene:
         self._self_count = len(robot.self_pairs)
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
+        # The hulls of the robot's concave meshes, and the pairs with one of them.
+        self._hulls = {i: convex_polytope(hull[0]) for i, hull in enumerate(robot.hulls)
+                       if hull is not None and not hull[1]}
+        self._hulled = {k for k, (a, b, _) in enumerate(pairs)
+                        if a in self._hulls or b in self._hulls}
+        self._hull_request = coal.DistanceRequest()
         # Attached objects included: a long part in the hand moves farther than the hand.
         rates = body_rates(self.model, self.chain, geometry, robot.config.padding)
         self.motion_rates = rates.max(axis=0, initial=0.0)
@@ -484,6 +491,34 @@ class CollisionScene:
     def _distance(self, k: int) -> coal.DistanceResult:
         return pin.computeDistance(self.geometry, self.geometry_data, int(k))
 
+    def _hull_distance(self, k: int) -> coal.DistanceResult | None:
+        """Return coal's distance of pair k with its concave meshes as their hulls.
+
+        None when neither body is a concave mesh. Never more than the exact distance (a
+        hull holds its mesh). The placements are those of the last ``_place``.
+        """
+        if k not in self._hulled:
+            return None
+        shapes = []
+        for body in (int(self._pair_first[k]), int(self._pair_second[k])):
+            where = self.geometry_data.oMg[body]
+            shapes += [self._hulls.get(body, self.geometry.geometryObjects[body].geometry),
+                       coal.Transform3s(where.rotation, where.translation)]
+        result = coal.DistanceResult()
+        coal.distance(*shapes, self._hull_request, result)
+        return result
+
+    def _at_least(self, k: int, threshold: float) -> float:
+        """Return pair k's clearance [m], or a lower bound of it when that is >= threshold.
+
+        The hulls of concave meshes answer first (GJK, microseconds); their triangles
+        (0.2-1 ms) only when the hulls are closer than the threshold.
+        """
+        hull = self._hull_distance(k)
+        if hull is not None and hull.min_distance - self._pad[k] >= threshold:
+            return hull.min_distance - self._pad[k]
+        return self._distance(k).min_distance - self._pad[k]
+
     def self_collisions(self, q: np.ndarray) -> np.ndarray:
         """Return whether each self-collision pair is in collision (clearance below 0) at q.
 
@@ -494,7 +529,7 @@ class CollisionScene:
         if due:
             self._place(q)
             for k in due:
-                hits[k] = self._distance(k).min_distance - self._pad[k] < 0.0
+                hits[k] = self._at_least(k, 0.0) < 0.0
         return hits
 
     def closest(self, q: np.ndarray, within: float = np.inf) -> Contact | None:
@@ -514,7 +549,7 @@ class CollisionScene:
         for k in np.argsort(bounds):
             if bounds[k] >= max(min(best, within), 0.0):
                 break
-            d = self._distance(k).min_distance - self._pad[k]
+            d = self._at_least(k, min(best, within))
             if d < best:
                 best, best_k = d, k
         if best_k < 0 or best >= within:
@@ -536,7 +571,7 @@ class CollisionScene:
             return True
         self._place(np.asarray(q, dtype=float))
         for k in due:
-            if self._distance(k).min_distance - self._pad[k] < within:
+            if self._at_least(k, within) < within:
                 return False
         return True
 
@@ -568,7 +603,7 @@ class CollisionScene:
                 i = start + int(row)
                 self._place(samples[i])
                 for k in pairs:
-                    d = self._distance(k).min_distance - self._pad[k]
+                    d = self._at_least(k, within)
                     if d < within:
                         return i, self.closest(samples[i], within)
                     # Clear for this many samples after i: the later rows skip it too.
@@ -590,7 +625,9 @@ class CollisionScene:
         One row per pair closer than the influence distance d_i:
         ``-n^T (J_p2 - J_p1) dq <= damper_gain (d - d_s)``, n the unit normal from body 1's
         witness point to body 2's, J_p a witness point's Jacobian. ``closest`` is the
-        closest of those pairs (None when no pair is within d_i).
+        closest of those pairs (None when no pair is within d_i). A concave mesh counts as
+        its hull here: d is then at most the exact distance (the rows steer; the checks
+        after each step are exact).
         """
         dof = self.chain.dof
         if not self.pair_count:
@@ -601,7 +638,8 @@ class CollisionScene:
         self._place(q)
         found, best = [], None  # (pair, clearance, coal's result)
         for k in near:
-            result = self._distance(k)
+            result = self._hull_distance(k)  # the dampers steer by the hulls
+            result = self._distance(k) if result is None else result
             d = result.min_distance - self._pad[k]
             if d < config.influence_distance:
                 found.append((k, d, result))

@@ -10,13 +10,15 @@ coal's exact distances on mesh robots: never larger, and on the shipped robots w
 """
 
 import coal
-from conftest import ERD, URDF_DIR
+from conftest import ARMS, ERD, URDF_DIR
 from dq_planner.collision import RobotGeometry
+from dq_planner.config import CollisionConfig
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 from dq_planner.sphere_fit import body_spheres, OVERSHOOT
 import numpy as np
 import pinocchio as pin
 import pytest
+from scene_geometry import ArmGeometry
 from test_collision import checked_pairs, SHIPPED
 import trimesh
 
@@ -289,6 +291,40 @@ def test_a_bound_is_its_smallest_sphere_distance_found_without_pruning(geometrie
         apart = expected >= 0  # a penetration's depth is not searched for (closest's note)
         assert bounds[apart] == pytest.approx(expected[apart], abs=1e-9)
         assert np.all(bounds[~apart] < 0) and np.all(bounds[~apart] >= expected[~apart] - 1e-9)
+
+
+def test_concave_meshes_answer_exactly_though_their_hulls_answer_first(chains):
+    # example-robot-data's UR5: its links concave meshes, whose hulls answer first and
+    # only clears a pair by a threshold; every answer must be that of the triangles, by the
+    # tests' own coal model (the URDF's meshes, yourdfpy's FK), and the dampers (which
+    # steer by the hulls) never report more than the exact clearance. Bugs tried: the
+    # hull's distance taken whenever a pair has one (closest 23.6 mm short), and a hull
+    # trusted 1 cm below the threshold (is_clear refuses a configuration clear by 22 mm).
+    name = 'erd_ur5'
+    chain = chains[name]
+    geometry = RobotGeometry(chain, CollisionConfig(self_collision=False),
+                             package_dirs=[str(ERD.parent)])
+    assert sum(hull is not None and not hull[1] for hull in geometry.hulls) >= 7  # concave
+    rng = np.random.default_rng(21)
+    spec = random_scene(rng, 10)
+    scene = geometry.scene(spec)
+    arm = ArmGeometry(ARMS[name][0], ARMS[name][1], package_dirs=[str(ERD.parent)])
+    obstacles = coal_obstacles(spec)
+    config = CollisionConfig()
+    exact = []
+    for q in chain.random_configuration(rng, 40):
+        clearance = arm.clearance(chain.joint_names, q, obstacles)
+        exact.append(clearance)
+        if clearance > 0:  # a penetration's depth is not searched for
+            assert scene.clearance(q) == pytest.approx(clearance, abs=1e-6)
+        for within in (0.0, 0.005, 0.05):
+            if abs(clearance - within) > 1e-6:
+                assert scene.is_clear(q, within) == (clearance >= within), (within, clearance)
+        _, _, closest = scene.damper_rows(q, config)
+        if closest is not None:
+            assert closest.clearance <= clearance + 1e-6
+    exact = np.array(exact)
+    assert np.any(exact < 0.0) and np.any((exact > 0.005) & (exact < 0.05))  # both kinds
 
 
 def test_a_fit_is_kept_and_a_damaged_one_is_fitted_again(tmp_path, monkeypatch):
