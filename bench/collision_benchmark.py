@@ -50,22 +50,30 @@ import yaml
 
 
 PARAMS = {'panda': ROOT / 'config/panda.yaml', 'ur5e': ROOT / 'config/ur5e.yaml'}
-# example-robot-data's Panda: the same arm with its collision meshes and its own SRDF, the
-# shipped Panda's accelerations; a params file of the node's format written at start.
-MESH_PANDA = 'panda (example-robot-data, meshes)'
+# example-robot-data's arms with their collision meshes and their own SRDFs: (name, URDF,
+# SRDF, base, tip, acceleration limits [rad/s^2]). The Panda takes the shipped Panda's
+# limits; the xArm7 and the UR5 publish none: UR's conservative 3.14 for both.
+MESH_ROBOTS = (
+    ('panda (example-robot-data, meshes)', 'panda_description/urdf/panda.urdf',
+     'panda_description/srdf/panda.srdf', 'panda_link0', 'panda_hand_tcp', None),
+    ('xarm7 (example-robot-data, meshes)', 'xarm_description/urdf/xarm7.urdf',
+     'xarm_description/srdf/xarm7.srdf', 'link_base', 'link7', [3.14] * 7),
+    ('ur5 (example-robot-data, meshes)', 'ur_description/urdf/ur5_robot.urdf',
+     'ur_description/srdf/ur5.srdf', 'base_link', 'tool0', [3.14] * 6))
 
 
-def mesh_panda_params(directory: Path) -> Path:
-    """Write the params file of example-robot-data's Panda; its meshes found by package."""
+def mesh_robot_params(directory: Path) -> dict[str, Path]:
+    """Write params files (the node's format) of MESH_ROBOTS; meshes found by package."""
     os.environ['ROS_PACKAGE_PATH'] = str(ERD.parent)  # holds the example-robot-data package
     shipped = yaml.safe_load((ROOT / 'config/panda.yaml').read_text())['/**']['ros__parameters']
-    params = {'urdf_path': str(ERD / 'panda_description/urdf/panda.urdf'),
-              'srdf_path': str(ERD / 'panda_description/srdf/panda.srdf'),
-              'base_link': 'panda_link0', 'tip_link': 'panda_hand_tcp',
-              'acceleration_limits': shipped['acceleration_limits']}
-    path = directory / 'erd_panda.yaml'
-    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
-    return path
+    found = {}
+    for k, (name, urdf, srdf, base, tip, accelerations) in enumerate(MESH_ROBOTS):
+        params = {'urdf_path': str(ERD / urdf), 'srdf_path': str(ERD / srdf),
+                  'base_link': base, 'tip_link': tip,
+                  'acceleration_limits': accelerations or shipped['acceleration_limits']}
+        found[name] = directory / f'mesh_robot{k}.yaml'
+        found[name].write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
+    return found
 
 
 BOX_COUNTS = (1, 3, 8)
@@ -289,7 +297,7 @@ def main() -> None:
     parser.add_argument('--budget', type=float, default=1.0, help='planning budget [s]')
     args = parser.parse_args()
     rows, cost_rows, problems = [], [], []
-    params = {**PARAMS, MESH_PANDA: mesh_panda_params(Path(tempfile.mkdtemp()))}
+    params = {**PARAMS, **mesh_robot_params(Path(tempfile.mkdtemp()))}
     for name, path in params.items():
         robot = Robot(name, path)
         for boxes in BOX_COUNTS:
@@ -340,9 +348,9 @@ collision-blind loop reaches the goal through a box (the contract refuses those 
 OMPL: RRTConnect (dq_planner.joint_space.rrt_connect: motions checked at a few cm of link
 motion), then simplifySolution, to the one collision-free IK solution closest to the start
 (dq_planner's IK, distance mode: the closest of the first {FALLBACK_BRANCHES} distinct
-solutions, at most 50 ms, as the pipeline's fallback takes it). The mesh Panda:
-example-robot-data's, with its collision meshes and its SRDF (the same arm; its fingers
-shut, at zero)."""
+solutions, at most 50 ms, as the pipeline's fallback takes it). The mesh robots:
+example-robot-data's, each with its collision meshes and its SRDF (its Panda the same arm
+as the shipped one, its fingers shut, at zero)."""
     write_table('collision', 'Collision avoidance: damped screw loop against IK + RRTConnect',
                 ['robot', 'boxes', 'planner', 'success', 'without the boxes', 'median [ms]',
                  'p95 [ms]',
