@@ -1,16 +1,19 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The planning pipeline: the screw first, joint space when the screw cannot be completed.
+"""The planning pipeline: the straight screw, then joint space, then the screw bent around.
 
-1. The straight screw from the start pose to the goal (:func:`~dq_planner.planner.plan_to_pose`):
-   first blind to collisions, kept when its path keeps the safety distance; else with the
-   collision dampers (not when the blind loop failed and step 2 may follow): a ``SCREW``
-   motion, or ``SCREW_DETOUR`` where it was steered around an obstacle.
+1. The straight screw from the start pose to the goal (:func:`~dq_planner.planner.plan_to_pose`),
+   blind to collisions, kept when its path keeps the safety distance: a ``SCREW`` motion.
 2. Otherwise, with ``planner.fallback = 'joint'``: a collision-free IK solution for the goal
    closest to the start, then a joint-space motion to it (straight when clear, else OMPL's
    RRTConnect, :mod:`dq_planner.joint_space`): a ``JOINT`` motion. A goal whose every IK
    solution found collides reports the closest pair; with collision checking and the
    fallback on, that is looked for first (FALLBACK_IK_TIMEOUT), before the screw.
+3. Where the straight screw came too close to an obstacle and step 2 found nothing (or with
+   ``planner.fallback = 'none'``, in its place): the screw loop with the collision dampers,
+   ``SCREW_DETOUR`` where they steered it around an obstacle. In the collision and
+   cluttered benchmarks' scenes step 2 answered in a median 2-11 ms where the damped loop
+   took 19-35 ms (54-64 ms where it did not get around), so the detour comes last.
 """
 
 from __future__ import annotations
@@ -41,6 +44,9 @@ DEFAULT_BUDGET = 1.0
 FALLBACK_BRANCHES = 8
 # Share of the budget the screw may take when a joint-space fallback may follow [-].
 SCREW_SHARE = 0.5
+# Share of the remaining budget the joint-space planner may take when the damped screw may
+# follow it [-].
+JOINT_SHARE = 0.5
 
 
 class Motion(enum.Enum):
@@ -117,42 +123,80 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
     def screw_stop() -> bool:
         return (screw_end is not None and time.perf_counter() > screw_end) or stopped()
 
-    screw, cleared = _straight_screw(chain, q_start, target, config, screw_stop, avoidance,
-                                     _monotone(on_progress), config.fallback == 'joint')
+    progress = _monotone(on_progress)
+    screw = _out_of_share(plan_to_pose(chain, q_start, target, config, screw_stop, None,
+                                       progress), stopped)
+    blocked = (screw.success and avoidance is not None
+               and not path_is_clear(avoidance, screw.path))
+    if blocked:
+        screw.success, screw.status = False, PlanStatus.STALLED
+        screw.message = ('the straight screw comes closer than the safety distance to an '
+                         f'obstacle; {screw.message}')
+    screw = _unless_refused(screw, refuse_screw)
+    if screw.success:
+        return MotionPlan(screw, Motion.SCREW)
+    if stopped() or screw.status is PlanStatus.CANCELLED:
+        return MotionPlan(screw, Motion.SCREW)
+    if config.fallback == 'none':
+        if avoidance is None:
+            return MotionPlan(screw, Motion.SCREW)
+        return _detour(chain, q_start, target, config, stopped, avoidance, progress,
+                       refuse_screw)
+    joint_deadline = deadline
+    if blocked and deadline is not None:  # the detour may follow: it keeps its share
+        joint_deadline = time.perf_counter() + JOINT_SHARE * (deadline - time.perf_counter())
+    joint, why, contact = _joint(chain, q_start, target, settings, avoidance, joint_deadline,
+                                 stopped, screw)
+    if joint is not None:
+        return joint
+    if blocked and not stopped():
+        detour = _detour(chain, q_start, target, config, stopped, avoidance, progress,
+                         refuse_screw)
+        if detour.result.success:
+            return detour
+        screw = detour.result
+    screw.message += f'; no joint-space fallback: {why}'
+    return MotionPlan(screw, Motion.SCREW, goal_contact=contact)
+
+
+def _out_of_share(screw: PlanResult, stopped: Callable[[], bool]) -> PlanResult:
+    """Return the screw, a cancel by its share of the budget (not the caller) a stall."""
     if screw.status is PlanStatus.CANCELLED and not stopped():
         screw.status = PlanStatus.STALLED
         screw.message = screw.message.replace('cancelled', 'out of its share of the budget', 1)
-    if screw.success and not cleared and not path_is_clear(
-            avoidance, screw.path, avoidance.config.trajectory_clearance):
-        # The loop keeps the clearance at its points; between two of them a step may still
-        # cut a corner. A trajectory stopped at both ends of a segment runs along it.
-        screw.success, screw.status = False, PlanStatus.STALLED
-        screw.message = ('the screw path collides between two of its points (the dampers '
-                         f'act at the points only); {screw.message}')
-    if screw.success and screw.detours:
-        screw = _shortcut_detour(chain, screw, target, avoidance, stopped)
+    return screw
+
+
+def _unless_refused(screw: PlanResult,
+                    refuse_screw: Callable[[PlanResult], str | None] | None) -> PlanResult:
+    """Return the screw, failed when refuse_screw gives a reason not to take it."""
     if screw.success and refuse_screw is not None and (reason := refuse_screw(screw)):
         screw.success, screw.status = False, PlanStatus.STALLED
         screw.message = f'the timed screw was refused: {reason}; {screw.message}'
-    if screw.success:
-        return MotionPlan(screw, Motion.SCREW_DETOUR if screw.detours else Motion.SCREW)
-    if config.fallback == 'none' or screw.status is PlanStatus.CANCELLED:
-        return MotionPlan(screw, Motion.SCREW)
+    return screw
+
+
+def _joint(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
+           settings: IkConfig, avoidance: Avoidance | None, deadline: float | None,
+           stopped: Callable[[], bool], screw: PlanResult
+           ) -> tuple[MotionPlan | None, str, Contact | None]:
+    """Return (the JOINT motion or None, why not, the IK's closest pair when none was clear).
+
+    The IK's collision-free solutions, every branch with its whole-turn variants (the
+    nearest solution may sit behind a folded elbow where another branch is in reach),
+    nearest first; a straight joint motion or RRTConnect by ``deadline``.
+    """
     solution = solve_ik(chain, target, q_start, config=settings, avoidance=avoidance,
                         max_solutions=FALLBACK_BRANCHES)
     if not solution.success:
-        screw.message += f'; no joint-space fallback: {solution.message}'
-        return MotionPlan(screw, Motion.SCREW, goal_contact=solution.contact)
+        return None, solution.message, solution.contact
     budget = DEFAULT_BUDGET if deadline is None else deadline - time.perf_counter()
     start = chain.clip(np.asarray(q_start, dtype=float))
-    # Every branch the IK found (nearest first), each with its whole-turn variants: the
-    # nearest solution may sit behind a folded elbow where another branch is in reach.
     goals = np.vstack([chain.equivalent_configurations(q, start)
                        for q in solution.solutions[:FALLBACK_BRANCHES]])
-    path, how = joint_motion(chain, start, goals, avoidance, budget, should_stop)
+    path, how = joint_motion(chain, start, goals, avoidance, budget, stopped)
     if path is None:
-        screw.message += f'; no joint-space fallback: {how}'
-        return MotionPlan(screw, Motion.SCREW)
+        return None, how, None
     poses = [chain.tip_pose(q) for q in path]
     deviation = distance_from_screw(np.array([p.position() for p in poses]), poses[0], target)
     position_error, orientation_error = pose_error(poses[-1], target)
@@ -160,38 +204,34 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         True, PlanStatus.CONVERGED,
         f'reached the goal in joint space ({how}): position error '
         f'{position_error * 1e3:.3g} mm, orientation error '
-        f'{orientation_error * 1e3:.3g} mrad; the screw was not completed: '
-        f'{screw.message}',
+        f'{orientation_error * 1e3:.3g} mrad; the screw was not completed: {screw.message}',
         path, poses, position_error, orientation_error, screw.iterations,
         screw.reanchors, np.linspace(0.0, 1.0, len(path)), deviation)
-    return MotionPlan(result, Motion.JOINT, screw=screw)
+    return MotionPlan(result, Motion.JOINT, screw=screw), how, None
 
 
-def _straight_screw(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
-                    config: PlannerConfig, should_stop: Callable[[], bool],
-                    avoidance: Avoidance | None,
-                    on_progress: Callable[[float], None] | None,
-                    fallback: bool) -> tuple[PlanResult, bool]:
-    """Return the screw loop's plan: blind to collisions first, then with the dampers.
+def _detour(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
+            config: PlannerConfig, stopped: Callable[[], bool], avoidance: Avoidance,
+            progress: Callable[[float], None] | None,
+            refuse_screw: Callable[[PlanResult], str | None] | None) -> MotionPlan:
+    """Return the screw loop with the collision dampers: SCREW_DETOUR when they bent it.
 
-    The loop without dampers is the cheap one (2-3 ms where the damped loop takes 6-60);
-    its plan is kept when its whole path keeps the safety distance (the damped loop would
-    follow the same screw). When it fails and a joint-space fallback may follow, the
-    damped loop is not tried: of 115 such goals in collision.md's scenes the dampers
-    completed 6, at a median of 23-57 ms for those that failed. The caller has checked
-    the start against ``avoidance``. Returns (the plan, whether its path was checked clear
-    already).
+    Its path is checked between its points (the dampers act at the points only) and a
+    detour is shortcut in joint space (:func:`_shortcut_detour`).
     """
-    if avoidance is None:
-        return plan_to_pose(chain, q_start, target, config, should_stop, None,
-                            on_progress), True
-    blind = plan_to_pose(chain, q_start, target, config, should_stop, None, on_progress)
-    if blind.success and path_is_clear(avoidance, blind.path):
-        return blind, True
-    if not blind.success and (fallback or blind.status is PlanStatus.CANCELLED):
-        return blind, True
-    return plan_to_pose(chain, q_start, target, config, should_stop, avoidance,
-                        on_progress), False
+    screw = plan_to_pose(chain, q_start, target, config, stopped, avoidance, progress)
+    if screw.success and not path_is_clear(avoidance, screw.path,
+                                           avoidance.config.trajectory_clearance):
+        # The loop keeps the clearance at its points; between two of them a step may still
+        # cut a corner. A trajectory stopped at both ends of a segment runs along it.
+        screw.success, screw.status = False, PlanStatus.STALLED
+        screw.message = ('the screw path collides between two of its points (the dampers '
+                         f'act at the points only); {screw.message}')
+    if screw.success and screw.detours:
+        screw = _shortcut_detour(chain, screw, target, avoidance, stopped)
+    screw = _unless_refused(screw, refuse_screw)
+    return MotionPlan(screw, Motion.SCREW_DETOUR if screw.success and screw.detours
+                      else Motion.SCREW)
 
 
 def _monotone(on_progress: Callable[[float], None] | None

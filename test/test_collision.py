@@ -16,7 +16,7 @@ import daqp  # noqa: F401 (the step's solver must be installed)
 from dq_planner import load_chain
 from dq_planner.cartesian import plan_cartesian_path
 from dq_planner.collision import check_meshes, package_directories, RobotGeometry
-from dq_planner.config import CollisionConfig
+from dq_planner.config import CollisionConfig, PlannerConfig
 from dq_planner.errors import StartStateInCollisionError, UrdfError
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import densify, MAX_JOINT_STEP, path_is_clear
@@ -443,13 +443,17 @@ def test_the_loop_goes_around_a_box_on_the_screw(geometries):
                 check_trajectory(*args)
 
 
+@pytest.mark.parametrize('fallback', ['joint', 'none'])
 @pytest.mark.parametrize('below', [0.062, 0.3])
-def test_the_blind_screw_is_taken_only_when_it_keeps_the_safety_distance(geometries, below):
+def test_the_blind_screw_is_taken_only_when_it_keeps_the_safety_distance(
+        geometries, below, fallback):
     # plan_motion runs the screw loop without dampers first and keeps its path when the
     # whole path keeps the safety distance. A box 6.2 cm below the halfway point lets the
-    # blind path pass at 2.4 mm (the tests' model): the dampers steer around it; 30 cm
-    # below, the blind path is the plan. Bugs tried: the blind path checked for contact
-    # only (taken at 2.4 mm), and no blind loop first (the plan differs from it).
+    # blind path pass at 2.4 mm (the tests' model): joint space goes around it, or the
+    # dampers steer around it without the joint-space fallback; 30 cm below, the blind path
+    # is the plan. Bugs tried: the blind path checked for contact only (taken at 2.4 mm),
+    # no blind loop first (the plan differs from it), and the detour before joint space
+    # (a SCREW_DETOUR with the fallback on).
     chain = geometries['panda'].chain
     start = chain.forward_kinematics(PANDA_READY)
     goal = start.copy()
@@ -460,13 +464,15 @@ def test_the_blind_screw_is_taken_only_when_it_keeps_the_safety_distance(geometr
     obstacle = [box((0.1, 0.05, 0.1), centre)]
     blind = plan_to_pose(chain, PANDA_READY, goal)
     passes = min(arm.clearance(PANDA_JOINTS, q, obstacle) for q in densify(blind.path, 0.005))
-    plan = plan_motion(chain, PANDA_READY, goal, avoidance=avoidance)
+    plan = plan_motion(chain, PANDA_READY, goal, PlannerConfig(fallback=fallback),
+                       avoidance=avoidance)
     assert plan.result.success, plan.result.message
     kept = min(arm.clearance(PANDA_JOINTS, q, obstacle)
                for q in densify(plan.result.path, 0.005))
     if below < 0.1:
         assert 0.0 < passes < avoidance.config.safety_distance, passes
-        assert plan.motion is Motion.SCREW_DETOUR and kept > 0.0045, (plan.motion, kept)
+        around = Motion.JOINT if fallback == 'joint' else Motion.SCREW_DETOUR
+        assert plan.motion is around and kept > 0.0045, (plan.motion, kept)
     else:
         assert plan.motion is Motion.SCREW and np.array_equal(plan.result.path, blind.path)
 
@@ -506,7 +512,8 @@ def test_a_detour_is_shortcut_to_straight_joint_segments_that_keep_clear(geometr
     # box by the tests' model).
     chain = geometries['panda'].chain
     goal, avoidance, centre = shelf_on_the_way(geometries['panda'])
-    plan = plan_motion(chain, PANDA_READY, goal, avoidance=avoidance)
+    plan = plan_motion(chain, PANDA_READY, goal, PlannerConfig(fallback='none'),
+                       avoidance=avoidance)
     assert plan.motion is Motion.SCREW_DETOUR and 'shortcut' in plan.result.message
     path = plan.result.path
     detour = plan_to_pose(chain, PANDA_READY, goal, avoidance=avoidance).path

@@ -110,8 +110,8 @@ def test_a_goal_behind_a_box_is_reached_around_it(panda, arm):
                                                             timeout=2.0))
     assert planned.success, planned.message
     assert replayed_clearance(arm, planned.trajectory, obstacle) > 0.0
-    assert planned.screw_deviation > 0.05  # it bent around the box, and says so
-    assert planned.motion.val == Motion.SCREW_DETOUR
+    assert planned.screw_deviation > 0.05  # it went around the box, and says so
+    assert planned.motion.val == Motion.JOINT  # joint space before the damped screw
 
 
 def test_the_scene_is_read_back_and_shown_in_rviz(panda):
