@@ -296,6 +296,9 @@ cdef class SphereKernel:
         self._place_spheres(a)
         self._place_spheres(b)
         for g in range(self.body_first[a], self.body_last[a]):
+            if _apart(&self.group_world[g, 0], &self.bound_world[b, 0],
+                      best + self.group_radius[g] + self.bound_radius[b]):
+                continue  # the group is too far from the whole of body b
             for h in range(self.body_first[b], self.body_last[b]):
                 if _apart(&self.group_world[g, 0], &self.group_world[h, 0],
                           best + self.group_radius[g] + self.group_radius[h]):
