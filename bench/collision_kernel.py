@@ -5,8 +5,12 @@
 For each robot (the shipped capsule robots and example-robot-data's mesh robots), with no
 obstacles and with 10 random boxes, balls and cylinders, over random configurations
 within the limits: the kernel's bounds of every pair for one configuration and for a
-batch of 64, which bounds of a batch of 64 are below 5 mm (``below_batch``: the
-planner's batch checks), ``CollisionScene.closest(q, within=5 mm)`` (the kernel, then
+batch of 64, which bounds of a batch of 64 are below 5 mm (``below_batch``), the same for
+64 consecutive samples of a straight joint motion from each configuration, spaced as the
+planner's motion and path checks space them (no link point moving more than 1 cm from one
+to the next), by ``below_batch`` and by ``below_path`` (the planner's call: it skips
+pairs for as many samples as their margin allows), ``CollisionScene.closest(q, within=5
+mm)`` (the kernel, then
 coal only for the pairs it cannot clear), ``clearance(q)`` (the
 exact smallest distance), and, as the baseline in the same run, coal's exact distance of
 every pair (``pinocchio.computeDistances``). The bounds' quality against coal on the
@@ -22,6 +26,7 @@ import time
 
 from common import ERD, Robot, ROOT, write_table
 from dq_planner.collision import RobotGeometry
+from dq_planner.joint_space import CHECK_MOTION
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 import numpy as np
 import pinocchio as pin
@@ -66,11 +71,28 @@ def per_call_us(function, items) -> float:
     return (time.perf_counter() - start) / len(items) * 1e6
 
 
-def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray) -> list:
+def motions(scene, qs: np.ndarray, rng: np.random.Generator) -> list:
+    """Return (samples (64, dof), closing speeds) of a straight motion from each of qs.
+
+    A random joint direction, stepped so that no link point moves more than CHECK_MOTION
+    from one sample to the next (by the motion rates, as path_is_clear steps).
+    """
+    found = []
+    for q in qs:
+        direction = rng.normal(size=len(q))
+        step = direction * CHECK_MOTION / (np.abs(direction) @ scene.motion_rates)
+        found.append((q + np.arange(64)[:, None] * step,
+                      scene._pair_rates @ np.abs(step)))
+    return found
+
+
+def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
+            rng: np.random.Generator) -> list:
     """Return the row's timings and bound quality for one robot and scene."""
     scene = geometry.scene(scene_spec)
     kernel = scene.kernel
     batches = qs[:len(qs) // 64 * 64].reshape(-1, 64, qs.shape[1])
+    along = motions(scene, qs[:len(batches)], rng)
 
     def exact(q):
         scene._place(q)
@@ -79,6 +101,9 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray) 
     one = per_call_us(lambda q: kernel.bounds(q, SAFETY), qs)
     batch = per_call_us(lambda b: kernel.bounds_batch(b, SAFETY), batches)
     flags = per_call_us(lambda b: kernel.below_batch(b, SAFETY), batches)
+    motion_flags = per_call_us(lambda m: kernel.below_batch(m[0], SAFETY), along)
+    motion_path = per_call_us(lambda m: kernel.below_path(
+        m[0], m[1], SAFETY, np.zeros(kernel.pair_count, dtype=np.intc)), along)
     closest = per_call_us(lambda q: scene.closest(q, within=SAFETY), qs)
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
@@ -91,7 +116,8 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray) 
         above += int((bounds[separated] > distances[separated] + 1e-9).sum())
         below.append((distances - bounds)[separated & (distances < 0.1)])
     below = np.concatenate(below) * 1e3
-    return [kernel.pair_count, one, batch, flags, closest, clearance, coal_all,
+    return [kernel.pair_count, one, batch, flags, motion_flags, motion_path, closest,
+            clearance, coal_all,
             coal_all / closest, np.median(below), below.max(), above]
 
 
@@ -113,12 +139,13 @@ def main() -> None:
         qs = np.array(chain.random_configuration(rng, args.configurations))
         for obstacles in (0, 10):
             rows.append([robot.name, len(geometry.names), spheres, overshoot, build, obstacles,
-                         *measure(geometry, random_scene(rng, obstacles), qs)])
+                         *measure(geometry, random_scene(rng, obstacles), qs, rng)])
     write_table(
         'collision_kernel', 'Collision checks: the compiled kernel against coal',
         ['robot', 'bodies', 'spheres', 'largest overshoot [mm]', 'geometry built [s]',
          'obstacles', 'pairs', 'kernel, 1 config [us]', 'kernel, batch of 64 [us]',
-         'below 5 mm, batch of 64 [us]',
+         'below 5 mm, batch of 64 [us]', 'below 5 mm, 64 along a motion [us]',
+         'below_path, 64 along a motion [us]',
          'closest(q, 5 mm) [us]', 'clearance(q) [us]', 'coal, every pair [us]',
          'coal / closest', 'bound below exact, p50 [mm]', 'bound below exact, max [mm]',
          'bounds above exact'],
