@@ -154,6 +154,10 @@ def serve(connection: Connection, robot: Robot) -> None:
         inbox.current, function, args = message
         inbox.cancelled = False
         try:
+            connection.send(('started', inbox.current, None))
+        except OSError:
+            return
+        try:
             answer = (True, _FUNCTIONS[function](robot, inbox, *args))
         except DqPlannerError as error:
             answer = (False, error)

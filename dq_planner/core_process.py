@@ -15,7 +15,9 @@ sends a cancel message, which the child looks for every CANCEL_CHECK_PERIOD. The
 ignores SIGINT (a Ctrl-C in a terminal reaches the whole process group; the parent decides
 when to stop) and exits when the socket closes, so it never outlives the parent. A call
 that does not come back within its budget and ANSWER_MARGIN kills the child, and a new
-one is forked at once (milliseconds: the server is warm). This module imports no ROS.
+one is forked at once (milliseconds: the server is warm). A child that ends before it says
+it started a call (it died idle, and nobody noticed yet) is replaced and the call sent to
+the new one, once. This module imports no ROS.
 """
 
 from __future__ import annotations
@@ -45,6 +47,10 @@ ANSWER_MARGIN = 0.5
 # Time a call may take from the moment its child says it starts timing a path [s]: the
 # child is alive then, and TOPP-RA's time is not bounded by the budget.
 TIMING_ALLOWANCE = 10.0
+
+
+class _NotStarted(CoreProcessError):
+    """The child ended before it said it started the call: the call may go to another."""
 
 
 class CoreProcess:
@@ -141,18 +147,29 @@ class CoreProcess:
     def _call(self, function: str, args: tuple, budget: float,
               should_stop: Callable[[], bool] | None = None,
               on_progress: Callable[[float], None] | None = None) -> Any:
+        """Return the child's answer to the call.
+
+        A child found dead before it started the call is replaced and the call sent
+        again, once; a child that dies in a call fails it.
+        """
         with self._lock:
-            if self._child is not None and self._child.ended():
-                self._stop_child()  # died since the last call: fork afresh
-            self._await_ready()
-            number = next(self._calls)
-            try:
-                self._child.connection.send((number, function, args))
-            except OSError as error:
-                self._replace_child()
-                raise CoreProcessError(f'{self.name} process is gone: {error}') from None
-            ok, payload = self._receive(number, budget + ANSWER_MARGIN, should_stop,
-                                        on_progress)
+            for attempt in (1, 2):
+                if self._child is not None and self._child.ended():
+                    self._stop_child()  # died since the last call: fork afresh
+                self._await_ready()
+                number = next(self._calls)
+                try:
+                    self._child.connection.send((number, function, args))
+                    ok, payload = self._receive(number, budget + ANSWER_MARGIN, should_stop,
+                                                on_progress)
+                    break
+                except _NotStarted as error:
+                    if attempt == 2:
+                        raise CoreProcessError(str(error)) from None
+                except OSError as error:  # the send: the child's end is closed
+                    self._replace_child()
+                    if attempt == 2:
+                        raise CoreProcessError(f'{self.name} process is gone: {error}') from None
         if not ok:
             raise payload  # the child's error, with its type and fields
         return payload
@@ -166,11 +183,14 @@ class CoreProcess:
         """
         deadline = time.monotonic() + limit
         connection = self._child.connection
-        cancelled = False
+        cancelled = started = False
         while True:
             try:
                 if connection.poll(POLL_PERIOD):
                     answered, ok, payload = connection.recv()
+                    if answered == 'started':
+                        started = started or ok == number
+                        continue
                     if answered == 'progress':
                         if ok == number and on_progress is not None:
                             on_progress(payload)
@@ -188,8 +208,8 @@ class CoreProcess:
             except (EOFError, OSError):
                 how = self._server.ending(self._child.pid)
                 self._replace_child()
-                raise CoreProcessError(f'{self.name} process {how}; a new one is '
-                                       f'starting') from None
+                kind = CoreProcessError if started else _NotStarted
+                raise kind(f'{self.name} process {how}; a new one is starting') from None
             if time.monotonic() > deadline:
                 self._replace_child(kill=True)
                 raise CoreProcessError(f'{self.name} process did not answer within {limit:.3g} s '

@@ -108,6 +108,19 @@ def test_a_killed_child_is_replaced_on_the_next_call(core, panda):
     assert core.pid not in (None, old)
 
 
+def test_a_call_right_after_a_child_died_idle_goes_to_its_replacement(core, panda):
+    # The child killed between calls and the next call sent before the server reaped it
+    # (plans take milliseconds: the faults benchmark's kill landed after its plan): the
+    # call never started, so the replacement serves it. Bug tried: no second attempt (the
+    # call failed: 'killed by SIGKILL; a new one is starting').
+    target = panda.forward_kinematics(panda.center)
+    for _ in range(3):
+        old = core.pid
+        os.kill(old, signal.SIGKILL)
+        assert core.solve_ik(target, panda.center, IkConfig(timeout=0.05)).success
+        assert core.pid not in (None, old)
+
+
 def reaped(pid, timeout=5.0):
     """Whether the process ``pid`` ends and its parent (the server) reaps it in time."""
     end = time.monotonic() + timeout
