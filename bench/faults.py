@@ -337,21 +337,25 @@ def core_faults(client: Client, node: NodeProcess) -> None:
     row('next compute_ik after the stopped core', response.success and next_s < 1.0,
         f'{next_s:.2f} s, success {response.success}')
     plan = psutil.Process(core_pids(node)['plan'])
-    target = stamped(goal_at(0.1, -0.1), 'panda_link0')
-    future = client.call_async('plan_to_pose', PlanToPose.Request(goal=target, timeout=1.0))
+    # Out of reach: the screw stalls and the fallback's IK runs its 50 ms, so the kill 10 ms
+    # in lands in the call (a reachable goal is planned in a few milliseconds).
+    far = stamped(goal_at(2.0, 0.0), 'panda_link0')
+    future = client.call_async('plan_to_pose', PlanToPose.Request(goal=far, timeout=1.0))
     time.sleep(0.01)
     plan.kill()
     end = time.monotonic() + 10.0
     while not future.done() and time.monotonic() < end:
         time.sleep(0.005)
     message = future.result().message if future.done() else 'no answer'
-    named = future.done() and ('SIGKILL' in message or future.result().success)
+    named = future.done() and 'SIGKILL' in message
+    target = stamped(goal_at(0.1, -0.1), 'panda_link0')
     started = time.perf_counter()
     response = client.call('plan_to_pose', PlanToPose.Request(goal=target, timeout=1.0))
     next_s = time.perf_counter() - started
     row('plan core killed (SIGKILL) in a plan_to_pose', named, f'the answer: {message[:80]}')
     row('next plan_to_pose after the killed core', response.success and next_s < 1.0,
-        f'{next_s:.2f} s, success {response.success}')
+        f'{next_s:.2f} s, success {response.success}'
+        f'{"" if response.success else ": " + response.message[:80]}')
 
 
 def _continue(process: psutil.Process) -> None:
