@@ -12,6 +12,7 @@ is spent.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import dataclasses
 from dataclasses import dataclass
 import math
@@ -73,7 +74,8 @@ class IkResult:
 def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
              seed: np.ndarray | None = None, timeout: float | None = None,
              config: IkConfig | None = None, avoidance: Avoidance | None = None,
-             max_solutions: int | None = None, **overrides: object) -> IkResult:
+             max_solutions: int | None = None,
+             should_stop: Callable[[], bool] | None = None, **overrides: object) -> IkResult:
     """Return joint coordinates that put the tip at ``target`` (base frame).
 
     Args:
@@ -86,6 +88,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
             rejected and the search goes on.
         max_solutions: in 'distance' mode, the search ends once it has found this many
             distinct solutions (None: at the timeout).
+        should_stop: polled between attempts; True ends the search as the timeout does.
     """
     started = time.perf_counter()
     config = config or _DEFAULTS
@@ -123,7 +126,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
                 break
         elif not found and error[0] + error[1] < best_error[0] + best_error[1]:
             best_q, best_error = q, error
-        if time.perf_counter() >= deadline:
+        if time.perf_counter() >= deadline or (should_stop is not None and should_stop()):
             break
         rng = rng or np.random.default_rng(config.random_seed)
         q0 = _restart(chain, goal_step, rng)

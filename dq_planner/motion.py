@@ -102,23 +102,24 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
     config = config or PlannerConfig()
     target = as_goal(goal)
     settings = replace(ik or IkConfig(), mode='distance', timeout=FALLBACK_IK_TIMEOUT)
+
+    def stopped() -> bool:
+        return should_stop is not None and should_stop()
+
     if avoidance is not None:
         avoidance.check_start(chain.check_configuration(q_start, field='q_start'))
     if avoidance is not None and config.fallback == 'joint':
         # A goal whose IK solutions all collide is found out before the screw spends its
         # share of the budget (about 1 s) on it: the first collision-free one ends this.
         probe = solve_ik(chain, target, q_start, config=replace(settings, mode='speed'),
-                         avoidance=avoidance)
-        if not probe.success and probe.contact is not None:
+                         avoidance=avoidance, should_stop=stopped)
+        if not probe.success and probe.contact is not None and not stopped():
             return MotionPlan(_goal_in_collision(chain, q_start, target, probe.contact),
                               Motion.SCREW, goal_contact=probe.contact)
     screw_end = None
     if deadline is not None and config.fallback == 'joint':
         # A screw that stalls late must leave the joint-space planner its share.
         screw_end = time.perf_counter() + SCREW_SHARE * (deadline - time.perf_counter())
-
-    def stopped() -> bool:
-        return should_stop is not None and should_stop()
 
     def screw_stop() -> bool:
         return (screw_end is not None and time.perf_counter() > screw_end) or stopped()
@@ -187,7 +188,7 @@ def _joint(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
     nearest first; a straight joint motion or RRTConnect by ``deadline``.
     """
     solution = solve_ik(chain, target, q_start, config=settings, avoidance=avoidance,
-                        max_solutions=FALLBACK_BRANCHES)
+                        max_solutions=FALLBACK_BRANCHES, should_stop=stopped)
     if not solution.success:
         return None, solution.message, solution.contact
     budget = DEFAULT_BUDGET if deadline is None else deadline - time.perf_counter()

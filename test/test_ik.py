@@ -2,6 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """One-shot IK: solutions verified by an independent forward kinematics (yourdfpy)."""
 
+import time
+
 from conftest import ARMS, random_targets
 from dq_planner import ConfigError, InvalidInputError, JointLimitError, solve_ik
 import numpy as np
@@ -84,6 +86,24 @@ def test_unreachable_target_fails_with_the_best_errors(panda):
     assert result.position_error > 0.9
     assert 'no solution' in result.message and 'best found' in result.message
     assert np.all(result.q >= panda.lower) and np.all(result.q <= panda.upper)
+
+
+def test_a_stop_request_ends_the_search_before_the_timeout(panda):
+    # The pipeline's IK (its probe and the fallback's) is cancelled with the plan: a newer
+    # goal must not wait out a 50 ms search. Bug tried: should_stop never polled (the
+    # search ran its whole second).
+    target = np.eye(4)
+    target[:3, 3] = [2.0, 0.0, 0.5]  # out of reach: the search would run to its timeout
+    answers = []
+    started = time.perf_counter()
+
+    def should_stop() -> bool:
+        answers.append(time.perf_counter() - started > 0.02)
+        return answers[-1]
+
+    result = solve_ik(panda, target, timeout=1.0, should_stop=should_stop)
+    assert not result.success and 'no solution' in result.message
+    assert len(answers) > 1 and answers[-1] and not any(answers[:-1])  # ended at the first yes
 
 
 def test_same_random_seed_gives_the_same_answer(panda):
