@@ -148,7 +148,7 @@ cdef class SphereKernel:
     """Spheres, primitives and pairs of one collision scene; scratch for one thread."""
 
     cdef int dof, joints, bodies, pairs
-    cdef int[::1] parent, prismatic, body_kind, body_joint, body_first, body_last
+    cdef int[::1] parent, prismatic, about_z, body_kind, body_joint, body_first, body_last
     cdef int[::1] first, second, group_first, placed, group_placed
     cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
     cdef double[:, ::1] group_centre
@@ -173,6 +173,8 @@ cdef class SphereKernel:
         self.parent, self.prismatic = as_int(parent), as_int(prismatic)
         self.placement, self.axis = as_float(placement, 12), as_float(axis, 3)
         self.joints = len(self.parent)
+        self.about_z = as_int([not p and np.allclose(a, (0.0, 0.0, 1.0)) for p, a in
+                               zip(np.asarray(self.prismatic), np.asarray(self.axis))])
         self.dof = self.joints - 1
         self.body_kind, self.body_joint = as_int(body_kind), as_int(body_joint)
         self.body_first, self.body_last = as_int(body_first), as_int(body_last)
@@ -241,6 +243,15 @@ cdef class SphereKernel:
         w[0] = w[4] = w[8] = 1.0
         for j in range(1, self.joints):
             m = &self.placement[j, 0]
+            if self.about_z[j]:  # R = Rz(q): only the placement's first two columns mix
+                c, si = cos(q[j - 1]), sin(q[j - 1])
+                for s in range(3):
+                    local[3 * s] = m[3 * s] * c + m[3 * s + 1] * si
+                    local[3 * s + 1] = m[3 * s + 1] * c - m[3 * s] * si
+                    local[3 * s + 2] = m[3 * s + 2]
+                local[9], local[10], local[11] = m[9], m[10], m[11]
+                _compose(&self.world[self.parent[j], 0], local, &self.world[j, 0])
+                continue
             a0, a1, a2 = self.axis[j, 0], self.axis[j, 1], self.axis[j, 2]
             for s in range(12):
                 motion[s] = 0.0
