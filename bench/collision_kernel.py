@@ -107,18 +107,22 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
     closest = per_call_us(lambda q: scene.closest(q, within=SAFETY), qs)
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
-    below, above = [], 0
+    below, to_obstacles, above = [], [], 0
+    obstacle_pair = np.arange(kernel.pair_count) >= len(geometry.self_pairs)
     for q in qs[:100]:
         bounds = kernel.bounds(q)
         exact(q)
         distances = np.array([r.min_distance for r in scene.geometry_data.distanceResults])
         separated = distances > 0
         above += int((bounds[separated] > distances[separated] + 1e-9).sum())
-        below.append((distances - bounds)[separated & (distances < 0.1)])
-    below = np.concatenate(below) * 1e3
+        near = separated & (distances < 0.1)
+        below.append((distances - bounds)[near])
+        to_obstacles.append((distances - bounds)[near & obstacle_pair])
+    below, to_obstacles = np.concatenate(below) * 1e3, np.concatenate(to_obstacles) * 1e3
     return [kernel.pair_count, one, batch, flags, motion_flags, motion_path, closest,
             clearance, coal_all,
-            coal_all / closest, np.median(below), below.max(), above]
+            coal_all / closest, np.median(below), below.max(),
+            to_obstacles.max() if len(to_obstacles) else np.nan, above]
 
 
 def main() -> None:
@@ -148,13 +152,15 @@ def main() -> None:
          'below_path, 64 along a motion [us]',
          'closest(q, 5 mm) [us]', 'clearance(q) [us]', 'coal, every pair [us]',
          'coal / closest', 'bound below exact, p50 [mm]', 'bound below exact, max [mm]',
-         'bounds above exact'],
+         'to obstacles, max [mm]', 'bounds above exact'],
         rows,
         f'{args.configurations} random configurations per row (coal and the bound quality: '
         'the first 100). "Largest overshoot": how far a sphere reaches beyond its body '
         "(beyond a mesh's convex hull, for meshes). \"Bound below exact\": coal's exact "
-        "distance minus the kernel's bound, for separated pairs closer than 0.1 m: on "
-        'meshes it includes the space between a concave mesh and its hull. '
+        "distance minus the kernel's bound, for separated pairs closer than 0.1 m (a self pair "
+        "adds both bodies' overshoots; \"to obstacles\": the robot-obstacle pairs, where the "
+        'obstacle is exact): on meshes it includes the space between a concave mesh and its '
+        'hull. '
         '"Bounds above exact" counts separated pairs whose bound exceeds the exact distance '
         '(0 when the spheres contain the bodies). "Geometry built": reading the URDF, '
         'fitting the spheres and choosing the pairs (the node does this once at start-up).')
