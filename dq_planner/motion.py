@@ -89,7 +89,8 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         chain: the robot.
         q_start: start joint coordinates (dof,), within the limits.
         goal: tip goal, a 4x4 pose or a unit dual quaternion.
-        config: the loop's settings; ``config.fallback`` 'none' skips step 2.
+        config: the loop's settings; with ``config.fallback`` 'none' the damped screw
+            takes the place of step 2.
         should_stop: polled throughout; True cancels (no fallback after a cancel).
         avoidance: the scene to keep clear of.
         ik: the IK settings of the fallback (its timeout is FALLBACK_IK_TIMEOUT).
@@ -133,13 +134,12 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         screw.success, screw.status = False, PlanStatus.STALLED
         screw.message = ('the straight screw comes closer than the safety distance to an '
                          f'obstacle; {screw.message}')
+    refused = screw.success  # complete: only refuse_screw can fail it now
     screw = _unless_refused(screw, refuse_screw)
-    if screw.success:
-        return MotionPlan(screw, Motion.SCREW)
-    if stopped() or screw.status is PlanStatus.CANCELLED:
+    if screw.success or stopped():
         return MotionPlan(screw, Motion.SCREW)
     if config.fallback == 'none':
-        if avoidance is None:
+        if avoidance is None or refused:  # the damped loop would follow the same screw
             return MotionPlan(screw, Motion.SCREW)
         return _detour(chain, q_start, target, config, stopped, avoidance, progress,
                        refuse_screw)
