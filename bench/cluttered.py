@@ -27,16 +27,14 @@ import os
 import sys
 import time
 
-import coal
 from collision_benchmark import PARAMS, Robot, run_ompl, run_pipeline
-from common import ROOT, start_node, stats_ms, write_table
+from common import ROOT, ServiceClient, start_node, stats_ms, write_table
 from dq_planner.config import CollisionConfig
 from dq_planner.ik import solve_ik
 from dq_planner.planner import Avoidance
 from dq_planner.ros import conversions as conv
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 import numpy as np
-import pinocchio as pin
 
 
 READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
@@ -137,31 +135,20 @@ TRAJECTORY_CLEARANCE = CollisionConfig().trajectory_clearance
 SCREW = 0  # dq_planner_interfaces/Motion: the straight screw; else a detour or joint motion
 
 
-class NodeClient:
+class NodeClient(ServiceClient):
     """apply_planning_scene and plan_to_pose of a running node."""
 
     def __init__(self) -> None:
         """Create the clients; wait for the services."""
-        import rclpy
         from dq_planner_interfaces.srv import ApplyPlanningScene, PlanToPose
-        rclpy.init()
-        self.rclpy, self.node = rclpy, rclpy.create_node('cluttered_bench')
-        self.scene = self.node.create_client(ApplyPlanningScene, 'apply_planning_scene')
-        self.planner = self.node.create_client(PlanToPose, 'plan_to_pose')
-        for client in (self.scene, self.planner):
-            assert client.wait_for_service(timeout_sec=60.0), 'the node has no services'
-
-    def call(self, client, request, timeout: float = 60.0):
-        """Call and return the response (None after ``timeout``)."""
-        future = client.call_async(request)
-        self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout)
-        return future.result()
+        super().__init__('cluttered_bench', {'apply_planning_scene': ApplyPlanningScene,
+                                             'plan_to_pose': PlanToPose})
 
     def apply(self, objects: list[SceneObject]) -> None:
         """Make ``objects`` the node's planning scene."""
         from dq_planner.ros.scene_messages import messages_of_scene
         from dq_planner_interfaces.srv import ApplyPlanningScene
-        applied = self.call(self.scene, ApplyPlanningScene.Request(
+        applied = self.call('apply_planning_scene', ApplyPlanningScene.Request(
             collision_objects=messages_of_scene(PlanningScene(tuple(objects)), 'panda_link0'),
             replace=True))
         assert applied is not None and applied.success, applied
@@ -182,16 +169,11 @@ class NodeClient:
         request = PlanToPose.Request(goal=target, start_state=start, velocity_scaling=1.0,
                                      acceleration_scaling=1.0, timeout=budget, execute=False)
         started = time.perf_counter()
-        answer = self.call(self.planner, request)
+        answer = self.call('plan_to_pose', request)
         seconds = time.perf_counter() - started
         if answer is None or not answer.success:
             return None, None, seconds
         return answer.trajectory, answer.motion.val, seconds
-
-    def close(self) -> None:
-        """Destroy the client node."""
-        self.node.destroy_node()
-        self.rclpy.shutdown()
 
 
 class Judge:
@@ -201,23 +183,13 @@ class Judge:
         """Load the tests' model (test/) of the shipped Panda, its fingers open."""
         sys.path.insert(0, str(ROOT / 'test'))
         from controller_replay import replay
-        from scene_geometry import ArmGeometry
-        self.replay = replay
+        from scene_geometry import ArmGeometry, scene_obstacles
+        self.replay, self.obstacles = replay, scene_obstacles
         self.arm = ArmGeometry(ROOT / 'urdf/panda.urdf', 'panda_link0', dict(OPEN))
 
     def __call__(self, objects: list[SceneObject], trajectory) -> float:
         """Return the least clearance [m] to the objects over the controller's replay."""
-        obstacles = []
-        for obj in objects:
-            (primitive,) = obj.primitives
-            d = primitive.dimensions
-            shape = {'box': lambda: coal.Box(*d), 'sphere': lambda: coal.Sphere(d[0]),
-                     'cylinder': lambda: coal.Cylinder(d[1], d[0])}[primitive.shape]()
-            w, x, y, z = obj.pose.orientation
-            pose = np.eye(4)
-            pose[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
-            pose[:3, 3] = obj.pose.position
-            obstacles.append((shape, pose))
+        obstacles = self.obstacles(PlanningScene(tuple(objects)))
         run = self.replay(trajectory, samples_per_segment=4)
         return min(self.arm.clearance(JOINTS, q, obstacles) for q in run.q)
 

@@ -98,6 +98,31 @@ def start_node(params_file: Path = ROOT / 'config/panda.yaml',
     return node, path
 
 
+class ServiceClient:
+    """A client node of a running dq_planner node: its services by name, called blocking."""
+
+    def __init__(self, name: str, services: dict[str, type]) -> None:
+        """Create the node ``name`` and a client per service (name -> type); wait for them."""
+        import rclpy
+        rclpy.init()
+        self.rclpy, self.node = rclpy, rclpy.create_node(name)
+        self.clients = {service: self.node.create_client(kind, service)
+                        for service, kind in services.items()}
+        for client in self.clients.values():
+            assert client.wait_for_service(timeout_sec=60.0), 'the node has no services'
+
+    def call(self, service: str, request, timeout: float = 60.0):
+        """Call ``service`` and return the response (None after ``timeout``)."""
+        future = self.clients[service].call_async(request)
+        self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout)
+        return future.result()
+
+    def close(self) -> None:
+        """Destroy the client node."""
+        self.node.destroy_node()
+        self.rclpy.shutdown()
+
+
 def stats_ms(seconds: list[float]) -> tuple[float, float, float]:
     """Return (mean, median, 95th percentile) in milliseconds."""
     ms = 1e3 * np.asarray(seconds)

@@ -36,7 +36,7 @@ import time
 
 import coal
 from collision_benchmark import PARAMS, Robot, timed_and_checked
-from common import ROOT, start_node, stats_ms, write_table
+from common import ROOT, ServiceClient, start_node, stats_ms, write_table
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import densify, path_is_clear, rrt_connect
@@ -251,25 +251,14 @@ class Judge:
         return collisions, least, line
 
 
-class NodeClient:
+class NodeClient(ServiceClient):
     """apply_planning_scene and plan_pick_and_place of a running node."""
 
     def __init__(self) -> None:
         """Create the clients; wait for the services."""
-        import rclpy
         from dq_planner_interfaces.srv import ApplyPlanningScene, PlanPickAndPlace
-        rclpy.init()
-        self.rclpy, self.node = rclpy, rclpy.create_node('pick_place_bench')
-        self.scene = self.node.create_client(ApplyPlanningScene, 'apply_planning_scene')
-        self.pick = self.node.create_client(PlanPickAndPlace, 'plan_pick_and_place')
-        for client in (self.scene, self.pick):
-            assert client.wait_for_service(timeout_sec=60.0), 'the node has no services'
-
-    def call(self, client, request, timeout: float = 60.0):
-        """Call and return the response (None after ``timeout``)."""
-        future = client.call_async(request)
-        self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout)
-        return future.result()
+        super().__init__('pick_place_bench', {'apply_planning_scene': ApplyPlanningScene,
+                                              'plan_pick_and_place': PlanPickAndPlace})
 
     def plan(self, task: Task, world: PlanningScene):
         """Put ``world`` (the task's scene) into the node and plan the task.
@@ -280,7 +269,7 @@ class NodeClient:
         from dq_planner_interfaces.srv import ApplyPlanningScene, PlanPickAndPlace
         from geometry_msgs.msg import PoseStamped
         from sensor_msgs.msg import JointState
-        applied = self.call(self.scene, ApplyPlanningScene.Request(
+        applied = self.call('apply_planning_scene', ApplyPlanningScene.Request(
             collision_objects=messages_of_scene(world, 'panda_link0'), replace=True))
         assert applied is not None and applied.success, applied
         place = PoseStamped(pose=conv.matrix_to_pose(task.place))
@@ -295,16 +284,11 @@ class NodeClient:
             closed_gripper=JointState(name=[FINGER], position=[CLOSED]),
             supports=['table', 'shelf'], timeout=2.0)
         started = time.perf_counter()
-        answer = self.call(self.pick, request)
+        answer = self.call('plan_pick_and_place', request)
         seconds = time.perf_counter() - started
         if answer is None or not answer.success:
             return None, seconds
         return list(zip(answer.stage_names, answer.stage_trajectories)), seconds
-
-    def close(self) -> None:
-        """Destroy the client node."""
-        self.node.destroy_node()
-        self.rclpy.shutdown()
 
 
 def main() -> None:

@@ -139,3 +139,25 @@ def box(size, position) -> tuple[coal.Box, np.ndarray]:
     pose = np.eye(4)
     pose[:3, 3] = position
     return coal.Box(*size), pose
+
+
+def scene_obstacles(scene) -> list[tuple[coal.CollisionGeometry, np.ndarray]]:
+    """Return a planning scene's objects as the test's own coal shapes with 4x4 poses (base).
+
+    One primitive an object, at the object's pose; dimensions as shape_msgs/SolidPrimitive
+    (box sides, sphere radius, cylinder height and radius).
+    """
+    found = []
+    for obj in scene.objects:
+        (primitive,) = obj.primitives
+        d = primitive.dimensions
+        shape = {'box': lambda: coal.Box(*d), 'sphere': lambda: coal.Sphere(d[0]),
+                 'cylinder': lambda: coal.Cylinder(d[1], d[0])}[primitive.shape]()
+        w, x, y, z = obj.pose.orientation
+        pose = np.eye(4)
+        pose[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+        pose[:3, 3] = obj.pose.position
+        found.append((shape, pose))
+    return found

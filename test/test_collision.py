@@ -689,6 +689,21 @@ SLIDE_URDF = """<robot name="slide">
 </robot>"""
 
 
+def carriage_and_wall(tmp_path, count):
+    """Return (the slide's scene with the wall, ``count`` samples 1 cm apart, clearances).
+
+    The clearances by hand: the carriage's face to the wall's, 0.7 m - q, until it is in.
+    """
+    path = tmp_path / 'slide.urdf'
+    path.write_text(SLIDE_URDF)
+    chain = load_chain(path, 'base', 'carriage')
+    wall = SceneObject('wall', Pose((0.8, 0.0, 0.0)), (Primitive('box', (0.1, 0.1, 0.1)),))
+    scene = RobotGeometry(chain, CollisionConfig(self_collision=False)).scene(
+        PlanningScene((wall,)))
+    samples = (0.0037 + 0.01 * np.arange(count))[:, None]
+    return scene, samples, (0.8 - 0.05) - (samples[:, 0] + 0.05)
+
+
 def test_conservative_advancement_lands_on_the_first_contact_at_the_worst_closing_speed(
         tmp_path):
     # A carriage slides face-on towards a box: the clearance, 0.7 m - q, closes exactly as
@@ -697,14 +712,7 @@ def test_conservative_advancement_lands_on_the_first_contact_at_the_worst_closin
     # segments (the tests above) leave slack: a closing speed underestimated 2x passes
     # them. Bugs tried: the closing speed halved (answers None, the contact skipped) and
     # 'i += 2 + ...' (answers sample 71; that one the random tests catch too).
-    path = tmp_path / 'slide.urdf'
-    path.write_text(SLIDE_URDF)
-    chain = load_chain(path, 'base', 'carriage')
-    wall = SceneObject('wall', Pose((0.8, 0.0, 0.0)), (Primitive('box', (0.1, 0.1, 0.1)),))
-    scene = RobotGeometry(chain, CollisionConfig(self_collision=False)).scene(
-        PlanningScene((wall,)))
-    samples = (0.0037 + 0.01 * np.arange(100))[:, None]
-    clearance = (0.8 - 0.05) - (samples[:, 0] + 0.05)  # face to face, by hand
+    scene, samples, clearance = carriage_and_wall(tmp_path, 100)
     for within in (0.0, 0.02):
         expected = int(np.flatnonzero(clearance < within)[0])
         got = scene.first_contact(samples, np.array([0.01]), within)
@@ -721,14 +729,7 @@ def test_the_kernel_skips_a_pair_along_a_path_no_farther_than_its_worst_closing_
     # in one call and in pieces of 16 with the skips carried over. Bugs tried: the skip
     # with the closing speed halved, and the carried count not reduced by the piece's
     # length (either: samples 70-79, in contact, unflagged).
-    path = tmp_path / 'slide.urdf'
-    path.write_text(SLIDE_URDF)
-    chain = load_chain(path, 'base', 'carriage')
-    wall = SceneObject('wall', Pose((0.8, 0.0, 0.0)), (Primitive('box', (0.1, 0.1, 0.1)),))
-    scene = RobotGeometry(chain, CollisionConfig(self_collision=False)).scene(
-        PlanningScene((wall,)))
-    samples = (0.0037 + 0.01 * np.arange(80))[:, None]  # up to halfway into the wall
-    clearance = (0.8 - 0.05) - (samples[:, 0] + 0.05)
+    scene, samples, clearance = carriage_and_wall(tmp_path, 80)  # up to halfway in
     closing = scene._pair_rates @ np.array([0.01])
     for cap in (0.0, 0.02, 0.1):
         due = np.zeros(scene.pair_count, dtype=np.intc)

@@ -18,7 +18,7 @@ from dq_planner.sphere_fit import body_spheres, OVERSHOOT
 import numpy as np
 import pinocchio as pin
 import pytest
-from scene_geometry import ArmGeometry
+from scene_geometry import ArmGeometry, scene_obstacles
 from test_collision import checked_pairs, SHIPPED
 import trimesh
 
@@ -52,22 +52,6 @@ def random_scene(rng, count):
                           (float(w), float(x), float(y), float(z))),
             (Primitive(shape, dimensions()),)))
     return PlanningScene(tuple(objects))
-
-
-def coal_obstacles(scene):
-    """The scene's primitives as the test's own coal shapes with 4x4 poses (base frame)."""
-    found = []
-    for obj in scene.objects:
-        (primitive,) = obj.primitives
-        d = primitive.dimensions
-        shape = {'box': lambda: coal.Box(*d), 'sphere': lambda: coal.Sphere(d[0]),
-                 'cylinder': lambda: coal.Cylinder(d[1], d[0])}[primitive.shape]()
-        w, x, y, z = obj.pose.orientation
-        pose = np.eye(4)
-        pose[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
-        pose[:3, 3] = obj.pose.position
-        found.append((shape, pose))
-    return found
 
 
 @pytest.mark.parametrize('name', list(SHIPPED) + list(MESH_ARMS))
@@ -153,7 +137,7 @@ def test_bounds_are_below_and_near_the_independent_distance(geometries, name):
     scene = geometries[name].scene(scene_spec)
     robot_pairs = len(geometries[name].self_pairs)
     arm, pairs = checked_pairs(name)
-    obstacles = coal_obstacles(scene_spec)
+    obstacles = scene_obstacles(scene_spec)
     fixed = {link for link, obj in zip(geometries[name].links,
                                        geometries[name].geometry.geometryObjects)
              if obj.parentJoint == 0}  # the planner leaves the base to the world
@@ -309,7 +293,7 @@ def test_concave_meshes_answer_exactly_though_their_hulls_answer_first(chains):
     spec = random_scene(rng, 10)
     scene = geometry.scene(spec)
     arm = ArmGeometry(ARMS[name][0], ARMS[name][1], package_dirs=[str(ERD.parent)])
-    obstacles = coal_obstacles(spec)
+    obstacles = scene_obstacles(spec)
     config = CollisionConfig()
     exact = []
     for q in chain.random_configuration(rng, 40):
