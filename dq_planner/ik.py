@@ -38,6 +38,10 @@ RESTART_CANDIDATES = 5
 RESTART_ROTATION_WEIGHT = 0.3
 # Solutions closer than this in every joint [rad or m] are one solution (IkResult.solutions).
 DISTINCT = 1e-3
+# With max_solutions, the search also ends once this many attempts in a row found no new
+# distinct solution: an arm with fewer branches than asked for (a 6-joint arm has at most
+# 8, fewer within its limits and clear of the scene) would otherwise run to the timeout.
+SATURATION_ATTEMPTS = 40
 _DEFAULTS = IkConfig()
 
 
@@ -87,7 +91,8 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         avoidance: when given, a solution with a pair closer than its safety distance is
             rejected and the search goes on.
         max_solutions: in 'distance' mode, the search ends once it has found this many
-            distinct solutions (None: at the timeout).
+            distinct solutions, or SATURATION_ATTEMPTS attempts in a row after the first
+            found no new one (None: at the timeout).
         should_stop: polled between attempts; True ends the search as the timeout does.
     """
     started = time.perf_counter()
@@ -107,6 +112,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
     iterations = attempts = 0
     solutions = []
     q0 = start
+    since_new = 0  # attempts since the last new distinct solution
     while True:
         attempts += 1
         q, converged, used, error = _attempt(chain, q0, goal_step, config, deadline)
@@ -115,15 +121,19 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
             collides = avoidance.scene.closest(q, within=avoidance.config.safety_distance)
             if collides is not None:
                 converged, contact = False, contact or collides  # the seed's branch first
+        since_new += 1
         if converged:
             q = chain.turned_towards(q, start)
             distance = float(np.linalg.norm(q - start))
-            _keep_distinct(solutions, distance, q)
+            if _keep_distinct(solutions, distance, q):
+                since_new = 0
             if not found or distance < best_distance:
                 best_q, best_error, best_distance, found = q, error, distance, True
             if config.mode == 'speed' or (max_solutions is not None
                                           and len(solutions) >= max_solutions):
                 break
+        if found and max_solutions is not None and since_new >= SATURATION_ATTEMPTS:
+            break
         elif not found and error[0] + error[1] < best_error[0] + best_error[1]:
             best_q, best_error = q, error
         if time.perf_counter() >= deadline or (should_stop is not None and should_stop()):
@@ -141,14 +151,18 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
 
 
 def _keep_distinct(solutions: list[tuple[float, np.ndarray]], distance: float,
-                   q: np.ndarray) -> None:
-    """Add (distance, q) to ``solutions``, or let it replace a farther copy of itself."""
+                   q: np.ndarray) -> bool:
+    """Add (distance, q) to ``solutions``, or let it replace a farther copy of itself.
+
+    Returns whether it was new.
+    """
     for i, (known, other) in enumerate(solutions):
         if np.abs(q - other).max() <= DISTINCT:
             if distance < known:
                 solutions[i] = (distance, q)
-            return
+            return False
     solutions.append((distance, q))
+    return True
 
 
 def _goal_step(chain: RobotChain, goal: DualQuaternion, config: IkConfig) -> GoalStep:

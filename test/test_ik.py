@@ -4,8 +4,12 @@
 
 import time
 
-from conftest import ARMS, random_targets
+from conftest import ARMS, random_targets, URDF_DIR
 from dq_planner import ConfigError, InvalidInputError, JointLimitError, solve_ik
+from dq_planner.collision import RobotGeometry
+from dq_planner.config import CollisionConfig
+from dq_planner.planner import Avoidance
+from dq_planner.scene import PlanningScene
 import numpy as np
 import pytest
 from test_robot import yourdfpy_pose
@@ -76,6 +80,31 @@ def test_distance_mode_ends_once_it_has_enough_distinct_solutions(panda):
         for q in result.solutions:
             pose = yourdfpy_pose(*ARMS['panda'][:1], panda.joint_names, q, *ARMS['panda'][1:])
             assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) < 1e-4
+
+
+def test_an_arm_with_fewer_branches_than_asked_ends_once_no_new_one_comes(chains):
+    # A 6-joint arm has at most 8 IK branches, fewer clear of itself (the UR5e here, self-
+    # collision on: 2 or 3 for some targets); the fallback asks for 8, so the search also
+    # ends SATURATION_ATTEMPTS attempts after the last new one, with the branches a whole
+    # second finds. Bug tried: no such end (every such solve ran its 1 s: thousands of
+    # attempts).
+    chain = chains['ur5e']
+    avoidance = Avoidance(RobotGeometry(chain, srdf_xml=(URDF_DIR / 'ur5e.srdf').read_text())
+                          .scene(PlanningScene()), CollisionConfig())
+    _, targets = random_targets(chain, 10, seed=35)
+    fewer = 0
+    for target in targets:
+        full = solve_ik(chain, target, chain.center, timeout=1.0, mode='distance',
+                        avoidance=avoidance)  # the whole second
+        if not full.success or len(full.solutions) == 8:
+            continue
+        fewer += 1
+        quick = solve_ik(chain, target, chain.center, timeout=1.0, mode='distance',
+                         avoidance=avoidance, max_solutions=8)
+        assert quick.success and quick.attempts < 500, quick.attempts
+        assert quick.solutions.shape == full.solutions.shape
+        assert np.allclose(quick.solutions, full.solutions, atol=1e-3)
+    assert fewer >= 2
 
 
 def test_unreachable_target_fails_with_the_best_errors(panda):
