@@ -170,7 +170,8 @@ screw: the share of all goals reached by a SCREW or SCREW_DETOUR motion (the scr
 pipeline's first step). Lengths and the deviation (largest tip distance from the straight
 screw between the path's ends) are medians over the reached goals. The notes loop is judged
 by its last configuration (its path is not kept: no lengths). panda and ur5e:
-self-collision checked with the shipped capsules and SRDFs; the other arms: kinematics only.""")
+self-collision checked with their shipped geometry (the Panda's meshes, the UR5e's
+capsules) and SRDFs; the other arms: kinematics only.""")
     sys.stdout.flush()
     os._exit(0)  # skip OMPL's nanobind leak report at interpreter exit
 
