@@ -119,10 +119,11 @@ class PlannerConfig(_Validated):
     prismatic_jump_threshold: float = setting(0.0, "Cartesian paths, MoveIt 2's absolute jump "
                                               'test for prismatic joints (0: off)', 'm', 0.0,
                                               low_open=False)
-    fallback: str = setting('joint', "when the screw cannot be completed: 'joint' reaches the "
-                            'goal in joint space (a collision-free IK solution, then a straight '
-                            "or RRTConnect motion), 'none' fails with the screw's reason",
-                            choices=('joint', 'none'))
+    fallback: str = setting('joint', "when the straight screw cannot be taken: 'joint' reaches "
+                            'the goal in joint space (a collision-free IK solution, then a '
+                            'straight or RRTConnect motion), and bends the screw around '
+                            "obstacles by the dampers only if that finds nothing; 'none' bends "
+                            'the screw or fails with its reason', choices=('joint', 'none'))
 
 
 @dataclass(frozen=True)
