@@ -382,7 +382,7 @@ cdef class SphereKernel:
         at its bodies' closing speed of closing[k] [m per sample].
         """
         cdef int k, a, b
-        cdef double reach, gap
+        cdef double reach, gap, search, stop, found
         self._place(q)
         for k in range(self.pairs):
             if due != NULL and due[k] > sample:
@@ -397,26 +397,24 @@ cdef class SphereKernel:
                     gap = (sqrt(_square(&self.bound_world[a, 0], &self.bound_world[b, 0]))
                            - self.bound_radius[a] - self.bound_radius[b] - reach)
                     due[k] = sample + 1 + _skipped(gap, closing[k])
-            elif self.body_kind[b] == _SPHERES:
-                if due == NULL:
-                    out[k] = self._spheres_to_spheres(
-                        a, b, reach, reach if below else -INFINITY) - self.pad[k]
-                else:
-                    out[k] = self._ahead(k, reach, self._spheres_to_spheres(
-                        a, b, reach + LOOKAHEAD * closing[k], reach), sample, due, closing)
-            else:
+                continue
+            if self.body_kind[b] != _SPHERES:
                 gap = (self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a]
                        - reach)
                 if gap >= 0.0:
                     out[k] = cap
                     if due != NULL:
                         due[k] = sample + 1 + _skipped(gap, closing[k])
-                elif due == NULL:
-                    out[k] = self._spheres_to_primitive(
-                        a, b, reach, reach if below else -INFINITY) - self.pad[k]
-                else:
-                    out[k] = self._ahead(k, reach, self._spheres_to_primitive(
-                        a, b, reach + LOOKAHEAD * closing[k], reach), sample, due, closing)
+                    continue
+            # Along a path the spheres are searched beyond the reach, for a margin to skip.
+            search = reach if due == NULL else reach + LOOKAHEAD * closing[k]
+            stop = reach if below else -INFINITY
+            if self.body_kind[b] == _SPHERES:
+                found = self._spheres_to_spheres(a, b, search, stop)
+            else:
+                found = self._spheres_to_primitive(a, b, search, stop)
+            out[k] = (found - self.pad[k] if due == NULL
+                      else self._ahead(k, reach, found, sample, due, closing))
 
     cdef inline double _ahead(self, int k, double reach, double found, int sample, int* due,
                               const double* closing) noexcept nogil:
