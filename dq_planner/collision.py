@@ -10,10 +10,11 @@ pairs never or always in collision over random configurations. :meth:`RobotGeome
 adds a planning scene's objects and gives a :class:`CollisionScene`, which answers
 distances, the closest pair and the velocity-damper rows of a planning step.
 
-A mesh that is convex (its hull no larger than it by CONVEX_VOLUME_EXCESS) is queried as
-its convex hull, a polytope for coal's GJK (about 45x faster than its triangles, and a body
-inside it counts as penetration, which a surface query misses); other meshes keep their
-triangles, and their hull (which holds them) answers first: a pair whose hulls are clear
+Meshes are found as ROS tools find them (:mod:`dq_planner.mesh_files`). A mesh that is
+convex (:func:`~dq_planner.collision_bodies.mesh_hull`) is queried as its convex hull, a
+polytope for coal's GJK (about 45x faster than its triangles, and a body inside it counts
+as penetration, which a surface query misses); other meshes keep their triangles, and
+their hull (which holds them) answers first: a pair whose hulls are clear
 by a threshold is clear by it, without the triangles (0.2-1 ms a query). The velocity
 dampers steer by those hulls alone (they only shape the step; every check is exact).
 
@@ -30,17 +31,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import itertools
-import os
-from pathlib import Path
-import re
 
 import coal
-from dq_planner import collision_kernel
+from dq_planner.collision_bodies import (body_rates, bounding_sphere, convex_polytope,
+                                         mesh_hull, placed, shape_of, sphere_kernel)
 from dq_planner.config import CollisionConfig
 from dq_planner.errors import UrdfError
+from dq_planner.mesh_files import check_meshes, package_directories, with_own_meshes
 from dq_planner.robot import RobotChain
-from dq_planner.scene import PlanningScene, Primitive
-from dq_planner.sphere_fit import body_spheres, mesh_triangles, Spheres
+from dq_planner.scene import PlanningScene
+from dq_planner.sphere_fit import body_spheres, Spheres
 from lxml import etree
 import numpy as np
 import pinocchio as pin
@@ -48,16 +48,6 @@ import pinocchio as pin
 
 # Random configurations are drawn with this seed when pairs are sampled at load.
 SAMPLE_SEED = 0
-_PACKAGE_URI = re.compile(r'^package://([^/]+)/(.*)$')
-# This package's own meshes (the shipped Panda's) are found without a ROS environment too:
-# at a checkout's root, or in the share of the prefix this module is installed in.
-OWN_PACKAGE = 'dq_planner'
-_HERE = Path(__file__).resolve()
-_OWN_ROOTS = [_HERE.parents[1]]  # a checkout: <root>/dq_planner/collision.py
-if len(_HERE.parents) > 4:  # an install: <prefix>/lib/pythonX.Y/site-packages/dq_planner/
-    _OWN_ROOTS.append(_HERE.parents[4] / 'share' / OWN_PACKAGE)
-# A mesh whose convex hull's volume exceeds its own by at most this fraction is its hull.
-CONVEX_VOLUME_EXCESS = 0.01
 
 
 @dataclass(frozen=True)
@@ -79,54 +69,6 @@ class Contact:
         return f'{self.first} and {self.second} at {self.clearance * 1e3:.3g} mm'
 
 
-def package_directories(environ: dict[str, str] | None = None) -> list[str]:
-    """Return the directories holding ROS packages, as ROS tools look them up.
-
-    ``<prefix>/share`` for each prefix on ``AMENT_PREFIX_PATH``, then each entry of
-    ``ROS_PACKAGE_PATH`` and its parent (an entry may be a package or hold packages).
-    """
-    environ = os.environ if environ is None else environ
-    found = [str(Path(p) / 'share') for p in environ.get('AMENT_PREFIX_PATH', '').split(':')
-             if p]
-    for entry in filter(None, environ.get('ROS_PACKAGE_PATH', '').split(':')):
-        found += [entry, str(Path(entry).parent)]
-    return found
-
-
-def with_own_meshes(urdf_xml: str, package_dirs: list[str]) -> str:
-    """Return the URDF with ``package://dq_planner/`` made a path when no package dir has it.
-
-    With a ROS environment the package's share is on AMENT_PREFIX_PATH; without one, a
-    checkout holds the same files at its root and an install in its prefix's share.
-    """
-    prefix = f'package://{OWN_PACKAGE}/'
-    if prefix not in urdf_xml or any((Path(d) / OWN_PACKAGE).is_dir() for d in package_dirs):
-        return urdf_xml
-    for root in _OWN_ROOTS:
-        if (root / 'urdf' / 'meshes').is_dir():
-            return urdf_xml.replace(prefix, f'{root}/')
-    return urdf_xml
-
-
-def check_meshes(urdf_xml: str, package_dirs: list[str]) -> None:
-    """Raise UrdfError naming the file and package of a collision mesh that cannot be found."""
-    root = etree.fromstring(urdf_xml.encode('utf-8'))
-    for mesh in root.iterfind('link/collision/geometry/mesh'):
-        uri = mesh.get('filename', '')
-        match = _PACKAGE_URI.match(uri)
-        if match:
-            package, relative = match.groups()
-            roots = [Path(d) / package for d in package_dirs if (Path(d) / package).is_dir()]
-            if not roots:
-                raise UrdfError(f'collision mesh {uri}: package {package!r} is not found on '
-                                f'AMENT_PREFIX_PATH or ROS_PACKAGE_PATH')
-            if not any((r / relative).is_file() for r in roots):
-                raise UrdfError(f'collision mesh {uri}: no file {relative!r} in package '
-                                f'{package!r} ({", ".join(str(r) for r in roots)})')
-        elif not Path(uri.removeprefix('file://')).is_file():
-            raise UrdfError(f'collision mesh {uri}: file not found')
-
-
 def disabled_pairs_of_srdf(srdf_xml: str) -> set[frozenset[str]]:
     """Return the link pairs an SRDF's ``disable_collisions`` elements list."""
     try:
@@ -135,151 +77,6 @@ def disabled_pairs_of_srdf(srdf_xml: str) -> set[frozenset[str]]:
         raise UrdfError(f'cannot parse the SRDF: malformed XML: {error}') from error
     return {frozenset((e.get('link1', ''), e.get('link2', '')))
             for e in root.iterfind('disable_collisions')}
-
-
-def _bounding_sphere(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, float]:
-    """Return (centre in the object's frame, radius [m]) of a sphere holding the shape."""
-    if isinstance(geometry, coal.Sphere):
-        return np.zeros(3), float(geometry.radius)
-    if isinstance(geometry, coal.Box):
-        return np.zeros(3), float(np.linalg.norm(geometry.halfSide))
-    if isinstance(geometry, coal.Capsule):
-        return np.zeros(3), float(geometry.radius + geometry.halfLength)
-    if isinstance(geometry, coal.Cylinder):
-        return np.zeros(3), float(np.hypot(geometry.radius, geometry.halfLength))
-    geometry.computeLocalAABB()
-    return np.array(geometry.aabb_center), float(geometry.aabb_radius)
-
-
-def mesh_hull(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, bool] | None:
-    """Return (the hull's corners (n, 3) [m, mesh frame], whether it is the mesh) of a mesh.
-
-    None for what is not a mesh of at least 4 triangles with a solid hull. The hull is the
-    mesh when the mesh is closed and convex: the hull's volume is within
-    CONVEX_VOLUME_EXCESS of the mesh's own (signed, by the divergence theorem), so it
-    holds the mesh and adds almost nothing. Any hull holds its mesh.
-    """
-    if not isinstance(geometry, coal.BVHModelBase) or geometry.num_tris < 4:
-        return None
-    points = np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
-    corners = points[mesh_triangles(geometry)]
-    volume = abs(float(np.einsum('ij,ij->i', corners[:, 0],
-                                 np.cross(corners[:, 1], corners[:, 2])).sum())) / 6
-    # Imported here, as in sphere_fit: the geometry is built in a child of the core server,
-    # and the processes it is sent to stay without scipy (about 35 MiB each).
-    from scipy.spatial import ConvexHull, QhullError
-    try:
-        hull = ConvexHull(points)
-    except QhullError:
-        return None
-    return points[hull.vertices], 0 < volume and hull.volume <= volume * (1 + CONVEX_VOLUME_EXCESS)
-
-
-def convex_polytope(vertices: np.ndarray) -> coal.ConvexBase:
-    """Return coal's polytope (queried by GJK) of the convex hull of ``vertices`` (n, 3)."""
-    points = coal.StdVec_Vec3s()
-    for point in vertices:
-        points.append(point)
-    return coal.Convex.convexHull(points, True, None)
-
-
-def shape_of(primitive: Primitive) -> coal.CollisionGeometry:
-    """Return the coal shape of a scene primitive (dimensions as shape_msgs/SolidPrimitive)."""
-    d = primitive.dimensions
-    if primitive.shape == 'box':
-        return coal.Box(*d)
-    if primitive.shape == 'sphere':
-        return coal.Sphere(d[0])
-    return coal.Cylinder(d[1], d[0])  # SolidPrimitive stores (height, radius)
-
-
-def placed(spheres: Spheres, placement: pin.SE3) -> Spheres:
-    """Return a body's spheres (its own frame) in its joint's frame, the body at ``placement``."""
-    return Spheres(spheres.centres @ placement.rotation.T + placement.translation,
-                   spheres.radii, spheres.overshoot)
-
-
-def body_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
-               padding: float) -> np.ndarray:
-    """Return (bodies, dof): how far [m] any point of each body moves per unit of each joint.
-
-    A revolute joint moves a point at most its distance from the joint's origin per radian;
-    that distance is bounded by the lengths of the links between them, the farthest travel
-    of every prismatic joint between them, and the body's bounding sphere (and padding),
-    whatever the configuration. A prismatic joint moves every point beyond it by its own
-    motion. Bodies fixed in the world have zero rates.
-    """
-    placements = model.jointPlacements
-    rates = np.zeros((len(geometry.geometryObjects), chain.dof))
-    for body, obj in enumerate(geometry.geometryObjects):
-        centre, radius = _bounding_sphere(obj.geometry)
-        reach = float(np.linalg.norm(obj.placement.act(centre))) + radius + padding
-        for joint in range(obj.parentJoint, 0, -1):
-            kind = chain.joints[joint - 1]
-            rates[body, joint - 1] = 1.0 if kind.kind == 'prismatic' else reach
-            reach += float(np.linalg.norm(placements[joint].translation))
-            if kind.kind == 'prismatic':  # it carries the body up to its travel farther
-                reach += max(abs(kind.lower), abs(kind.upper))
-    return rates
-
-
-def sphere_kernel(model: pin.Model, geometry: pin.GeometryModel, spheres: dict[int, Spheres],
-                  first: np.ndarray, second: np.ndarray, pad: np.ndarray
-                  ) -> collision_kernel.SphereKernel:
-    """Return the compiled bounds of the pairs (first[k], second[k]) less pad[k].
-
-    Bodies in ``spheres`` (index -> spheres in the joint's frame) are sphere sets; every
-    other body must be a box, sphere or cylinder fixed in the world.
-    """
-    data = model.createData()
-    pin.forwardKinematics(model, data, pin.neutral(model))
-    axis, prismatic = [np.zeros(3)], [0]
-    for j in range(1, model.njoints):
-        motion = np.asarray(data.joints[j].S).reshape(6, -1)[:, 0]
-        prismatic.append(int(np.linalg.norm(motion[:3]) > 0))
-        axis.append(motion[:3] if prismatic[-1] else motion[3:])
-    placement = [np.concatenate([m.rotation.ravel(), m.translation])
-                 for m in model.jointPlacements]
-    kind, joint, frame, dims, centre, radius, ranges = [], [], [], [], [], [], []
-    centres, radii = [np.zeros((0, 3))], [np.zeros(0)]
-    count = 0
-    for i, obj in enumerate(geometry.geometryObjects):
-        m = obj.placement
-        frame.append(np.concatenate([m.rotation.ravel(), m.translation]))
-        joint.append(obj.parentJoint)
-        if i in spheres:
-            c, r = spheres[i].centres, spheres[i].radii
-            middle, reach = collision_kernel.enclosing_sphere(c, r)
-            kind.append(collision_kernel.SPHERES)
-            dims.append(np.zeros(3))
-            centre.append(middle)
-            radius.append(reach)
-            ranges.append((count, count + len(r)))
-            centres.append(c)
-            radii.append(r)
-            count += len(r)
-            continue
-        shape = obj.geometry
-        if obj.parentJoint != 0:
-            raise ValueError(f'{obj.name}: a moving body must be covered by spheres')
-        if isinstance(shape, coal.Box):
-            kind.append(collision_kernel.BOX)
-            dims.append(np.asarray(shape.halfSide))
-        elif isinstance(shape, coal.Sphere):
-            kind.append(collision_kernel.BALL)
-            dims.append(np.array([shape.radius, 0.0, 0.0]))
-        elif isinstance(shape, coal.Cylinder):
-            kind.append(collision_kernel.CYLINDER)
-            dims.append(np.array([shape.radius, shape.halfLength, 0.0]))
-        else:
-            raise ValueError(f'{obj.name}: a world body must be a box, sphere or cylinder')
-        centre.append(m.translation)
-        radius.append(_bounding_sphere(shape)[1])
-        ranges.append((count, count))
-    return collision_kernel.SphereKernel(
-        list(model.parents), placement, axis, prismatic, kind, joint,
-        [a for a, _ in ranges], [b for _, b in ranges], frame, dims, centre, radius,
-        np.vstack(centres), np.concatenate(radii), first, second, pad)
 
 
 class RobotGeometry:
@@ -457,7 +254,7 @@ class CollisionScene:
         self._pad = robot.config.padding * np.array([n for _, _, n in pairs], dtype=float)
         for a, b, _ in pairs:
             geometry.addCollisionPair(pin.CollisionPair(a, b))
-        self._centres = [_bounding_sphere(o.geometry)[0] for o in geometry.geometryObjects]
+        self._centres = [bounding_sphere(o.geometry)[0] for o in geometry.geometryObjects]
         self.kernel = sphere_kernel(self.model, geometry, spheres, self._pair_first,
                                     self._pair_second, self._pad)
         self._self_count = len(robot.self_pairs)

@@ -15,11 +15,12 @@ from conftest import ARMS, ERD, URDF_DIR
 import daqp  # noqa: F401 (the step's solver must be installed)
 from dq_planner import load_chain
 from dq_planner.cartesian import plan_cartesian_path
-from dq_planner.collision import check_meshes, package_directories, RobotGeometry
+from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig, PlannerConfig
 from dq_planner.errors import StartStateInCollisionError, UrdfError
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import densify, MAX_JOINT_STEP, path_is_clear
+from dq_planner.mesh_files import check_meshes, package_directories
 from dq_planner.motion import Motion, plan_motion
 from dq_planner.planner import (Avoidance, BEST_ERROR_ITERATIONS, DETOUR_ITERATIONS,
                                 plan_to_pose, PlanStatus, PROGRESS_FRACTION, PROGRESS_LENGTH)
