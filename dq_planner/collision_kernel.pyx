@@ -477,41 +477,39 @@ cdef class SphereKernel:
         given each pair is known clear for already; on return, from the sample after the
         last (a path checked a piece at a time carries it on).
         """
-        cdef double[:, ::1] qv = np.ascontiguousarray(samples, dtype=float).reshape(
-            -1, self.dof)
-        cdef double[::1] rate = np.maximum(np.ascontiguousarray(closing, dtype=float),
-                                           1e-12)
-        cdef int[::1] skip = due
-        out = np.empty((qv.shape[0], self.pairs))
-        cdef double[:, ::1] ov = out
-        cdef int i, k, n = qv.shape[0]
-        width = np.shape(samples)[np.ndim(samples) - 1]
-        if width != self.dof:
-            raise ValueError(f'expected {self.dof} joint values, got {width}')
-        if rate.shape[0] != self.pairs or skip.shape[0] != self.pairs:
-            raise ValueError(f'expected {self.pairs} closing speeds and due counts, got '
-                             f'{rate.shape[0]} and {skip.shape[0]}')
-        if self.pairs:
-            with nogil:
-                for i in range(n):
-                    self._bounds(&qv[i, 0], cap, True, &ov[i, 0], i, &skip[0], &rate[0])
-                for k in range(self.pairs):
-                    skip[k] = skip[k] - n if skip[k] > n else 0
-        return out < cap
+        return self._batch(samples, cap, True, closing, due) < cap
 
-    def _batch(self, qs, double cap, bint below):
-        """Return (n, pairs) of :meth:`_bounds` at each of qs (n, dof), without the GIL."""
+    def _batch(self, qs, double cap, bint below, closing=None, due=None):
+        """Return (n, pairs) of :meth:`_bounds` at each of qs (n, dof), without the GIL.
+
+        With ``closing`` and ``due`` (see :meth:`below_path`): along a path.
+        """
         cdef double[:, ::1] qv = np.ascontiguousarray(qs, dtype=float).reshape(-1, self.dof)
         out = np.empty((qv.shape[0], self.pairs))
         cdef double[:, ::1] ov = out
-        cdef Py_ssize_t i
+        cdef double[::1] rate
+        cdef int[::1] skip
+        cdef int* skipped = NULL
+        cdef const double* rates = NULL
+        cdef int i, k, n = qv.shape[0]
         width = np.shape(qs)[np.ndim(qs) - 1]  # no negative indices here (wraparound)
         if width != self.dof:
             raise ValueError(f'expected {self.dof} joint values, got {width}')
+        if due is not None:
+            rate = np.maximum(np.ascontiguousarray(closing, dtype=float), 1e-12)
+            skip = due
+            if rate.shape[0] != self.pairs or skip.shape[0] != self.pairs:
+                raise ValueError(f'expected {self.pairs} closing speeds and due counts, got '
+                                 f'{rate.shape[0]} and {skip.shape[0]}')
+            if self.pairs:
+                skipped, rates = &skip[0], &rate[0]
         if self.pairs:
             with nogil:
-                for i in range(qv.shape[0]):
-                    self._bounds(&qv[i, 0], cap, below, &ov[i, 0])
+                for i in range(n):
+                    self._bounds(&qv[i, 0], cap, below, &ov[i, 0], i, skipped, rates)
+                if skipped != NULL:
+                    for k in range(self.pairs):
+                        skipped[k] = skipped[k] - n if skipped[k] > n else 0
         return out
 
     def joint_placements(self, q):
