@@ -4,8 +4,8 @@
 
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
-from dq_planner.sclerp import (distance_from_screw, relative_screw, sclerp, screw_origin_path,
-                               screw_path)
+from dq_planner.sclerp import (distance_from_screw, DISTANCE_SAMPLES, relative_screw, sclerp,
+                               screw_origin_path, screw_path)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -73,6 +73,33 @@ def test_distance_from_screw_matches_a_dense_sampling_of_sclerp(ma, mb, seed):
     # The dense samples are at most ~1e-3 m apart: the nearest one is that close to exact.
     assert distance_from_screw(points, a, b) == pytest.approx(expected, abs=2e-3)
     assert distance_from_screw(dense[::400], a, b) < 1e-4
+
+
+def _to_every_chord(points, a, b):
+    """The largest distance of the points to the nearest of all the screw's chords."""
+    samples = screw_origin_path(a, b, DISTANCE_SAMPLES + 1)
+    heads, chords = samples[:-1], np.diff(samples, axis=0)
+    offsets = points[:, None] - heads[None]
+    along = np.clip((offsets * chords).sum(-1) / np.maximum((chords * chords).sum(-1), 1e-300),
+                    0.0, 1.0)
+    gaps = offsets - along[..., None] * chords
+    return np.sqrt((gaps * gaps).sum(-1).min(axis=1).max())
+
+
+@settings(max_examples=40, deadline=None)
+@given(ma=placements, mb=placements, seed=st.integers(0, 1000),
+       spread=st.sampled_from([0.0, 1e-5, 1e-3, 0.05, 0.5]), count=st.integers(1, 700))
+def test_distance_from_screw_is_that_of_every_chord(ma, mb, seed, spread, count):
+    # The coarse-to-fine search gives the answer of measuring every point to every chord,
+    # on paths near the screw (where most points tie) and far from it, and across blocks.
+    # Bugs tried: the search stopped after each point's first run by bound (0.255 m for
+    # 0.496 in one example), runs taken as their chords (reach 0: 0.6685 m for 0.6682).
+    a, b = DualQuaternion.from_se3(ma), DualQuaternion.from_se3(mb)
+    rng = np.random.default_rng(seed)
+    path = screw_origin_path(a, b, 400)
+    points = path[rng.integers(0, len(path), count)] + rng.normal(0.0, spread, (count, 3))
+    assert distance_from_screw(points, a, b) == pytest.approx(_to_every_chord(points, a, b),
+                                                              rel=1e-9, abs=1e-12)
 
 
 @settings(max_examples=30, deadline=None)
