@@ -120,9 +120,9 @@ def distance_from_screw(positions: np.ndarray, a: DualQuaternion, b: DualQuatern
     run_chords = samples[DISTANCE_RUN::DISTANCE_RUN] - run_heads
     # A run's chords lie within reach of its chord: their ends do, and a segment's distance
     # to a convex set is largest at an end.
-    ends = samples[:-1].reshape(runs, DISTANCE_RUN, 3)
-    reach = np.array([_to_segments(ends[r], run_heads[r:r + 1], run_chords[r:r + 1]).max()
-                      for r in range(runs)])
+    run_of = np.repeat(np.arange(runs), DISTANCE_RUN)[:, None]  # each chord's head's run
+    reach = _to_segments(heads, run_heads[run_of], run_chords[run_of]).reshape(
+        runs, DISTANCE_RUN).max(axis=1)
     within = np.arange(DISTANCE_RUN)
     largest = 0.0
     for block in range(0, len(positions), DISTANCE_BLOCK):  # bounded memory on long paths
