@@ -9,6 +9,7 @@ real scalar) before the power, since ``D`` and ``-D`` are the same relative pose
 
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion
+from dq_planner.polyline_kernel import largest_distance
 import numpy as np
 import pinocchio as pin
 
@@ -18,10 +19,6 @@ SERIES_ANGLE = 1e-4
 # Screw samples of :func:`distance_from_screw`: the chords of a screw cut in this many
 # pieces stay within 1e-5 of its length's helix for turns up to pi [-].
 DISTANCE_SAMPLES = 200
-# Points measured at once by :func:`distance_from_screw` [-].
-DISTANCE_BLOCK = 256
-# Chords per run of :func:`distance_from_screw`'s coarse search (divides DISTANCE_SAMPLES).
-DISTANCE_RUN = 10
 
 
 def relative_screw(a: DualQuaternion, b: DualQuaternion) -> DualQuaternion:
@@ -90,59 +87,11 @@ def screw_origin_path(a: DualQuaternion, b: DualQuaternion, samples: int) -> np.
     return local @ start.rotation.T + start.translation
 
 
-def _to_segments(points: np.ndarray, heads: np.ndarray, chords: np.ndarray) -> np.ndarray:
-    """Return the distances (k, m) [m] of points (k, 3) to the segments head + [0, 1] chord.
-
-    ``heads`` and ``chords`` are (m, 3), or (k, m, 3): each point's own segments.
-    """
-    offsets = points[:, None, :] - heads
-    lengths = np.maximum((chords * chords).sum(axis=-1), 1e-300)
-    along = np.clip((offsets * chords).sum(axis=-1) / lengths, 0.0, 1.0)
-    gaps = offsets - along[:, :, None] * chords
-    return np.sqrt(np.einsum('kij,kij->ki', gaps, gaps))
-
-
 def distance_from_screw(positions: np.ndarray, a: DualQuaternion, b: DualQuaternion) -> float:
     """Return the largest distance [m] of the points ``positions`` (k, 3) from the screw a -> b.
 
     The path of the screw's origin is sampled at DISTANCE_SAMPLES + 1 poses
-    (:func:`screw_origin_path`) and each point is measured to the nearest of its chords.
-    Coarse to fine (this runs after every plan): the chords come in runs of DISTANCE_RUN,
-    each run within ``reach`` of the chord across it, so a point d from that chord is at
-    least d - reach from the run. A point's runs are searched from the nearest bound on;
-    the search stops once no other run can be nearer, or once the point cannot raise the
-    largest distance found. The answer is that of every chord.
+    (:func:`screw_origin_path`) and each point is measured to the nearest of its chords
+    (compiled: this runs after every plan).
     """
-    samples = screw_origin_path(a, b, DISTANCE_SAMPLES + 1)
-    heads, chords = samples[:-1], np.diff(samples, axis=0)
-    runs = DISTANCE_SAMPLES // DISTANCE_RUN
-    run_heads = samples[:-1:DISTANCE_RUN]
-    run_chords = samples[DISTANCE_RUN::DISTANCE_RUN] - run_heads
-    # A run's chords lie within reach of its chord: their ends do, and a segment's distance
-    # to a convex set is largest at an end.
-    run_of = np.repeat(np.arange(runs), DISTANCE_RUN)[:, None]  # each chord's head's run
-    reach = _to_segments(heads, run_heads[run_of], run_chords[run_of]).reshape(
-        runs, DISTANCE_RUN).max(axis=1)
-    within = np.arange(DISTANCE_RUN)
-    largest = 0.0
-    for block in range(0, len(positions), DISTANCE_BLOCK):  # bounded memory on long paths
-        points = positions[block:block + DISTANCE_BLOCK]
-        lower = _to_segments(points, run_heads, run_chords) - reach  # (k, runs)
-        order = np.argsort(lower, axis=1)
-        nearest = np.full(len(points), np.inf)  # over the runs searched so far
-        for turn in range(runs):
-            run = order[:, turn]
-            bound = np.take_along_axis(lower, run[:, None], axis=1)[:, 0]
-            open_ = (bound < nearest) & (nearest > largest)
-            if not open_.any():
-                break
-            index = run[open_, None] * DISTANCE_RUN + within  # (n, DISTANCE_RUN) chords
-            found = _to_segments(points[open_], heads[index], chords[index])
-            nearest[open_] = np.minimum(nearest[open_], found.min(axis=1))
-            # Settled: no later run's bound is below the nearest chord found.
-            after = (np.take_along_axis(lower, order[:, turn + 1:turn + 2], axis=1)[:, 0]
-                     if turn + 1 < runs else np.full(len(points), np.inf))
-            settled = after >= nearest
-            if settled.any():
-                largest = max(largest, float(nearest[settled].max()))
-    return largest
+    return largest_distance(positions, screw_origin_path(a, b, DISTANCE_SAMPLES + 1))

@@ -90,10 +90,11 @@ def _to_every_chord(points, a, b):
 @given(ma=placements, mb=placements, seed=st.integers(0, 1000),
        spread=st.sampled_from([0.0, 1e-5, 1e-3, 0.05, 0.5]), count=st.integers(1, 700))
 def test_distance_from_screw_is_that_of_every_chord(ma, mb, seed, spread, count):
-    # The coarse-to-fine search gives the answer of measuring every point to every chord,
-    # on paths near the screw (where most points tie) and far from it, and across blocks.
-    # Bugs tried: the search stopped after each point's first run by bound (0.255 m for
-    # 0.496 in one example), runs taken as their chords (reach 0: 0.6685 m for 0.6682).
+    # The compiled search (outwards from the last point's nearest chord, stopping where a
+    # point cannot raise the answer) gives the answer of every point to every chord, on
+    # points near the screw (where most tie) and far from it, in random order. Bugs tried:
+    # only the 5 chords around the last nearest one searched (1.39 m for 2.0e-5), a point's
+    # search stopped at 4x the largest distance so far (1.80 mm for 1.62).
     a, b = DualQuaternion.from_se3(ma), DualQuaternion.from_se3(mb)
     rng = np.random.default_rng(seed)
     path = screw_origin_path(a, b, 400)
