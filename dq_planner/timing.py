@@ -1,20 +1,21 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Time a joint path within velocity and acceleration limits (TOPP-RA, by toppra).
+"""Time a joint path within velocity and acceleration limits (TOPP-RA).
 
 The path's configurations are kept as planned (each was checked against the limits and by
-forward kinematics; only ones within 0.1 mrad of their neighbour are dropped); toppra gives
-the fastest path velocity at each of them, from which the times and joint velocities
-follow. The trajectory starts and ends at rest, and then meets the trajectory contract
-(:mod:`dq_planner.trajectory_contract`): the cubic joint_trajectory_controller runs between
-the points stays within the position, velocity and acceleration limits.
+forward kinematics; only ones within 0.1 mrad of their neighbour are dropped); TOPP-RA
+(toppra's cubic spline through them, its two passes compiled in
+:mod:`dq_planner.topp_kernel`) gives the fastest path velocity at each of them, from which
+the times and joint velocities follow. The trajectory starts and ends at rest, and then
+meets the trajectory contract (:mod:`dq_planner.trajectory_contract`): the cubic
+joint_trajectory_controller runs between the points stays within the position, velocity
+and acceleration limits.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-import functools
 import importlib
 import logging
 import sys
@@ -22,6 +23,7 @@ import types
 
 from dq_planner.config import TimingConfig
 from dq_planner.errors import DqPlannerError, InvalidInputError
+from dq_planner.topp_kernel import time_optimal_speeds
 from dq_planner.trajectory_contract import fit_to_limits, Limits
 import numpy as np
 
@@ -55,7 +57,7 @@ class _DeferredModule(types.ModuleType):
 
 
 def import_toppra() -> types.ModuleType:
-    """Import toppra and the parts used here (about 0.8 s), leaving matplotlib.pyplot out.
+    """Import toppra (its path spline is used here), leaving matplotlib.pyplot out.
 
     toppra 0.6 imports matplotlib.pyplot at the top of its algorithm module, for plotting
     helpers that are never called here: 0.4 s and 16 MiB in each process that times (the
@@ -65,8 +67,6 @@ def import_toppra() -> types.ModuleType:
     if 'toppra' not in sys.modules and 'matplotlib.pyplot' not in sys.modules:
         sys.modules['matplotlib.pyplot'] = _DeferredModule('matplotlib.pyplot')
     import toppra
-    import toppra.algorithm
-    import toppra.constraint
     return toppra
 
 
@@ -192,10 +192,9 @@ def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
     at_waypoints = np.searchsorted(grid, arc - 0.5 * DUPLICATE_DISTANCE)
     velocity = velocity_limits * config.velocity_scaling
     acceleration = acceleration_limits * config.acceleration_scaling
-    instance = toppra.algorithm.TOPPRA(
-        list(_constraints(tuple(velocity.tolist()), tuple(acceleration.tolist()))), geometric,
-        gridpoints=grid, solver_wrapper='seidel')
-    _, sd, _ = instance.compute_parameterization(0.0, 0.0)
+    # toppra's TOPPRA (seidel solver) compiled: the same speeds, without ~15 us a stage.
+    sd = time_optimal_speeds(grid, geometric(grid, 1), geometric(grid, 2), velocity,
+                             acceleration)
     if sd is None or not np.all(np.isfinite(sd)):
         raise TimingError('toppra found no time parametrization of the path')
     sd = np.maximum(sd, 0.0)
@@ -207,20 +206,6 @@ def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
     velocities = np.clip(velocities, -velocity, velocity)
     velocities[0] = velocities[-1] = 0.0
     return TimedTrajectory(times, path, velocities)
-
-
-@functools.lru_cache(maxsize=16)
-def _constraints(velocity: tuple[float, ...], acceleration: tuple[float, ...]) -> tuple:
-    """Return toppra's joint velocity and acceleration constraints for the limits.
-
-    Kept per limits: toppra formats every limit into a string as it builds one (0.8 ms of
-    a 5 ms timing). They hold only the limits, so one serves any path and thread.
-    """
-    toppra = import_toppra()
-    velocity, acceleration = np.array(velocity), np.array(acceleration)
-    return (toppra.constraint.JointVelocityConstraint(np.column_stack((-velocity, velocity))),
-            toppra.constraint.JointAccelerationConstraint(
-                np.column_stack((-acceleration, acceleration))))
 
 
 def gridpoints(path: Callable[[np.ndarray, int], np.ndarray], length: float,

@@ -8,6 +8,7 @@ from controller_replay import replay, replay_arrays, violations
 from dq_planner import InvalidInputError, plan_to_pose, TimingConfig
 from dq_planner.joint_space import densify
 from dq_planner.timing import acceleration_limits, gridpoints, time_parametrize
+from dq_planner.topp_kernel import time_optimal_speeds
 from dq_planner.trajectory_contract import (check_trajectory, cubic_segments, Limits,
                                             segment_extremes, UnsafeTrajectoryError)
 import numpy as np
@@ -121,6 +122,36 @@ def test_the_grid_is_toppras_own_proposal():
         spline = toppra.SplineInterpolator(arc, path)
         expected = toppra.interpolator.propose_gridpoints(spline)
         assert np.allclose(gridpoints(spline, arc[-1]), expected, rtol=0.0, atol=1e-12)
+
+
+def test_the_compiled_passes_give_toppras_speeds(plans):
+    # toppra's own TOPPRA (seidel solver, its default interpolation of the acceleration
+    # bounds) on the same spline and grid: the compiled passes give the same speeds, on
+    # random joint paths and on planned ones, at random limits. Bugs tried: the acceleration
+    # bounds at the stage's far end left out (collocation only: sd 39 % off), the backward
+    # pass without the landing in K_{i+1} (the forward pass then finds no speed: None).
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+    rng = np.random.default_rng(23)
+    paths = [np.vstack((np.zeros(7), np.cumsum(rng.uniform(-0.1, 0.1, (n - 1, 7)), axis=0)))
+             for n in (2, 6, 40, 150)] + [r.path for chain, r in plans if chain.dof == 7][:6]
+    for path in paths:
+        path = path[np.concatenate(([True], np.linalg.norm(np.diff(path, axis=0), axis=1)
+                                    > 1e-4))]  # no repeated points: the arc must increase
+        arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+        spline = toppra.SplineInterpolator(arc, path)
+        grid = np.union1d(arc, gridpoints(spline, arc[-1], max_error=1e-3, min_points=5))
+        velocity, acceleration = rng.uniform(0.2, 3.0, 7), rng.uniform(0.5, 20.0, 7)
+        expected = toppra.algorithm.TOPPRA(
+            [toppra.constraint.JointVelocityConstraint(np.column_stack((-velocity, velocity))),
+             toppra.constraint.JointAccelerationConstraint(
+                 np.column_stack((-acceleration, acceleration)))],
+            spline, gridpoints=grid, solver_wrapper='seidel').compute_parameterization(
+                0.0, 0.0)[1]
+        got = time_optimal_speeds(grid, spline(grid, 1), spline(grid, 2), velocity,
+                                  acceleration)
+        assert np.allclose(got, expected, rtol=0.0, atol=1e-6 * expected.max())
 
 
 def test_stopping_at_corners_keeps_the_controllers_cubic_on_the_path():
