@@ -19,6 +19,8 @@ Conventions (shared by every docstring of this module):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 
 from dq_planner import quaternion as quat
 import numpy as np
@@ -175,3 +177,15 @@ def poses_from_gammas(gammas: np.ndarray) -> list[DualQuaternion]:
     p, w, v = gammas[:, :3], gammas[:, 3:4], gammas[:, 4:]
     duals = 0.5 * np.hstack((-np.einsum('ij,ij->i', p, v)[:, None], w * p + np.cross(p, v)))
     return [DualQuaternion(real, dual) for real, dual in zip(gammas[:, 3:], duals)]
+
+
+def gammas_from_poses(poses: Sequence[DualQuaternion]) -> np.ndarray:
+    """Return the stacked poses ``gamma = [p; a]`` (k, 7) of unit dual quaternions.
+
+    The inverse of :func:`poses_from_gammas`: p = vec(2 d a*) [m], a the real part
+    (w, x, y, z); vectorised over the poses (this runs after every plan).
+    """
+    reals = np.array([pose.real for pose in poses], dtype=float).reshape(-1, 4)
+    duals = np.array([pose.dual for pose in poses], dtype=float).reshape(-1, 4)
+    w, v, dw, dv = reals[:, :1], reals[:, 1:], duals[:, :1], duals[:, 1:]
+    return np.hstack((2.0 * (w * dv - dw * v + np.cross(v, dv)), reals))

@@ -3,7 +3,7 @@
 """DualQuaternion algebra checked against Pinocchio's SE3, log6 and exp6."""
 
 from dq_planner import quaternion as quat
-from dq_planner.dual_quaternion import DualQuaternion
+from dq_planner.dual_quaternion import DualQuaternion, gammas_from_poses, poses_from_gammas
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -180,3 +180,18 @@ def test_the_one_rotation_angle_formula_against_pinocchio():
         assert got == pytest.approx(expected, abs=1e-9)
         got = quat.angle_between(np.array([1.0, 0, 0, 0]), -q)  # either sign of q
         assert got == pytest.approx(expected, abs=1e-9)
+
+
+@settings(max_examples=20)
+@given(st.lists(placements, min_size=1, max_size=12))
+def test_stacked_poses_are_pinocchios_translations_and_rotations(ms):
+    # gammas_from_poses (vectorised: the planned path's messages) against Pinocchio's
+    # translation and quaternion, and back through poses_from_gammas.
+    gammas = gammas_from_poses([DualQuaternion.from_se3(m) for m in ms])
+    for gamma, m in zip(gammas, ms):
+        x, y, z, w = pin.Quaternion(m.rotation).coeffs()
+        assert np.allclose(gamma[:3], m.translation, atol=ATOL)
+        assert np.allclose(gamma[3:], [w, x, y, z], atol=ATOL) or np.allclose(
+            gamma[3:], [-w, -x, -y, -z], atol=ATOL)
+    for pose, m in zip(poses_from_gammas(gammas), ms):
+        assert same_pose(pose, m)

@@ -9,15 +9,16 @@ geometry_msgs quaternions are (x, y, z, w); they are reordered only here, throug
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
 
 from builtin_interfaces.msg import Duration
 from dq_planner import quaternion as quat
-from dq_planner.dual_quaternion import DualQuaternion
+from dq_planner.dual_quaternion import DualQuaternion, gammas_from_poses
 from dq_planner.errors import InvalidInputError
 from dq_planner.ros.input_limits import check_count, MAX_JOINT_NAMES
 from dq_planner.timing import TimedTrajectory
-from geometry_msgs.msg import Pose, PoseStamped
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
 from nav_msgs.msg import Path
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -114,12 +115,11 @@ def trajectory_message(joint_names: tuple[str, ...],
     """
     msg = JointTrajectory()
     msg.joint_names = list(joint_names)
-    for t, q, v in zip(trajectory.times, trajectory.positions, trajectory.velocities):
-        point = JointTrajectoryPoint()
-        point.positions = [float(x) for x in q]
-        point.velocities = [float(x) for x in v]
-        point.time_from_start = seconds_to_duration(float(t))
-        msg.points.append(point)
+    # Python floats through the constructor: it packs them into array('d') at once.
+    msg.points = [JointTrajectoryPoint(positions=q, velocities=v,
+                                       time_from_start=seconds_to_duration(t))
+                  for t, q, v in zip(trajectory.times.tolist(), trajectory.positions.tolist(),
+                                     trajectory.velocities.tolist())]
     return msg
 
 
@@ -146,14 +146,13 @@ def trajectory_arrays(msg: JointTrajectory) -> tuple[np.ndarray, np.ndarray, np.
     return times, rows('positions'), rows('velocities'), accelerations
 
 
-def path_message(poses: list[DualQuaternion], frame_id: str, stamp) -> Path:
+def path_message(poses: Sequence[DualQuaternion], frame_id: str, stamp) -> Path:
     """Return a nav_msgs/Path of tip poses in ``frame_id``."""
     msg = Path()
     msg.header.frame_id = frame_id
     msg.header.stamp = stamp
-    for pose in poses:
-        stamped = PoseStamped()
-        stamped.header = msg.header
-        stamped.pose = dual_quaternion_to_pose(pose)
-        msg.poses.append(stamped)
+    header = msg.header
+    msg.poses = [PoseStamped(header=header, pose=Pose(
+        position=Point(x=x, y=y, z=z), orientation=Quaternion(x=qx, y=qy, z=qz, w=qw)))
+        for x, y, z, qw, qx, qy, qz in gammas_from_poses(poses).tolist()]
     return msg

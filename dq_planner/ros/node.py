@@ -240,7 +240,8 @@ class PlannerNode(Node):
             self.get_logger().info('already at the goal: nothing to execute')
             return False
         self._trajectory_pub.publish(plan.trajectory)
-        self._path_pub.publish(plan.path)
+        if self._path_pub.get_subscription_count():  # a Path is a message per pose
+            self._path_pub.publish(plan.path)
         return True
 
     # -- shutdown ---------------------------------------------------------------------

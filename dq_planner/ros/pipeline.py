@@ -13,9 +13,11 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
+import functools
 import math
 import traceback
 
+from builtin_interfaces.msg import Time
 from dq_planner.cartesian import CartesianResult
 from dq_planner.config import TimingConfig
 from dq_planner.core_child import InternalError, Obstacles
@@ -62,12 +64,21 @@ class CheckedPlan:
 
     result: PlanResult
     trajectory: JointTrajectory
-    path: PathMsg
     # What it was checked against.
     limits: Limits
     scene: PlanningScene
     clearance: float  # [m], every pair of the scene along the controller's replay
+    frame_id: str  # the planned path's: the chain's base link
+    stamp: Time  # the planned path's header stamp
     motion: Motion = Motion.SCREW
+
+    @functools.cached_property
+    def path(self) -> PathMsg:
+        """The tip poses as a nav_msgs/Path, made on first use.
+
+        A message per pose: a goal_pose plan whose path nobody subscribes to needs none.
+        """
+        return conv.path_message(self.result.poses, self.frame_id, self.stamp)
 
 
 class RequestPipeline:
@@ -381,9 +392,9 @@ class RequestPipeline:
                                f'the plan has {len(trajectory.times)} points, more than '
                                f'node.max_trajectory_points = {cap}')
         plan = CheckedPlan(result, conv.trajectory_message(chain.joint_names, trajectory),
-                           conv.path_message(result.poses, chain.base_link, self._stamp()),
                            _limits(chain, runtime, settings, timing), scene,
-                           settings.collision.trajectory_clearance)
+                           settings.collision.trajectory_clearance, chain.base_link,
+                           self._stamp())
         self.check(runtime, plan)
         return plan
 
