@@ -167,16 +167,34 @@ class DualQuaternion:
         return DualQuaternion.exp(t * self.log())
 
 
-def poses_from_gammas(gammas: np.ndarray) -> list[DualQuaternion]:
-    """Return the unit dual quaternions of stacked poses ``gamma = [p; a]`` (k, 7).
+class StackedPoses(Sequence[DualQuaternion]):
+    """Unit dual quaternions kept as stacked poses ``gamma = [p; a]`` (k, 7), read one by one.
 
-    p is the position [m], a the unit quaternion (w, x, y, z); the dual part is
-    ``0.5 (0, p) a``, vectorised over the rows (this runs after every plan).
+    p is the position [m], a the unit quaternion (w, x, y, z). Indexing makes the
+    DualQuaternion of a row; ``gammas`` is the array itself. A plan's tip poses travel
+    between processes this way: one array, not k objects.
     """
-    gammas = np.asarray(gammas, dtype=float).reshape(-1, 7)
-    p, w, v = gammas[:, :3], gammas[:, 3:4], gammas[:, 4:]
-    duals = 0.5 * np.hstack((-np.einsum('ij,ij->i', p, v)[:, None], w * p + np.cross(p, v)))
-    return [DualQuaternion(real, dual) for real, dual in zip(gammas[:, 3:], duals)]
+
+    __slots__ = ('gammas',)
+
+    def __init__(self, gammas: np.ndarray) -> None:
+        self.gammas = np.asarray(gammas, dtype=float).reshape(-1, 7)
+
+    def __len__(self) -> int:
+        """Return the number of poses."""
+        return len(self.gammas)
+
+    def __getitem__(self, index: int | slice) -> DualQuaternion | StackedPoses:
+        """Return the pose at ``index`` (a StackedPoses of a slice)."""
+        if isinstance(index, slice):
+            return StackedPoses(self.gammas[index])
+        gamma = self.gammas[index]
+        return DualQuaternion.from_pose(gamma[:3], gamma[3:])
+
+
+def poses_from_gammas(gammas: np.ndarray) -> StackedPoses:
+    """Return the unit dual quaternions of stacked poses ``gamma = [p; a]`` (k, 7)."""
+    return StackedPoses(gammas)
 
 
 def gammas_from_poses(poses: Sequence[DualQuaternion]) -> np.ndarray:
@@ -185,6 +203,8 @@ def gammas_from_poses(poses: Sequence[DualQuaternion]) -> np.ndarray:
     The inverse of :func:`poses_from_gammas`: p = vec(2 d a*) [m], a the real part
     (w, x, y, z); vectorised over the poses (this runs after every plan).
     """
+    if isinstance(poses, StackedPoses):
+        return poses.gammas
     reals = np.array([pose.real for pose in poses], dtype=float).reshape(-1, 4)
     duals = np.array([pose.dual for pose in poses], dtype=float).reshape(-1, 4)
     w, v, dw, dv = reals[:, :1], reals[:, 1:], duals[:, :1], duals[:, 1:]

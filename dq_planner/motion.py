@@ -26,7 +26,7 @@ import time
 from dq_planner.collision import Contact
 from dq_planner.config import IkConfig, PlannerConfig
 from dq_planner.differential import pose_error
-from dq_planner.dual_quaternion import DualQuaternion
+from dq_planner.dual_quaternion import DualQuaternion, gammas_from_poses, StackedPoses
 from dq_planner.ik import solve_ik
 from dq_planner.joint_space import densify, joint_motion, MAX_JOINT_STEP, path_is_clear, shortcut
 from dq_planner.planner import as_goal, Avoidance, plan_to_pose, PlanResult, PlanStatus
@@ -198,8 +198,8 @@ def _joint(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
     path, how = joint_motion(chain, start, goals, avoidance, budget, stopped)
     if path is None:
         return None, how, None
-    poses = [chain.tip_pose(q) for q in path]
-    deviation = distance_from_screw(np.array([p.position() for p in poses]), poses[0], target)
+    poses = StackedPoses(gammas_from_poses([chain.tip_pose(q) for q in path]))
+    deviation = distance_from_screw(poses.gammas[:, :3], poses[0], target)
     position_error, orientation_error = pose_error(poses[-1], target)
     result = PlanResult(
         True, PlanStatus.CONVERGED,
@@ -269,8 +269,8 @@ def _shortcut_detour(chain: RobotChain, screw: PlanResult, target: DualQuaternio
     at = np.concatenate(([0.0], np.concatenate([i + np.arange(1, n + 1) / n
                                                 for i, n in enumerate(counts)])))
     progress = np.interp(at, np.arange(len(kept)), screw.progress[kept])
-    poses = [chain.tip_pose(q) for q in path]
-    deviation = distance_from_screw(np.array([p.position() for p in poses]), poses[0],
+    poses = StackedPoses(gammas_from_poses([chain.tip_pose(q) for q in path]))
+    deviation = distance_from_screw(poses.gammas[:, :3], poses[0],
                                     target)
     message = (f'{screw.message}; the detour shortcut in joint space to {len(kept) - 1} '
                f'straight segments')

@@ -22,7 +22,7 @@ joint at its limit), the screw is re-anchored at the current pose, as the notes 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import enum
 
@@ -103,7 +103,7 @@ class PlanResult:
     status: PlanStatus
     message: str
     path: np.ndarray
-    poses: list[DualQuaternion]
+    poses: Sequence[DualQuaternion]
     position_error: float
     orientation_error: float
     iterations: int

@@ -2,6 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """DualQuaternion algebra checked against Pinocchio's SE3, log6 and exp6."""
 
+import pickle
+
 from dq_planner import quaternion as quat
 from dq_planner.dual_quaternion import DualQuaternion, gammas_from_poses, poses_from_gammas
 from hypothesis import given, settings
@@ -193,5 +195,10 @@ def test_stacked_poses_are_pinocchios_translations_and_rotations(ms):
         assert np.allclose(gamma[:3], m.translation, atol=ATOL)
         assert np.allclose(gamma[3:], [w, x, y, z], atol=ATOL) or np.allclose(
             gamma[3:], [-w, -x, -y, -z], atol=ATOL)
-    for pose, m in zip(poses_from_gammas(gammas), ms):
+    poses = pickle.loads(pickle.dumps(poses_from_gammas(gammas)))  # as between processes
+    assert len(poses) == len(ms) and len(poses[1:]) == len(ms) - 1
+    for pose, m in zip(poses, ms):
         assert same_pose(pose, m)
+    assert same_pose(poses[-1], ms[-1]) and same_pose(poses[1:][0] if len(ms) > 1 else
+                                                      poses[0], ms[min(1, len(ms) - 1)])
+    assert np.array_equal(gammas_from_poses(poses), gammas)
