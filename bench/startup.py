@@ -26,6 +26,10 @@ import psutil
 import rclpy
 
 NODE = ROOT / 'install/dq_planner/lib/dq_planner/dq_planner_node'
+# A first call unanswered this long [s] is sent again; none answered within ANSWER_WITHIN
+# [s] of the start fails the benchmark (every wait here is bounded).
+RESEND_AFTER = 2.0
+ANSWER_WITHIN = 60.0
 BARE = ('import rclpy\nfrom std_srvs.srv import Trigger\nrclpy.init()\n'
         'node = rclpy.create_node("bare")\n'
         'node.create_service(Trigger, "compute_ik", lambda q, r: r)\nrclpy.spin(node)\n')
@@ -41,16 +45,27 @@ def group_memory(pid: int) -> tuple[float, float]:
     return pss, rss
 
 
-def start(command: list[str], kind: type, client) -> tuple[subprocess.Popen, float, float]:
-    """Start ``command``; return it, seconds to the service, seconds to the first answer."""
+def start(command: list[str], kind: type, client,
+          resent: list[int]) -> tuple[subprocess.Popen, float, float]:
+    """Start ``command``; return it, seconds to the service, seconds to the first answer.
+
+    A first call unanswered after RESEND_AFTER is sent again (counted in ``resent``): a
+    request sent as the service is first seen can be lost before both ends have matched.
+    """
     started = time.monotonic()
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     service = client.create_client(kind, 'compute_ik')
     if not service.wait_for_service(timeout_sec=120.0):
         raise RuntimeError(f'{command[0]}: no service within 120 s')
     seen = time.monotonic() - started
+    sent = time.monotonic()
     future = service.call_async(kind.Request())
     while not future.done():
+        if time.monotonic() - sent > RESEND_AFTER:
+            if time.monotonic() - started > ANSWER_WITHIN:
+                raise RuntimeError(f'{command[0]}: no answer within {ANSWER_WITHIN:g} s')
+            sent, future = time.monotonic(), service.call_async(kind.Request())
+            resent[0] += 1
         rclpy.spin_once(client, timeout_sec=0.01)
     answered = time.monotonic() - started
     client.destroy_client(service)
@@ -68,13 +83,13 @@ def main() -> None:
     rclpy.init()
     client = rclpy.create_node('startup_bench')
     figures = {'node': [], 'bare': []}
-    memory = []
+    memory, resent = [], [0]
     for _ in range(rounds):
         for name, command, kind in (
                 ('node', [str(NODE), '--ros-args', '--params-file',
                           str(ROOT / 'config/panda.yaml')], ComputeIK),
                 ('bare', [sys.executable, '-c', BARE], Trigger)):
-            process, seen, answered = start(command, kind, client)
+            process, seen, answered = start(command, kind, client, resent)
             if name == 'node':
                 time.sleep(1.0)
                 memory.append(group_memory(process.pid))
@@ -94,7 +109,8 @@ def main() -> None:
                 ['figure', 'median', 'worst', 'bare rclpy node (median)', 'ratio'], rows,
                 f'{rounds} start-ups of each, alternating. The group is the node and its core '
                 f'processes (the core server and the three cores it forks). Targets: '
-                f'services within 3 s on a quiet machine, at most 250 MiB summed PSS.')
+                f'services within 3 s on a quiet machine, at most 250 MiB summed PSS. '
+                f'First calls sent again after {RESEND_AFTER:g} s unanswered: {resent[0]}.')
     client.destroy_node()
     rclpy.shutdown()
 
