@@ -5,11 +5,12 @@
 """How far a path strays from a polyline, compiled: every plan's screw deviation.
 
 :func:`largest_distance` is the largest distance of any of a path's points from the
-nearest segment of a polyline (the screw's chords, :func:`dq_planner.sclerp.distance_from_screw`).
-Each point searches the segments outwards from the one nearest the point before it (a
-path runs along its polyline), and stops as soon as a segment is no farther than the
-largest distance found so far: such a point cannot raise it. A point that finds none
-nearer has searched every segment, so the answer is that of every point to every segment.
+nearest segment of a polyline (the screw's chords in
+:func:`dq_planner.sclerp.distance_from_screw`). Each point searches the segments outwards
+from the one nearest the point before it (a path runs along its polyline), and stops as
+soon as a segment is no farther than the largest distance found so far: such a point
+cannot raise it. A point that finds none nearer has searched every segment, so the answer
+is that of every point to every segment.
 """
 
 from libc.math cimport INFINITY, sqrt

@@ -13,7 +13,8 @@ stage (x_{i+1} = x_i + 2 (s_{i+1} - s_i) u_i), stage i must keep
     |q'_j(s_i)| sqrt(x_i) <= v_j,  |q'_j(s_i) u_i + q''_j(s_i) x_i| <= a_j  (every j),
 
 and, toppra's default for acceleration bounds ("interpolation"), the acceleration bound of
-s_{i+1} at the x_{i+1} that u_i leads to. 
+s_{i+1} at the x_{i+1} that u_i leads to.
+
 Backward, the controllable sets K_i = [0, k_i]: the x from which some admissible u reaches
 K_{i+1}. Rest (x = u = 0) is always admissible, so each is an interval from 0, and its top
 is a two-variable linear programme, solved by eliminating u (each pair of a lower and an
@@ -22,14 +23,14 @@ that lands in K_{i+1}, and, as toppra does against round-off, lands slightly bel
 (1e-8, or 0.01 % where that is less).
 """
 
-from libc.math cimport fabs, INFINITY, sqrt
+from libc.math cimport fabs, INFINITY
 
 import numpy as np
 
 
 # toppra's margins: a landing below the optimum (TINY, 0.9999), a retried stage's speed cut
-# (TINY, 0.999) and the retries allowed (MAX_TRIES); a joint whose path derivative is
-# below FLAT bounds x alone.
+# (TINY, 0.999) and the retries allowed (MAX_TRIES). An acceleration bound whose u
+# coefficient is below FLAT bounds x alone.
 cdef double TINY = 1e-8
 cdef int MAX_TRIES = 10
 cdef double FLAT = 1e-12

@@ -9,8 +9,8 @@ Topics (relative names, so namespaces and remaps move them):
     robot_description (std_msgs/String, in, transient local): read only when neither the
         robot_description nor the urdf_path parameter is set.
     joint_trajectory (trajectory_msgs/JointTrajectory, out): for joint_trajectory_controller.
-    planned_path (nav_msgs/Path, out): the planned tip poses, for RViz (a pick and place
-        task's whole path when it is planned).
+    planned_path (nav_msgs/Path, out): the planned tip poses of an executed plan, for RViz,
+        while anyone subscribes (a pick and place task's whole path when it is planned).
     collision_object (dq_planner_interfaces/CollisionObject, in): a scene change, as
         apply_planning_scene takes it, for fire-and-forget clients (refusals are logged).
     scene_markers (visualization_msgs/MarkerArray, out, transient local): the scene, for RViz.
