@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-
 from dq_planner import quaternion as quat
 import numpy as np
 import pinocchio as pin

@@ -71,7 +71,7 @@ def import_toppra() -> types.ModuleType:
 
 
 class TimingError(DqPlannerError):
-    """toppra found no time parametrization (should not happen for a path at rest ends)."""
+    """TOPP-RA found no time parametrization (should not happen for a path at rest ends)."""
 
 
 @dataclass
@@ -196,7 +196,7 @@ def toppra_timing(path: np.ndarray, velocity_limits: np.ndarray,
     sd = time_optimal_speeds(grid, geometric(grid, 1), geometric(grid, 2), velocity,
                              acceleration)
     if sd is None or not np.all(np.isfinite(sd)):
-        raise TimingError('toppra found no time parametrization of the path')
+        raise TimingError('TOPP-RA found no time parametrization of the path')
     sd = np.maximum(sd, 0.0)
     # Constant path acceleration on each stage: dt = 2 ds / (sd_i + sd_i+1).
     durations = 2.0 * np.diff(grid) / np.maximum(sd[:-1] + sd[1:], np.finfo(float).tiny)
