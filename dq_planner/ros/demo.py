@@ -37,6 +37,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 WAIT = 30.0  # [s] for the node's services and each answer
 BOX = (0.04, 0.04, 0.04)  # [m] the box of step 5
+DEMO_IK_TIMEOUT = 0.05  # [s] the budget of step 2
 
 
 def _home(chain: RobotChain) -> np.ndarray:
@@ -141,8 +142,10 @@ def run(params_file: Path) -> bool:
         q_target = chain.random_configuration(rng)
     target = chain.forward_kinematics(q_target)
     print('2. compute_ik: a random reachable target (of a configuration clear of itself), seeded '
-          'at the current state')
-    request = ComputeIK.Request(target=client.stamped(target))
+          f'at the current state, within {DEMO_IK_TIMEOUT * 1e3:g} ms')
+    # The node's default budget (ik.timeout, 5 ms, as MoveIt's) fits a quiet machine; one
+    # stall of the process on a busy one would fail this one-shot call.
+    request = ComputeIK.Request(target=client.stamped(target), timeout=DEMO_IK_TIMEOUT)
     started = time.perf_counter()
     response = client.call(client.ik, request)
     elapsed = time.perf_counter() - started
