@@ -132,10 +132,10 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
             if config.mode == 'speed' or (max_solutions is not None
                                           and len(solutions) >= max_solutions):
                 break
-        if found and max_solutions is not None and since_new >= SATURATION_ATTEMPTS:
-            break
         elif not found and error[0] + error[1] < best_error[0] + best_error[1]:
             best_q, best_error = q, error
+        if found and max_solutions is not None and since_new >= SATURATION_ATTEMPTS:
+            break
         if time.perf_counter() >= deadline or (should_stop is not None and should_stop()):
             break
         rng = rng or np.random.default_rng(config.random_seed)

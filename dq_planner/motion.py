@@ -134,12 +134,12 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         screw.success, screw.status = False, PlanStatus.STALLED
         screw.message = ('the straight screw comes closer than the safety distance to an '
                          f'obstacle; {screw.message}')
-    refused = screw.success  # complete: only refuse_screw can fail it now
+    complete = screw.success  # only refuse_screw can fail it now
     screw = _unless_refused(screw, refuse_screw)
     if screw.success or stopped():
         return MotionPlan(screw, Motion.SCREW)
     if config.fallback == 'none':
-        if avoidance is None or refused:  # the damped loop would follow the same screw
+        if avoidance is None or complete:  # the damped loop would follow the same screw
             return MotionPlan(screw, Motion.SCREW)
         return _detour(chain, q_start, target, config, stopped, avoidance, progress,
                        refuse_screw)
@@ -158,6 +158,16 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         screw = detour.result
     screw.message += f'; no joint-space fallback: {why}'
     return MotionPlan(screw, Motion.SCREW, goal_contact=contact)
+
+
+def _tip_poses(chain: RobotChain, path: np.ndarray, target: DualQuaternion
+               ) -> tuple[StackedPoses, float]:
+    """Return a joint path's tip poses (base frame) and their distance [m] from the screw.
+
+    The screw runs from the first pose to ``target``; the distance is the largest.
+    """
+    poses = StackedPoses(gammas_from_poses([chain.tip_pose(q) for q in path]))
+    return poses, distance_from_screw(poses.gammas[:, :3], poses[0], target)
 
 
 def _out_of_share(screw: PlanResult, stopped: Callable[[], bool]) -> PlanResult:
@@ -198,8 +208,7 @@ def _joint(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
     path, how = joint_motion(chain, start, goals, avoidance, budget, stopped)
     if path is None:
         return None, how, None
-    poses = StackedPoses(gammas_from_poses([chain.tip_pose(q) for q in path]))
-    deviation = distance_from_screw(poses.gammas[:, :3], poses[0], target)
+    poses, deviation = _tip_poses(chain, path, target)
     position_error, orientation_error = pose_error(poses[-1], target)
     result = PlanResult(
         True, PlanStatus.CONVERGED,
@@ -269,9 +278,7 @@ def _shortcut_detour(chain: RobotChain, screw: PlanResult, target: DualQuaternio
     at = np.concatenate(([0.0], np.concatenate([i + np.arange(1, n + 1) / n
                                                 for i, n in enumerate(counts)])))
     progress = np.interp(at, np.arange(len(kept)), screw.progress[kept])
-    poses = StackedPoses(gammas_from_poses([chain.tip_pose(q) for q in path]))
-    deviation = distance_from_screw(poses.gammas[:, :3], poses[0],
-                                    target)
+    poses, deviation = _tip_poses(chain, path, target)
     message = (f'{screw.message}; the detour shortcut in joint space to {len(kept) - 1} '
                f'straight segments')
     return replace(screw, message=message, path=path, poses=poses, progress=progress,
