@@ -24,10 +24,12 @@ from __future__ import annotations
 import argparse
 import time
 
+import coal
 from common import ERD, Robot, ROOT, write_table
 from dq_planner.collision import RobotGeometry
 from dq_planner.joint_space import CHECK_MOTION
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
+from dq_planner.sphere_fit import mesh_triangles
 import numpy as np
 import pinocchio as pin
 
@@ -107,13 +109,20 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
     closest = per_call_us(lambda q: scene.closest(q, within=SAFETY), qs)
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
-    below, to_obstacles, above = [], [], 0
+    below, to_obstacles, above, enclosed = [], [], 0, 0
     obstacle_pair = np.arange(kernel.pair_count) >= len(geometry.self_pairs)
+    solids = {i: np.asarray(o.geometry.vertices()).reshape(-1, 3)[mesh_triangles(o.geometry)]
+              for i, o in enumerate(scene.geometry.geometryObjects)
+              if isinstance(o.geometry, coal.BVHModelBase)}
     for q in qs[:100]:
         bounds = kernel.bounds(q)
         exact(q)
         distances = np.array([r.min_distance for r in scene.geometry_data.distanceResults])
         separated = distances > 0
+        inside = np.array([separated[k] and one_inside_other(scene, k, solids)
+                           for k in range(len(distances))], dtype=bool)
+        enclosed += int(inside.sum())
+        separated &= ~inside
         above += int((bounds[separated] > distances[separated] + 1e-9).sum())
         near = separated & (distances < 0.1)
         below.append((distances - bounds)[near])
@@ -122,7 +131,34 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
     return [kernel.pair_count, one, batch, flags, motion_flags, motion_path, closest,
             clearance, coal_all,
             coal_all / closest, np.median(below), below.max(),
-            to_obstacles.max() if len(to_obstacles) else np.nan, above]
+            to_obstacles.max() if len(to_obstacles) else np.nan, above, enclosed]
+
+
+def one_inside_other(scene, k: int, solids: dict) -> bool:
+    """Return whether pair k's bodies overlap though their surfaces are apart.
+
+    coal's distance between triangle meshes is between their surfaces: a body wholly
+    inside another's closed mesh is reported separated. It is, when the witness point on
+    one lies inside the other's mesh (winding number above 1/2, in the mesh's frame).
+    """
+    pair = scene.geometry.collisionPairs[k]
+    result = scene.geometry_data.distanceResults[k]
+    for body, point in ((pair.second, result.getNearestPoint1()),
+                        (pair.first, result.getNearestPoint2())):
+        if body in solids and winding_number(
+                scene.geometry_data.oMg[body].actInv(np.asarray(point)), solids[body]) > 0.5:
+            return True
+    return False
+
+
+def winding_number(point: np.ndarray, triangles: np.ndarray) -> float:
+    """Return the generalised winding number of the triangles (m, 3, 3) at a point (3,)."""
+    a, b, c = (triangles[:, i] - point for i in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    det = np.einsum('ij,ij->i', a, np.cross(b, c))
+    dot = (la * lb * lc + np.einsum('ij,ij->i', a, b) * lc + np.einsum('ij,ij->i', b, c) * la
+           + np.einsum('ij,ij->i', c, a) * lb)
+    return abs(2 * np.arctan2(det, dot).sum()) / (4 * np.pi)
 
 
 def main() -> None:
@@ -152,17 +188,19 @@ def main() -> None:
          'below_path, 64 along a motion [us]',
          'closest(q, 5 mm) [us]', 'clearance(q) [us]', 'coal, every pair [us]',
          'coal / closest', 'bound below exact, p50 [mm]', 'bound below exact, max [mm]',
-         'to obstacles, max [mm]', 'bounds above exact'],
+         'to obstacles, max [mm]', 'bounds above exact', 'inside another'],
         rows,
         f'{args.configurations} random configurations per row (coal and the bound quality: '
         'the first 100). "Largest overshoot": how far a sphere reaches beyond its body '
-        "(beyond a mesh's convex hull, for meshes). \"Bound below exact\": coal's exact "
-        "distance minus the kernel's bound, for separated pairs closer than 0.1 m (a self pair "
-        "adds both bodies' overshoots; \"to obstacles\": the robot-obstacle pairs, where the "
-        'obstacle is exact): on meshes it includes the space between a concave mesh and its '
-        'hull. '
+        "(beyond a convex mesh's hull, beyond a concave mesh itself). \"Bound below exact\": "
+        "coal's exact distance minus the kernel's bound, for separated pairs closer than "
+        "0.1 m (a self pair adds both bodies' overshoots; \"to obstacles\": the "
+        'robot-obstacle pairs, where the obstacle is exact). '
         '"Bounds above exact" counts separated pairs whose bound exceeds the exact distance '
-        '(0 when the spheres contain the bodies). "Geometry built": reading the URDF, '
+        '(0 when the spheres contain the bodies). "Inside another": pairs coal reports '
+        'separated (its mesh distance is between surfaces) though one body lies inside the '
+        "other's closed mesh (the witness point's winding number): in collision, left "
+        'out of the bound columns. "Geometry built": reading the URDF, '
         'fitting the spheres and choosing the pairs (the node does this once at start-up).')
 
 

@@ -117,10 +117,11 @@ class RobotGeometry:
         self.names = [link if self.links.count(link) == 1
                       else f'{link}[{self.links[:i].count(link)}]'
                       for i, link in enumerate(self.links)]
-        self.spheres = spheres if spheres is not None else [
-            body_spheres(o.geometry) for o in self.geometry.geometryObjects]
         self.hulls = hulls if hulls is not None else [
             mesh_hull(o.geometry) for o in self.geometry.geometryObjects]
+        self.spheres = spheres if spheres is not None else [
+            body_spheres(o.geometry, concave=hull is not None and not hull[1])
+            for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
         for obj, hull in zip(self.geometry.geometryObjects, self.hulls):
             if hull is not None and hull[1]:  # fitted on the mesh, queried as its hull
                 obj.geometry = convex_polytope(hull[0])

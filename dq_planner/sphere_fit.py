@@ -7,14 +7,16 @@ distance between sphere sets is a lower bound of the bodies' exact distance: the
 (:mod:`dq_planner.collision_kernel`) answers "clear by at least c" from spheres alone and
 leaves only the pairs it cannot clear to coal's exact query.
 
-Capsules become chains of spheres (closed form). Every other shape (boxes, cylinders,
-meshes) is covered through its convex hull H = {x : A x <= b}: a sphere centred at an
-interior point p with radius ``d_in(p) + overshoot`` (d_in the distance to H's boundary)
-reaches at most ``overshoot`` beyond H, and spheres are chosen greedily until they cover
-dense samples of H's surface and interior. Last, every triangle of the body is made to lie
-in one sphere (cut into smaller triangles where none holds it, and a sphere grown where a
-small piece is still out), so the spheres contain the body's surface exactly. Centres and
-radii are in the shape's own frame [m].
+Capsules become chains of spheres (closed form). Boxes, cylinders and convex meshes are
+covered through their convex hull H = {x : A x <= b}: a sphere centred at an interior
+point p with radius ``d_in(p) + overshoot`` (d_in the distance to H's boundary) reaches at
+most ``overshoot`` beyond H, and spheres are chosen greedily until they cover dense
+samples of H's surface and interior. A concave mesh is covered the same way through its
+own solid (:func:`mesh_spheres`: voxels inside it, d_in the distance to its triangles), not
+its hull, whose space beyond the mesh would loosen every bound. Last, every triangle of the
+body is made to lie in one sphere (cut into smaller triangles where none holds it, and a
+sphere grown where a small piece is still out), so the spheres contain the body's surface
+exactly. Centres and radii are in the shape's own frame [m].
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import hashlib
 import os
 from pathlib import Path
 import tempfile
+from typing import Callable
 
 import coal
 import numpy as np
@@ -143,10 +146,8 @@ def hull_spheres(points: np.ndarray, overshoot: float = HULL_OVERSHOOT,
     """Return spheres covering the convex hull of ``points`` (n, 3) [m].
 
     ``body`` (m, 3, 3): the body's own triangles (a mesh's), which the spheres must
-    contain; by default the hull's. A concave mesh has parts inside its hull that the
-    hull's samples miss.
+    contain; by default the hull's.
     """
-    from scipy.spatial.distance import cdist
     normals, offsets, triangles = _hull(points)
 
     def depth(x: np.ndarray) -> np.ndarray:  # distance inside the hull (< 0 outside)
@@ -166,10 +167,91 @@ def hull_spheres(points: np.ndarray, overshoot: float = HULL_OVERSHOOT,
     samples = np.vstack([triangles.reshape(-1, 3), _random_surface(
         triangles, int(min(MAX_SURFACE_SAMPLES, 2 * area / pitch ** 2)), rng),
         own[:MAX_SURFACE_SAMPLES], _interior_grid(low, high, 2 * pitch, depth)])
-    # Centres just inside surface samples reach them: added where the grid's miss one.
-    inward = points.mean(axis=0) - samples
-    inward *= 0.5 * overshoot / np.maximum(np.linalg.norm(inward, axis=1, keepdims=True),
-                                           1e-12)
+    middle = points.mean(axis=0)
+
+    def inward(x: np.ndarray) -> np.ndarray:  # just inside a surface point, to reach it
+        towards = middle - x
+        return x + towards * (0.5 * overshoot / np.maximum(
+            np.linalg.norm(towards, axis=1, keepdims=True), 1e-12))
+
+    centres, radii = _greedy_cover(candidates, samples, inward(samples), depth, overshoot)
+    radii = _contain_triangles(centres, radii, triangles if body is None else body)
+    return Spheres(centres, radii, float((radii - depth(centres)).max()))
+
+
+def mesh_spheres(mesh: coal.BVHModelBase, overshoot: float = HULL_OVERSHOOT,
+                 pitch: float = PITCH) -> Spheres:
+    """Return spheres covering a mesh's own volume, not its hull (for concave meshes) [m].
+
+    The mesh's solid is found on a voxel grid of half the pitch: voxels within one voxel of
+    the surface are its shell (every voxel the surface passes through is among them), and
+    the voxels the shell encloses, less the shell, lie wholly inside. Those are the
+    candidate centres, each with radius ``d + overshoot`` for d its exact distance to the
+    surface (coal's), so that it reaches at most ``overshoot`` beyond the mesh; a surface
+    sample none covers becomes a centre of radius ``overshoot`` itself. Pockets whose
+    opening is narrower than about two voxels count as solid. Last, every triangle is made
+    to lie in one sphere, as for hulls.
+    """
+    from scipy import ndimage
+    points = np.asarray(mesh.vertices(), dtype=float).reshape(-1, 3)
+    triangles = points[mesh_triangles(mesh)]
+    voxel = pitch / 2
+    origin = points.min(axis=0) - 2 * voxel
+    shape = np.ceil((points.max(axis=0) + 2 * voxel - origin) / voxel).astype(int)
+    marks = _subdivided_corners(triangles, voxel / 2)
+    occupied = np.zeros(shape, dtype=bool)
+    occupied[tuple(np.floor((marks - origin) / voxel).astype(int).T)] = True
+    shell = ndimage.binary_dilation(occupied, np.ones((3, 3, 3), dtype=bool))
+    solid = ndimage.binary_fill_holes(shell) & ~shell
+    probe, request = coal.Sphere(1e-12), coal.DistanceRequest()
+
+    def depth(x: np.ndarray) -> np.ndarray:  # to the surface, for points in the solid
+        found = np.empty(len(x))
+        for i, centre in enumerate(x):
+            found[i] = coal.distance(mesh, coal.Transform3s(), probe,
+                                     coal.Transform3s(np.eye(3), centre), request,
+                                     coal.DistanceResult())
+        return np.maximum(found, 0.0)
+
+    def centres_every(stride: int) -> np.ndarray:
+        index = np.argwhere(solid[::stride, ::stride, ::stride]) * stride
+        return origin + (index + 0.5) * voxel
+
+    stride = 2
+    candidates = centres_every(stride)
+    while len(candidates) > MAX_CANDIDATES:
+        stride += 1
+        candidates = centres_every(stride)
+    rng = np.random.default_rng(SEED)
+    samples = np.vstack([points, _random_surface(triangles, MAX_SURFACE_SAMPLES, rng),
+                         centres_every(4)])
+    centres, radii = _greedy_cover(candidates, samples, samples, depth, overshoot)
+    radii = _contain_triangles(centres, radii, triangles)
+    return Spheres(centres, radii, float((radii - depth(centres)).max()))
+
+
+def _subdivided_corners(triangles: np.ndarray, edge: float) -> np.ndarray:
+    """Return the corners of the triangles (m, 3, 3) cut until no edge exceeds ``edge``.
+
+    Each triangle is cut into four until its edges are at most ``edge`` [m] long: every
+    point of every triangle is then within ``edge`` of a corner.
+    """
+    corners, pending = [triangles.reshape(-1, 3)], triangles
+    while len(pending):
+        longest = np.linalg.norm(pending - np.roll(pending, 1, axis=1), axis=2).max(axis=1)
+        pending = _quarters(pending[longest > edge])
+        corners.append(pending.reshape(-1, 3))
+    return np.vstack(corners)
+
+
+def _greedy_cover(candidates: np.ndarray, samples: np.ndarray, moved: np.ndarray, depth,
+                  overshoot: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return (centres, radii) chosen greedily until every sample (n, 3) lies in one.
+
+    Each candidate's radius is ``depth + overshoot``; a sample no candidate covers makes
+    its ``moved`` point (n, 3) a candidate for the next round.
+    """
+    from scipy.spatial.distance import cdist
     chosen_centres, chosen_radii = [], []
     uncovered = np.ones(len(samples), dtype=bool)
     while uncovered.any():
@@ -188,11 +270,16 @@ def hull_spheres(points: np.ndarray, overshoot: float = HULL_OVERSHOOT,
         index = np.flatnonzero(uncovered)
         uncovered[index[left == 0]] = False
         missed = np.flatnonzero(uncovered)
-        candidates = samples[missed] + inward[missed]
-    centres, radii = np.array(chosen_centres), np.array(chosen_radii)
-    radii = _contain_triangles(centres, radii, triangles if body is None else body)
-    reach_out = float((radii - depth(centres)).max())
-    return Spheres(centres, radii, reach_out)
+        candidates = moved[missed]
+    return np.array(chosen_centres), np.array(chosen_radii)
+
+
+def _quarters(triangles: np.ndarray) -> np.ndarray:
+    """Return each triangle (m, 3, 3) cut into four at its edges' midpoints (4m, 3, 3)."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+    return np.concatenate([np.stack(t, axis=1) for t in
+                           ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
 
 
 def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
@@ -217,10 +304,7 @@ def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
             np.maximum.at(radii, least, radii[least] + worst[np.arange(len(least)), least]
                           + 1e-9)
             break
-        a, b, c = pending[:, 0], pending[:, 1], pending[:, 2]
-        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
-        pending = np.concatenate([np.stack(t, axis=1) for t in
-                                  ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+        pending = _quarters(pending)
     return radii
 
 
@@ -232,25 +316,25 @@ def cache_directory() -> Path:
     return Path(base) / 'dq_planner' / 'spheres'
 
 
-def _digest(points: np.ndarray, body: np.ndarray | None) -> str:
-    constants = (CACHE_VERSION, HULL_OVERSHOOT, PITCH, MAX_CANDIDATES, MAX_SURFACE_SAMPLES,
-                 SUBDIVISIONS, CYLINDER_SIDES, SEED)
+def _digest(kind: str, arrays: tuple[np.ndarray, ...]) -> str:
+    constants = (CACHE_VERSION, kind, HULL_OVERSHOOT, PITCH, MAX_CANDIDATES,
+                 MAX_SURFACE_SAMPLES, SUBDIVISIONS, CYLINDER_SIDES, SEED)
     digest = hashlib.sha256(repr(constants).encode())
-    for array in (points, np.zeros(0) if body is None else body):
+    for array in arrays:
         digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
         digest.update(repr(array.shape).encode())
     return digest.hexdigest()
 
 
-def _cached_hull_spheres(points: np.ndarray, body: np.ndarray | None) -> Spheres:
-    """Return hull_spheres(points, body=body), from the cache when it holds them.
+def _cached(kind: str, arrays: tuple[np.ndarray, ...], triangles: np.ndarray,
+            fit: Callable[[], Spheres]) -> Spheres:
+    """Return fit(), from the cache when it holds a fit of the same ``kind`` and arrays.
 
-    A cached fit is used only if it still contains every triangle (the same check the fit
-    ends with): a damaged or foreign file is fitted again, never trusted. A cache that
-    cannot be written is skipped.
+    A cached fit is used only if it still contains every triangle (m, 3, 3) (the same
+    check the fit ends with): a damaged or foreign file is fitted again, never trusted. A
+    cache that cannot be written is skipped.
     """
-    path = cache_directory() / f'{_digest(points, body)}.npz'
-    triangles = _hull(points)[2] if body is None else body
+    path = cache_directory() / f'{_digest(kind, arrays)}.npz'
     try:
         with np.load(path) as kept:
             fitted = Spheres(kept['centres'], kept['radii'], float(kept['overshoot']))
@@ -259,7 +343,7 @@ def _cached_hull_spheres(points: np.ndarray, body: np.ndarray | None) -> Spheres
             return fitted
     except (OSError, KeyError, ValueError):
         pass
-    fitted = hull_spheres(points, body=body)
+    fitted = fit()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix='.npz', delete=False) as out:
@@ -271,13 +355,22 @@ def _cached_hull_spheres(points: np.ndarray, body: np.ndarray | None) -> Spheres
     return fitted
 
 
-def body_spheres(geometry: coal.CollisionGeometry, overshoot: float = OVERSHOOT) -> Spheres:
-    """Return spheres covering a coal shape, in the shape's frame (hull fits cached)."""
+def body_spheres(geometry: coal.CollisionGeometry, overshoot: float = OVERSHOOT,
+                 concave: bool = False) -> Spheres:
+    """Return spheres covering a coal shape, in the shape's frame (hull and mesh fits cached).
+
+    ``concave``: the shape is a mesh that is not its own hull, covered by
+    :func:`mesh_spheres` (its own volume) instead of through its hull.
+    """
     if isinstance(geometry, coal.Sphere):
         return Spheres(np.zeros((1, 3)), np.array([geometry.radius]), 0.0)
     if isinstance(geometry, coal.Capsule):
         return capsule_spheres(geometry.radius, geometry.halfLength, overshoot)
     points = shape_points(geometry)
     if isinstance(geometry, coal.Box | coal.Cylinder | coal.ConvexBase):
-        return _cached_hull_spheres(points, None)
-    return _cached_hull_spheres(points, points[mesh_triangles(geometry)])
+        return _cached('hull', (points,), _hull(points)[2], lambda: hull_spheres(points))
+    triangles = points[mesh_triangles(geometry)]
+    if concave:
+        return _cached('mesh', (triangles,), triangles, lambda: mesh_spheres(geometry))
+    return _cached('hull', (points, triangles), triangles,
+                   lambda: hull_spheres(points, body=triangles))

@@ -277,6 +277,81 @@ def test_a_bound_is_its_smallest_sphere_distance_found_without_pruning(geometrie
         assert np.all(bounds[~apart] < 0) and np.all(bounds[~apart] >= expected[~apart] - 1e-9)
 
 
+def coal_mesh(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
+    """Return coal's triangle mesh of the vertices (n, 3) and faces (m, 3)."""
+    points, triangles = coal.StdVec_Vec3s(), coal.StdVec_Triangle()
+    for point in vertices:
+        points.append(point)
+    for a, b, c in faces:
+        triangles.append(coal.Triangle(int(a), int(b), int(c)))
+    model = coal.BVHModelOBBRSS()
+    model.beginModel(len(faces), len(vertices))
+    model.addSubModel(points, triangles)
+    model.endModel()
+    return model
+
+
+def winding_numbers(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Return the generalised winding number (Jacobson et al. 2013) of a mesh at points."""
+    found = []
+    for chunk in np.array_split(points, max(1, len(points) // 200)):
+        a, b, c = (vertices[faces[:, i]][None] - chunk[:, None] for i in range(3))
+        la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+        det = np.einsum('pij,pij->pi', a, np.cross(b, c))
+        dot = (la * lb * lc + np.einsum('pij,pij->pi', a, b) * lc
+               + np.einsum('pij,pij->pi', b, c) * la + np.einsum('pij,pij->pi', c, a) * lb)
+        found.append(np.abs(2 * np.arctan2(det, dot).sum(axis=1)) / (4 * np.pi))
+    return np.concatenate(found)
+
+
+def test_concave_meshes_spheres_reach_at_most_their_overshoot_beyond_the_mesh(geometries):
+    # example-robot-data's UR5: every link a concave mesh, covered by spheres fitted to the
+    # mesh's own volume. Independently (the mesh file by trimesh, inside by its winding
+    # number, distance by a coal mesh the test builds), points on each sphere that lie
+    # outside the mesh are within the fit's stated overshoot of it, and the obstacle pairs'
+    # bounds are within it of coal's distance. Bugs tried (each fails the first check):
+    # the spheres fitted through the hull (20.4 mm beyond the mesh, 12.1 stated); the shell's
+    # voxels kept as centres (28.1 beyond, 12.3 stated); depths twice the distance to the
+    # surface (21.2 beyond, 12.5 stated).
+    robot = geometries['erd_ur5']
+    turns = np.pi * (3 - np.sqrt(5)) * np.arange(48)  # 48 directions, evenly spread
+    z = 1 - 2 * (np.arange(48) + 0.5) / 48
+    directions = np.column_stack((np.sqrt(1 - z ** 2) * np.cos(turns),
+                                  np.sqrt(1 - z ** 2) * np.sin(turns), z))
+    concave = 0
+    for obj, fitted, hull in zip(robot.geometry.geometryObjects, robot.spheres, robot.hulls):
+        if hull is None or hull[1]:
+            continue
+        concave += 1
+        mesh = trimesh.load(obj.meshPath, force='mesh')
+        vertices = np.asarray(mesh.vertices) * np.asarray(obj.meshScale)
+        faces = np.asarray(mesh.faces)
+        scaled = coal_mesh(vertices, faces)
+        points = (fitted.centres[:, None]
+                  + fitted.radii[:, None, None] * directions).reshape(-1, 3)
+        outside = points[winding_numbers(points, vertices, faces) < 0.5]
+        probe, request = coal.Sphere(1e-9), coal.DistanceRequest()
+        beyond = [coal.distance(scaled, coal.Transform3s(), probe,
+                                coal.Transform3s(np.eye(3), point), request,
+                                coal.DistanceResult()) for point in outside]
+        assert max(beyond) <= fitted.overshoot + 1e-6, obj.name
+        assert fitted.overshoot <= 0.02, obj.name
+    assert concave == 7
+    rng = np.random.default_rng(8)
+    scene = robot.scene(random_scene(rng, 10))
+    overshoot = max(spheres.overshoot for spheres in robot.spheres)
+    near = 0
+    for q in robot.chain.random_configuration(rng, 60):
+        bounds = scene.kernel.bounds(q)
+        scene._place(q)
+        for k in range(len(robot.self_pairs), scene.pair_count):
+            exact = scene._distance(k).min_distance
+            if 0 < exact < 0.1:
+                near += 1
+                assert bounds[k] >= exact - overshoot - 1e-9, (q, k)
+    assert near > 20
+
+
 def test_concave_meshes_answer_exactly_though_their_hulls_answer_first(chains):
     # example-robot-data's UR5: its links concave meshes, whose hulls answer first and
     # only clears a pair by a threshold; every answer must be that of the triangles, by the
