@@ -10,10 +10,11 @@ batch of 64, which bounds of a batch of 64 are below 5 mm (``below_batch``), the
 planner's motion and path checks space them (no link point moving more than 1 cm from one
 to the next), by ``below_batch`` and by ``below_path`` (the planner's call: it skips
 pairs for as many samples as their margin allows), ``CollisionScene.closest(q, within=5
-mm)`` (the kernel, then
-coal only for the pairs it cannot clear), ``clearance(q)`` (the
-exact smallest distance), and, as the baseline in the same run, coal's exact distance of
-every pair (``pinocchio.computeDistances``). The bounds' quality against coal on the
+mm)`` (the kernel, then coal only for the pairs it cannot clear), ``is_clear(q, 5 mm)``
+(the sampling planner's yes or no: for concave meshes coal's collision query with a
+margin, no distance), ``clearance(q)`` (the exact smallest distance), and, as the
+baseline in the same run, coal's exact distance of every pair
+(``pinocchio.computeDistances``). The bounds' quality against coal on the
 same configurations: how much lower than the exact distance they are for pairs closer
 than 0.1 m, and how often they are higher (never, if the spheres contain the bodies).
 Usage: python bench/collision_kernel.py [--configurations N]
@@ -107,6 +108,7 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
     motion_path = per_call_us(lambda m: kernel.below_path(
         m[0], m[1], SAFETY, np.zeros(kernel.pair_count, dtype=np.intc)), along)
     closest = per_call_us(lambda q: scene.closest(q, within=SAFETY), qs)
+    clear = per_call_us(lambda q: scene.is_clear(q, SAFETY), qs)
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
     below, to_obstacles, above, enclosed = [], [], 0, 0
@@ -128,7 +130,7 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
         below.append((distances - bounds)[near])
         to_obstacles.append((distances - bounds)[near & obstacle_pair])
     below, to_obstacles = np.concatenate(below) * 1e3, np.concatenate(to_obstacles) * 1e3
-    return [kernel.pair_count, one, batch, flags, motion_flags, motion_path, closest,
+    return [kernel.pair_count, one, batch, flags, motion_flags, motion_path, closest, clear,
             clearance, coal_all,
             coal_all / closest, np.median(below), below.max(),
             to_obstacles.max() if len(to_obstacles) else np.nan, above, enclosed]
@@ -186,7 +188,8 @@ def main() -> None:
          'obstacles', 'pairs', 'kernel, 1 config [us]', 'kernel, batch of 64 [us]',
          'below 5 mm, batch of 64 [us]', 'below 5 mm, 64 along a motion [us]',
          'below_path, 64 along a motion [us]',
-         'closest(q, 5 mm) [us]', 'clearance(q) [us]', 'coal, every pair [us]',
+         'closest(q, 5 mm) [us]', 'is_clear(q, 5 mm) [us]', 'clearance(q) [us]',
+         'coal, every pair [us]',
          'coal / closest', 'bound below exact, p50 [mm]', 'bound below exact, max [mm]',
          'to obstacles, max [mm]', 'bounds above exact', 'inside another'],
         rows,

@@ -187,6 +187,9 @@ class RobotGeometry:
 # Samples of a path the kernel flags in its first call (first_contact); each next call
 # takes twice as many: a path into a contact stops early, a clear one costs few calls.
 FIRST_PIECE = 16
+# How many samples' closing beyond the clearance a path's check asks a concave pair to be
+# clear by (coal's margin query, before any distance): so many samples it then skips.
+EXACT_LOOKAHEAD = 4
 
 
 class CollisionScene:
@@ -267,6 +270,7 @@ class CollisionScene:
         self._hulled = {k for k, (a, b, _) in enumerate(pairs)
                         if a in self._hulls or b in self._hulls}
         self._hull_request = coal.DistanceRequest()
+        self._margin_request = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, 1)
         # Attached objects included: a long part in the hand moves farther than the hand.
         rates = body_rates(self.model, self.chain, geometry, robot.config.padding)
         self.motion_rates = rates.max(axis=0, initial=0.0)
@@ -306,15 +310,52 @@ class CollisionScene:
         coal.distance(*shapes, self._hull_request, result)
         return result
 
-    def _at_least(self, k: int, threshold: float) -> float:
+    def _within(self, k: int, margin: float) -> bool:
+        """Return whether pair k's bodies are closer than ``margin`` [m].
+
+        coal's collision query with that security margin: its traversal prunes what is
+        farther, about 4x sooner than the distance between triangle meshes. Placements are
+        those of the last ``_place``.
+        """
+        shapes = []
+        for body in (int(self._pair_first[k]), int(self._pair_second[k])):
+            where = self.geometry_data.oMg[body]
+            shapes += [self.geometry.geometryObjects[body].geometry,
+                       coal.Transform3s(where.rotation, where.translation)]
+        self._margin_request.security_margin = margin
+        result = coal.CollisionResult()
+        coal.collide(*shapes, self._margin_request, result)
+        return result.isCollision()
+
+    def _clear_by(self, k: int, threshold: float) -> bool:
+        """Return whether pair k's clearance is at least ``threshold`` [m].
+
+        As ``_at_least(k, threshold) >= threshold``, without the triangles' distance: for
+        concave meshes the margin query decides.
+        """
+        if k in self._hulled and 0.0 < threshold + self._pad[k] < np.inf:
+            hull = self._hull_distance(k)
+            return (hull.min_distance - self._pad[k] >= threshold
+                    or not self._within(k, threshold + self._pad[k]))
+        return self._at_least(k, threshold) >= threshold
+
+    def _at_least(self, k: int, threshold: float, hoped: float | None = None) -> float:
         """Return pair k's clearance [m], or a lower bound of it when that is >= threshold.
 
-        The hulls of concave meshes answer first (GJK, microseconds); their triangles
-        (0.2-1 ms) only when the hulls are closer than the threshold.
+        The hulls of concave meshes answer first (GJK, microseconds); then, for a finite
+        positive threshold, coal's collision query with a margin says whether the triangles
+        are clear by ``hoped`` (default: the threshold; a path's check hopes for more, to skip
+        samples), which is then the bound; the triangles' distance (0.2-1 ms) is computed
+        only for a pair closer than that.
         """
         hull = self._hull_distance(k)
         if hull is not None and hull.min_distance - self._pad[k] >= threshold:
             return hull.min_distance - self._pad[k]
+        hoped = threshold if hoped is None else max(hoped, threshold)
+        # coal takes no negative margin for meshes: a penetration's depth is asked exactly.
+        if hull is not None and 0.0 < hoped + self._pad[k] < np.inf:
+            if not self._within(k, hoped + self._pad[k]):
+                return hoped
         return self._distance(k).min_distance - self._pad[k]
 
     def self_collisions(self, q: np.ndarray) -> np.ndarray:
@@ -369,7 +410,7 @@ class CollisionScene:
             return True
         self._place(np.asarray(q, dtype=float))
         for k in due:
-            if self._at_least(k, within) < within:
+            if not self._clear_by(k, within):
                 return False
         return True
 
@@ -401,7 +442,7 @@ class CollisionScene:
                 i = start + int(row)
                 self._place(samples[i])
                 for k in pairs:
-                    d = self._at_least(k, within)
+                    d = self._at_least(k, within, within + EXACT_LOOKAHEAD * closing[k])
                     if d < within:
                         return i, self.closest(samples[i], within)
                     # Clear for this many samples after i: the later rows skip it too.

@@ -386,6 +386,54 @@ def test_concave_meshes_answer_exactly_though_their_hulls_answer_first(chains):
     assert np.any(exact < 0.0) and np.any((exact > 0.005) & (exact < 0.05))  # both kinds
 
 
+def test_concave_meshes_first_contact_is_the_first_sample_closer(chains):
+    # On concave meshes a path's check asks coal's margin query whether a flagged pair is
+    # clear by a few samples' closing (and then skips them) before any distance, and
+    # is_clear asks it only whether the pair keeps the threshold: both must give the
+    # answers of the tests' own coal model at every sample, and what the check learns of a
+    # pair must be a lower bound of its clearance. Bugs tried: the margin query's answer
+    # taken as 1 cm more than it asked (a bound 3.3 mm above the clearance), and is_clear's
+    # margin halved (configurations 3-5 mm from a box called clear).
+    name = 'erd_ur5'
+    chain = chains[name]
+    geometry = RobotGeometry(chain, CollisionConfig(self_collision=False),
+                             package_dirs=[str(ERD.parent)])
+    boxes = tuple(SceneObject(f'box{i}', Pose(centre), (Primitive('box', size),))
+                  for i, (centre, size) in enumerate((((0.4, 0.1, 0.3), (0.1, 0.5, 0.1)),
+                                                      ((-0.1, 0.45, 0.5), (0.3, 0.1, 0.3)),
+                                                      ((0.0, -0.4, 0.2), (0.2, 0.2, 0.2)))))
+    spec = PlanningScene(boxes)
+    scene = geometry.scene(spec)
+    arm = ArmGeometry(ARMS[name][0], ARMS[name][1], package_dirs=[str(ERD.parent)])
+    obstacles = scene_obstacles(spec)
+    fixed = {link for link, obj in zip(geometry.links, geometry.geometry.geometryObjects)
+             if obj.parentJoint == 0}
+    rng = np.random.default_rng(31)
+    found, near = 0, 0
+    for _ in range(8):
+        a, b = chain.random_configuration(rng, 2)
+        samples = a + (b - a) * np.linspace(0.0, 1.0, 200)[:, None]
+        exact = np.array([arm.clearance(chain.joint_names, q, obstacles, exclude=fixed)
+                          for q in samples])
+        for within in (0.005, 0.03):
+            expected = next((i for i, c in enumerate(exact) if c < within), None)
+            got = scene.first_contact(samples, np.abs(np.diff(samples, axis=0)).max(axis=0),
+                                      within)
+            assert (None if got is None else got[0]) == expected, within
+            found += got is not None
+            for q, c in zip(samples, exact):
+                if abs(c - within) > 1e-6:
+                    assert scene.is_clear(q, within) == (c >= within), (within, c)
+                near += 0 < c - within < 0.01 or 0 < within - c < 0.01
+                # What a path's check learns of each pair is a lower bound of its clearance.
+                learnt = scene.kernel.bounds(q)
+                scene._place(q)
+                for k in np.flatnonzero(learnt < within + 0.02):
+                    learnt[k] = scene._at_least(k, within, within + 0.02)
+                assert learnt.min() <= c + 1e-9, (within, c)
+    assert found >= 4 and near >= 20  # contacts met, and clearances near each threshold
+
+
 def test_a_fit_is_kept_and_a_damaged_one_is_fitted_again(tmp_path, monkeypatch):
     # Bug tried: a cached fit trusted as read (the halved radii are then used: the
     # containment assertion fails).
