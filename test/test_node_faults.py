@@ -77,27 +77,28 @@ def test_a_bad_goal_then_a_storm_leaves_goal_pose_served(node, client):
 def test_a_superseded_goal_is_never_published(node, client):
     # 100 goals, each a little apart (told apart by FK), sent four times as often as a plan
     # of the test's settings (steps of 0.2 mm: some 560 points, timed and checked) is
-    # answered, as timed here first: a plan is published only when the next goal was late
-    # (its delivery held up), so nearly every superseded goal must go unpublished, and the
-    # last one be reached, however fast the machine and the planner are (a fixed 10 ms
-    # period let 10 of 99 through once plans got faster than that).
+    # answered at the fastest of five timed here first: a plan is published only when the
+    # next goal was late (its delivery held up), so nearly every superseded goal must go
+    # unpublished, and the last one be reached, however fast the machine and the planner
+    # are (a fixed 10 ms period let 10 of 99 through once plans got faster than that, and a
+    # quarter of the median of three let 6 and once 30 through: later plans came sooner).
     # Bug tried: the serial check before publishing and the cancels removed (superseded()
-    # always False): 12 to more than 38 of the 99 superseded goals were then published
-    # (3 runs); with them, the test passed in 4 runs.
+    # always False): 32 of the 99 superseded goals were then published; with them, the
+    # test passed in 5 runs in a row (the old period failed 2 of 4 on the same code).
     goals = [moved_goal(0.12 * (i % 2) - 0.06, 0.002 * i - 0.1) for i in range(100)]
     assert all(r.successful for r in client.set_parameters(
         planner__max_linear_step=2e-4, planner__stall_iterations=10**6,
         planner__max_iterations=10**6))
     try:
         answered = []
-        for goal in goals[:3]:  # the round trip of one plan, goal to trajectory
+        for goal in goals[:5]:  # the round trip of one plan, goal to trajectory
             count, started = len(client.trajectories), time.monotonic()
             client.goal_pub.publish(stamped(goal, 'panda_link0'))
             while len(client.trajectories) == count:
                 assert time.monotonic() - started < WAIT, node.output()[-3000:]
                 time.sleep(0.001)
             answered.append(time.monotonic() - started)
-        period = float(np.median(answered)) / 4
+        period = min(answered) / 4  # the fastest: a first plan's warm-up inflates a median
         before = len(client.trajectories)
         for goal in goals:
             client.goal_pub.publish(stamped(goal, 'panda_link0'))
