@@ -131,7 +131,7 @@ SCENES = {'table': table_scene, 'shelf': shelf_scene}
 NODE, PIPELINE, OMPL = 'dq_planner (node)', 'dq_planner pipeline (in-process)', 'IK + RRTConnect'
 JOINTS = tuple(f'panda_joint{i}' for i in range(1, 8))
 SAFETY = CollisionConfig().safety_distance
-TRAJECTORY_CLEARANCE = CollisionConfig().trajectory_clearance
+PLANNING = CollisionConfig().planning_distance
 SCREW = 0  # dq_planner_interfaces/Motion: the straight screw; else a detour or joint motion
 
 
@@ -252,8 +252,8 @@ def main() -> None:
         rows.append([kind, goal_kind, planner, f'{len(runs)} of {offered[kind, goal_kind]}',
                      f'{100 * len(ok) / len(runs):.0f} %', median, p95,
                      1e3 * min((r[2] for r in ok), default=np.nan),
-                     sum(r[2] < TRAJECTORY_CLEARANCE for r in ok) if planner == NODE else '',
                      sum(r[2] < SAFETY for r in ok) if planner == NODE else '',
+                     sum(r[2] < PLANNING for r in ok) if planner == NODE else '',
                      float(np.median([r[3] for r in ok])) if ok else np.nan])
     for kind, goal_kind in offered:
         for ours in (NODE, PIPELINE):
@@ -277,8 +277,8 @@ def main() -> None:
     write_table(
         'cluttered', 'Cluttered scenes: tables and shelves, pre-grasp and grasp goals',
         ['scene', 'goal', 'planner', 'feasible goals', 'success', 'median [ms]', 'p95 [ms]',
-         'min clearance [mm]', f'closer than {TRAJECTORY_CLEARANCE * 1e3:g} mm',
-         f'closer than {SAFETY * 1e3:g} mm', 'median duration [s]'],
+         'min clearance [mm]', f'closer than {SAFETY * 1e3:g} mm',
+         f'closer than {PLANNING * 1e3:g} mm', 'median duration [s]'],
         rows,
         f'{args.scenes} seeded scenes per kind (seed {args.seed}), the shipped Panda from its '
         f'ready pose with its fingers open (4 cm each), budget {args.budget:g} s per plan. '
@@ -286,8 +286,9 @@ def main() -> None:
         'offered). The node: from config/panda.yaml, timed by its client (DDS included), '
         "clearance by the tests' own model (URDF meshes, yourdfpy's FK) over the "
         "controller's replay (4 samples per segment of its cubic), and the trajectories "
-        'closer than the trajectory clearance (the contract: the safety distance less 0.5 mm '
-        "between the planners' checked points) and than the safety distance by it. "
+        'closer than the safety distance (what every trajectory keeps; the contract checks '
+        'it) and than the planning distance (0.5 mm more, what the planners keep at their '
+        'checked points) by it. '
         "Durations of the node's straight screws and of its joint motions and detours "
         'apart. In-process: times include timing at full '
         "scaling and the contract check; clearance by the planners' collision model along "

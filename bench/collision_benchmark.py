@@ -334,12 +334,13 @@ def main() -> None:
 {args.scenes} seeded scenes per robot and box count (seed {args.seed}); each planner has a
 budget of {args.budget:g} s and succeeds only with a trajectory that passes the trajectory
 contract, collision check included (timed at full scaling as the node times them: coming
-to rest where the controller's cubic would come closer than the trajectory clearance,
+to rest where the controller's cubic would come closer than the safety distance,
 {1e3 * COLLISION.trajectory_clearance:g} mm). Times include timing and the check.
 Clearance: the smallest distance between any pair, over the trajectory replayed as the
 controller's cubic, sampled so that no link point moves more than 1 cm between samples
 (safety distance {1e3 * COLLISION.safety_distance:g} mm; dq_planner's IK and OMPL's state
-checks reject configurations closer than it). Deviation: the median over successful plans
+checks reject configurations closer than the planning distance,
+{1e3 * COLLISION.planning_distance:g} mm). Deviation: the median over successful plans
 of the largest distance of the tip from the straight screw. Without the boxes: the same start
 and goal with self-collision only, the share the screw loop reaches (its failures there
 are the loop's own: joint limits, singularities, self-collision; the planning-pipeline

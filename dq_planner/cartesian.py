@@ -115,13 +115,13 @@ def plan_cartesian_path(chain: RobotChain, q_start: np.ndarray,
         config: loop settings: step sizes, the path tolerances and the jump thresholds.
         should_stop: polled at every path point; True ends the path where it is.
         avoidance: the scene whose collisions end the path (a start in collision raises
-            StartStateInCollisionError); every point keeps the safety distance.
+            StartStateInCollisionError); every point keeps the planning distance.
     """
     config = config or PlannerConfig()
     goals = [as_goal(w, f'waypoints[{i}]') for i, w in enumerate(waypoints)]
     q = chain.check_configuration(q_start, field='q_start')
     if avoidance is not None:
-        avoidance.check_start(q)
+        avoidance = avoidance.at_start(q)
     start = chain.tip_pose(q)
     tracked = _Tracked([q], [np.concatenate((start.position(), start.real))], [0.0],
                        [np.zeros(2)])
@@ -198,7 +198,7 @@ def _track_segment(chain: RobotChain, start: DualQuaternion, goal: DualQuaternio
                 f'{tolerance[0] * 1e3:.3g} mm / {tolerance[1] * 1e3:.3g} mrad) even at '
                 f'{MIN_STEP_FRACTION:g} of the step')
         if avoidance is not None:
-            contact = avoidance.scene.closest(q_next, within=avoidance.config.safety_distance)
+            contact = avoidance.scene.closest(q_next, within=avoidance.keep)
             if contact is not None:
                 return StopReason.COLLISION, f'a collision ahead: {contact.describe()}'
         tracked.deviations.append(np.maximum(errors, between))

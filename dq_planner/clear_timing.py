@@ -2,9 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """Timing that keeps the clearance along the controller's cubic, not only at the points.
 
-The planners keep every pair at least the safety distance apart at their points and the
-trajectory clearance (``CollisionConfig.trajectory_clearance``) along the straight
-joint-space segments between them. The controller's cubic between two points leaves the
+The planners keep every pair at least the planning distance apart at their points (the
+safety distance and 0.5 mm, ``CollisionConfig.planning_distance``) and the trajectory
+clearance (``CollisionConfig.trajectory_clearance``, the safety distance) along the
+straight joint-space segments between them. The controller's cubic between two points leaves the
 straight segment: near an obstacle it can come closer (by 1.6 mm at 5 mm measured on the
 shipped robots). :func:`time_clear_of` times the path
 (:func:`~dq_planner.timing.time_parametrize`), finds the segments whose cubic comes closer

@@ -457,12 +457,13 @@ class CollisionScene:
         contact = self.closest(q)
         return np.inf if contact is None else contact.clearance
 
-    def damper_rows(self, q: np.ndarray, config: CollisionConfig
+    def damper_rows(self, q: np.ndarray, config: CollisionConfig, keep: float | None = None
                     ) -> tuple[np.ndarray, np.ndarray, Contact | None]:
         """Return (A, b, closest) with ``A dq <= b`` the velocity dampers of the pairs at q.
 
         One row per pair closer than the influence distance d_i:
-        ``-n^T (J_p2 - J_p1) dq <= damper_gain (d - d_s)``, n the unit normal from body 1's
+        ``-n^T (J_p2 - J_p1) dq <= damper_gain (d - d_s)``, d_s ``keep`` (by default the
+        config's planning distance), n the unit normal from body 1's
         witness point to body 2's, J_p a witness point's Jacobian. ``closest`` is the
         closest of those pairs (None when no pair is within d_i). A concave mesh counts as
         its hull here: d is then at most the exact distance (the rows steer; the checks
@@ -508,8 +509,8 @@ class CollisionScene:
         k, d, result = best
         closest = Contact(self.names[self._pair_first[k]], self.names[self._pair_second[k]],
                           float(d), self._escape(k, result, np.asarray(result.normal)))
-        bounds = config.damper_gain * (np.array([f[1] for f in found])
-                                       - config.safety_distance)
+        keep = config.planning_distance if keep is None else keep
+        bounds = config.damper_gain * (np.array([f[1] for f in found]) - keep)
         return rows, bounds, closest
 
     def _escape(self, k: int, result: coal.DistanceResult,

@@ -15,8 +15,9 @@ from typing import Any
 from dq_planner.errors import ConfigError
 
 
-# How far below safety_distance a published trajectory may come along the controller's
-# replay between its points [m] (see CollisionConfig.trajectory_clearance).
+# How much farther than safety_distance the planners keep every pair at their checked
+# points [m]: the controller's replay between them may come that much closer, and no
+# published trajectory comes closer than safety_distance (CollisionConfig.planning_distance).
 CLEARANCE_TOLERANCE = 0.0005
 
 
@@ -203,9 +204,10 @@ class CollisionConfig(_Validated):
 
     padding: float = setting(0.0, 'added around every link of the robot (and attached object) '
                              'in every check', 'm', 0.0, 0.1, low_open=False, read_only=True)
-    safety_distance: float = setting(0.005, 'distance the planner and IK keep between bodies; a '
-                                     'start closer than this is in collision', 'm', 0.0, 0.1,
-                                     low_open=False, read_only=True)
+    safety_distance: float = setting(0.005, 'distance every trajectory keeps between bodies, '
+                                     'between its points too (the planners and IK keep 0.5 mm '
+                                     'more at theirs); a start closer than this is in '
+                                     'collision', 'm', 0.0, 0.1, low_open=False, read_only=True)
     influence_distance: float = setting(0.05, 'pairs closer than this constrain each planning '
                                         'step (above safety_distance)', 'm', 0.0, 1.0)
     damper_gain: float = setting(0.5, 'fraction of the distance beyond safety_distance a pair '
@@ -217,19 +219,30 @@ class CollisionConfig(_Validated):
                                  'start-up time)', '', 0, 100000, low_open=False, read_only=True)
 
     def __post_init__(self) -> None:
-        """Check each field, then that the influence distance exceeds the safety distance."""
+        """Check each field, then that the influence distance exceeds the planning distance."""
         super().__post_init__()
-        if self.influence_distance <= self.safety_distance:
+        if self.influence_distance <= self.planning_distance:
             raise ConfigError('influence_distance', self.influence_distance,
-                              f'must be above safety_distance = {self.safety_distance}')
+                              f'must be above safety_distance + {CLEARANCE_TOLERANCE:g} = '
+                              f'{self.planning_distance:g}')
+
+    @property
+    def planning_distance(self) -> float:
+        """Clearance [m] the planners and IK keep at their checked points.
+
+        ``safety_distance`` plus CLEARANCE_TOLERANCE: between two checked points (1 cm of
+        link motion apart) the straight joint segment, and the controller's cubic where
+        the trajectory is timed to run along it (:func:`~dq_planner.clear_timing.
+        time_clear_of`), may come closer, by far less than the tolerance. A start closer
+        than this lowers it to the start's own clearance for its request
+        (:meth:`~dq_planner.planner.Avoidance.at_start`).
+        """
+        return self.safety_distance + CLEARANCE_TOLERANCE
 
     @property
     def trajectory_clearance(self) -> float:
-        """Clearance [m] every pair keeps along a published trajectory, between points too.
+        """Clearance [m] every pair keeps along a published trajectory: the safety distance.
 
-        ``safety_distance`` less CLEARANCE_TOLERANCE (never below 0): the planners keep the
-        safety distance at their points, and the controller's cubic between them may
-        bring a pair that much closer before the trajectory is made to stop at the
-        segment's ends instead (:func:`~dq_planner.clear_timing.time_clear_of`).
+        Checked at the contract's samples of the controller's cubic, between the points too.
         """
-        return max(0.0, self.safety_distance - CLEARANCE_TOLERANCE)
+        return self.safety_distance

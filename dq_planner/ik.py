@@ -88,8 +88,9 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         seed: first start (dof,); None means the middle of the limits.
         timeout: time budget [s]; None means ``config.timeout``.
         config: solver settings; ``overrides`` replace single fields (e.g. ``mode``).
-        avoidance: when given, a solution with a pair closer than its safety distance is
-            rejected and the search goes on.
+        avoidance: when given, a solution with a pair closer than its planning distance
+            (``Avoidance.keep``: the safety distance and 0.5 mm) is rejected and the search
+            goes on.
         max_solutions: in 'distance' mode, the search ends once it has found this many
             distinct solutions, or SATURATION_ATTEMPTS attempts in a row after the first
             found no new one (None: at the timeout).
@@ -118,7 +119,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         q, converged, used, error = _attempt(chain, q0, goal_step, config, deadline)
         iterations += used
         if converged and avoidance is not None:
-            collides = avoidance.scene.closest(q, within=avoidance.config.safety_distance)
+            collides = avoidance.scene.closest(q, within=avoidance.keep)
             if collides is not None:
                 converged, contact = False, contact or collides  # the seed's branch first
         since_new += 1

@@ -4,12 +4,12 @@
 
 Straight interpolation when it is clear; otherwise OMPL's RRTConnect (PyPI ``ompl``) in the
 joint space within the limits, with states checked by the same coal model as everything
-else (a state is valid when every pair is beyond the safety distance) and motions checked
-at OMPL's resolution, then OMPL's path simplification. The simplified path is checked so
-that no link point moves more than ``CHECK_MOTION`` between checks; when OMPL's coarser
-checks missed a near contact, the search runs again with every motion it tries checked
-that way (several times slower, so only then). The path handed back is interpolated so
-that no joint moves more than ``MAX_JOINT_STEP`` between points.
+else (a state is valid when every pair is beyond the planning distance, ``Avoidance.keep``)
+and motions checked at OMPL's resolution, then OMPL's path simplification. The simplified
+path is checked so that no link point moves more than ``CHECK_MOTION`` between checks;
+when OMPL's coarser checks missed a near contact, the search runs again with every motion
+it tries checked that way (several times slower, so only then). The path handed back is
+interpolated so that no joint moves more than ``MAX_JOINT_STEP`` between points.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def densify(states: np.ndarray, max_step: float = MAX_JOINT_STEP) -> np.ndarray:
 
 
 def segment_is_clear(avoidance: Avoidance, a: np.ndarray, b: np.ndarray) -> bool:
-    """Return whether the straight segment a -> b keeps every pair beyond the safety distance.
+    """Return whether the straight segment a -> b keeps every pair beyond Avoidance.keep.
 
     Checked at points so close that no link point moves more than CHECK_MOTION between them
     (by conservative advancement: :meth:`CollisionScene.first_contact`).
@@ -54,10 +54,10 @@ def segment_is_clear(avoidance: Avoidance, a: np.ndarray, b: np.ndarray) -> bool
 def path_is_clear(avoidance: Avoidance, path: np.ndarray, within: float | None = None) -> bool:
     """Return whether every straight segment of ``path`` keeps every pair ``within`` apart.
 
-    ``within`` [m] defaults to the safety distance; each segment is checked as
-    :func:`segment_is_clear` checks one, all of them in one pass.
+    ``within`` [m] defaults to the planning distance, ``Avoidance.keep``; each segment is
+    checked as :func:`segment_is_clear` checks one, all of them in one pass.
     """
-    safety = avoidance.config.safety_distance if within is None else within
+    safety = avoidance.keep if within is None else within
     if len(path) < 2:
         return avoidance.scene.first_contact(path, np.zeros(path.shape[1]), safety) is None
     steps = np.diff(path, axis=0)
@@ -75,7 +75,7 @@ def shortcut(avoidance: Avoidance, path: np.ndarray,
     """Return the indices of ``path``'s points (k, dof) that straight segments join clear.
 
     Greedy from the start: each point kept is joined to the farthest later point whose
-    straight joint segment keeps every pair beyond the safety distance, found by bisection
+    straight joint segment keeps every pair beyond the planning distance, found by bisection
     over the points (the segment to the next point is the path's own, assumed clear), each
     candidate checked as :func:`segment_is_clear` checks one. ``should_stop`` returning
     True keeps the rest of the path as it is. Every joined segment is one of the checked
@@ -155,7 +155,7 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
         bounds.setHigh(i, float(high))
     space.setBounds(bounds)
     setup = og.SimpleSetup(space)
-    scene, within = avoidance.scene, avoidance.config.safety_distance
+    scene, within = avoidance.scene, avoidance.keep
     setup.setStateValidityChecker(lambda s: scene.is_clear([s[i] for i in range(dof)],
                                                            within))
     information = setup.getSpaceInformation()

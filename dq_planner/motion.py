@@ -3,7 +3,7 @@
 """The planning pipeline: the straight screw, then joint space, then the screw bent around.
 
 1. The straight screw from the start pose to the goal (:func:`~dq_planner.planner.plan_to_pose`),
-   blind to collisions, kept when its path keeps the safety distance: a ``SCREW`` motion.
+   blind to collisions, kept when its path keeps the planning distance: a ``SCREW`` motion.
 2. Otherwise, with ``planner.fallback = 'joint'``: a collision-free IK solution for the goal
    closest to the start, then a joint-space motion to it (straight when clear, else OMPL's
    RRTConnect, :mod:`dq_planner.joint_space`): a ``JOINT`` motion. A goal whose every IK
@@ -108,7 +108,7 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         return should_stop is not None and should_stop()
 
     if avoidance is not None:
-        avoidance.check_start(chain.check_configuration(q_start, field='q_start'))
+        avoidance = avoidance.at_start(chain.check_configuration(q_start, field='q_start'))
     if avoidance is not None and config.fallback == 'joint':
         # A goal whose IK solutions all collide is found out before the screw spends its
         # share of the budget (about 1 s) on it: the first collision-free one ends this.
@@ -132,7 +132,7 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
                and not path_is_clear(avoidance, screw.path))
     if blocked:
         screw.success, screw.status = False, PlanStatus.STALLED
-        screw.message = ('the straight screw comes closer than the safety distance to an '
+        screw.message = ('the straight screw comes closer than the planning distance to an '
                          f'obstacle; {screw.message}')
     complete = screw.success  # only refuse_screw can fail it now
     screw = _unless_refused(screw, refuse_screw)

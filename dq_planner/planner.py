@@ -23,7 +23,7 @@ joint at its limit), the screw is re-anchored at the current pose, as the notes 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import enum
 
 from dq_planner.collision import CollisionScene, Contact
@@ -151,16 +151,34 @@ def screw_fraction(travel: float, angle: float, config: PlannerConfig) -> float:
 
 @dataclass(frozen=True)
 class Avoidance:
-    """What the loop keeps clear of: the robot in a scene, and the damper's settings."""
+    """What the loop keeps clear of: the robot in a scene, and the damper's settings.
+
+    ``start_clearance`` [m]: the clearance of the request's start when it is closer than
+    the planning distance (:meth:`at_start`), else inf.
+    """
 
     scene: CollisionScene
     config: CollisionConfig
+    start_clearance: float = np.inf
 
-    def check_start(self, q: np.ndarray, field: str = 'q_start') -> None:
-        """Raise StartStateInCollisionError when a pair at q is within the safety distance."""
-        contact = self.scene.closest(q, within=self.config.safety_distance)
-        if contact is not None:
+    @property
+    def keep(self) -> float:
+        """Clearance [m] the planners keep at their checked points for this request.
+
+        The config's planning distance, or the start's own clearance when that is less: a
+        start between the safety and the planning distance may still move.
+        """
+        return min(self.config.planning_distance, self.start_clearance)
+
+    def at_start(self, q: np.ndarray, field: str = 'q_start') -> Avoidance:
+        """Return this avoidance for a request from q, with its start's clearance.
+
+        Raises StartStateInCollisionError when a pair at q is within the safety distance.
+        """
+        contact = self.scene.closest(q, within=self.config.planning_distance)
+        if contact is not None and contact.clearance < self.config.safety_distance:
             raise StartStateInCollisionError(field, contact.describe())
+        return replace(self, start_clearance=np.inf if contact is None else contact.clearance)
 
 
 def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQuaternion,
@@ -183,7 +201,7 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
     """
     q = chain.check_configuration(q_start, field='q_start')
     if avoidance is not None:
-        avoidance.check_start(q)
+        avoidance = avoidance.at_start(q)
     start = chain.tip_pose(q)
     return track_screw(chain, q, start, as_goal(goal), config or PlannerConfig(), should_stop,
                        avoidance, on_progress)
@@ -216,7 +234,8 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
     for iteration in range(config.max_iterations + 1):
         position_error, orientation_error = kernel.measure(*chain.world_jacobian_and_tip(q))
         if avoidance is not None and iteration == 0:
-            rows, bounds, contact = avoidance.scene.damper_rows(q, avoidance.config)
+            rows, bounds, contact = avoidance.scene.damper_rows(q, avoidance.config,
+                                                                avoidance.keep)
         gammas.append(kernel.gamma())
         progress.append(tau)
         if (position_error <= config.position_tolerance
@@ -330,7 +349,8 @@ def _clear_step(avoidance: Avoidance, q: np.ndarray, q_next: np.ndarray
     """
     floor = avoidance.config.trajectory_clearance
     for _ in range(CLEARANCE_HALVINGS + 1):
-        rows, bounds, contact = avoidance.scene.damper_rows(q_next, avoidance.config)
+        rows, bounds, contact = avoidance.scene.damper_rows(q_next, avoidance.config,
+                                                            avoidance.keep)
         if contact is None or contact.clearance >= floor:
             return q_next, rows, bounds, contact
         q_next = q + 0.5 * (q_next - q)

@@ -17,8 +17,8 @@ With collision-avoidance rows ``A dq <= b`` (velocity dampers) the problem is a 
 small QP, solved by DAQP (a dual active-set solver for dense QPs of this size: 31 us per
 step through Python on the QPs of the collision benchmark's plans, 1.9x that for quadprog
 and 2.9x for proxsuite's dense solver, ``bench/results/collision_qp.md``). ``dq = 0``
-satisfies the rows whenever every pair is beyond its safety distance, so the problem is
-always feasible then.
+satisfies the rows whenever every pair is beyond the distance the dampers keep, so the
+problem is always feasible then.
 """
 
 import daqp

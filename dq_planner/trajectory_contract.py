@@ -24,8 +24,9 @@ is exact rather than sampled. :func:`fit_to_limits` is how the timing meets the 
 of any link moves more than ``COLLISION_SAMPLE_MOTION`` between samples (a bound from the
 segment's largest joint speeds and each joint's reach), and at every sample every pair
 must keep the given clearance (the node's: ``CollisionConfig.trajectory_clearance``, the
-safety distance less a tolerance); :func:`closer_segments` finds the segments that do not
-(:mod:`dq_planner.clear_timing` makes them come to rest at both ends).
+safety distance; the planners keep a tolerance more at their points):
+:func:`closer_segments` finds the segments that do not (:mod:`dq_planner.clear_timing`
+makes them come to rest at both ends).
 """
 
 from __future__ import annotations

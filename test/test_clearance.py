@@ -23,7 +23,7 @@ from scene_geometry import ArmGeometry, box
 
 
 HOME = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
-FLOOR = CollisionConfig().trajectory_clearance  # 5 mm less the 0.5 mm tolerance
+FLOOR = CollisionConfig().trajectory_clearance  # the safety distance, 5 mm
 # Scenes of bench/collision_benchmark.py (Panda, 3 boxes, seed 16, scenes 10 and 13) where
 # the loop's own points came to 0.29 mm and 1.42 mm (a step of 0.1 rad per joint past a
 # damper linearised at its start): (start, goal configuration, boxes (centre, size)).
@@ -117,7 +117,7 @@ def test_a_cubic_cutting_a_corner_is_timed_to_rest_there_and_keeps_the_clearance
     timing, limits = TimingConfig(), (chain.lower, chain.upper)
     straight = min(arm.clearance(chain.joint_names, q, obstacles) for q in densify(path, 0.002))
     plain = time_parametrize(path, chain.velocity_limits, accelerations, timing, limits)
-    assert straight > FLOOR + 0.002 and replayed(arm, chain, plain, obstacles) < FLOOR - 0.0003
+    assert straight > FLOOR + 0.0015 and replayed(arm, chain, plain, obstacles) < FLOOR - 0.0003
     queries = shipped[2].scene(scene)
     timed = time_clear_of(path, chain.velocity_limits, accelerations, timing, limits, queries,
                           FLOOR)

@@ -315,7 +315,7 @@ def test_damper_rows_are_the_distance_gradient(geometries):
                              for e in np.eye(7) * 1e-6])
         assert np.allclose(rows[order[0]], -gradient, atol=2e-4)
         assert bounds[order[0]] == pytest.approx(config.damper_gain
-                                                 * (closest.clearance - config.safety_distance))
+                                                 * (closest.clearance - config.planning_distance))
         checked += 1
     assert checked >= 5
 
@@ -473,7 +473,7 @@ def test_the_blind_screw_is_taken_only_when_it_keeps_the_safety_distance(
     if below < 0.1:
         assert 0.0 < passes < avoidance.config.safety_distance, passes
         around = Motion.JOINT if fallback == 'joint' else Motion.SCREW_DETOUR
-        assert plan.motion is around and kept > 0.0045, (plan.motion, kept)
+        assert plan.motion is around and kept >= 0.005 - 1e-6, (plan.motion, kept)
     else:
         assert plan.motion is Motion.SCREW and np.array_equal(plan.result.path, blind.path)
 
@@ -528,7 +528,8 @@ def test_a_detour_is_shortcut_to_straight_joint_segments_that_keep_clear(geometr
     assert travel[0] < 0.9 * travel[1], travel
     arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
     obstacle = [box((0.1, 0.05, 0.1), centre)]
-    assert min(arm.clearance(PANDA_JOINTS, q, obstacle) for q in densify(path, 0.002)) > 0.0045
+    assert min(arm.clearance(PANDA_JOINTS, q, obstacle)
+               for q in densify(path, 0.002)) >= 0.005 - 1e-6
     assert np.allclose([p.position() for p in plan.result.poses],
                        [chain.forward_kinematics(q)[:3, 3] for q in path])
 
@@ -577,6 +578,42 @@ def test_a_start_in_collision_is_refused(geometries):
     with pytest.raises(StartStateInCollisionError, match="'shelf'"):
         plan_to_pose(chain, PANDA_READY, chain.forward_kinematics(PANDA_READY),
                      avoidance=avoidance)
+
+
+def test_a_start_between_the_safety_and_the_planning_distance_still_plans(geometries):
+    # A wide table under the hand at READY, raised until the tests' own model puts the
+    # robot 5.2 mm above it: closer than the planning distance (5.5 mm), not than the
+    # safety distance. A goal 15 cm along the table keeps about that height: the plan must
+    # run at the start's own clearance, and keep the safety distance along the way; at
+    # 4.8 mm the start is in collision. Bug tried: at_start ignoring the start's clearance
+    # (the planners keep 5.5 mm: every IK solution of the goal, at the start's height,
+    # "collides", GOAL_IN_COLLISION).
+    chain = geometries['panda'].chain
+    arm = ArmGeometry(URDF_DIR / 'panda.urdf', 'panda_link0')
+    tcp = chain.forward_kinematics(PANDA_READY)[:3, 3]
+    size = (0.6, 0.6, 0.02)
+    base = ('panda_link0',)  # the planner leaves the base to the world
+
+    def clearance(q, centre):
+        return arm.clearance(PANDA_JOINTS, q, [box(size, centre)], exclude=base)
+
+    for height, planned in ((0.0052, True), (0.0048, False)):
+        centre = tcp + (0.2, 0.0, -0.2)  # clear of the shoulder, under the hand
+        for _ in range(4):  # the hand's lowest point is where the table's top must be
+            centre[2] += clearance(PANDA_READY, centre) - height
+        assert clearance(PANDA_READY, centre) == pytest.approx(height, abs=2e-5)
+        avoidance = Avoidance(geometries['panda'].scene(box_scene(centre, size)),
+                              CollisionConfig())
+        goal = chain.forward_kinematics(PANDA_READY)
+        goal[1, 3] += 0.15
+        if not planned:
+            with pytest.raises(StartStateInCollisionError, match="'shelf'"):
+                plan_motion(chain, PANDA_READY, goal, avoidance=avoidance)
+            continue
+        assert avoidance.at_start(PANDA_READY).keep == pytest.approx(height, abs=2e-5)
+        plan = plan_motion(chain, PANDA_READY, goal, avoidance=avoidance)
+        assert plan.result.success, plan.result.message
+        assert min(clearance(q, centre) for q in densify(plan.result.path, 0.002)) >= 0.005 - 1e-6
 
 
 def test_ik_keeps_searching_past_colliding_solutions(geometries):

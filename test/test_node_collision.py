@@ -362,8 +362,9 @@ def obstacle_of(shape, dimensions, centre, wxyz=None):
 
 @pytest.mark.parametrize('name', list(ADVERSARIAL))
 def test_adversarial_scenes_keep_the_safety_distance_along_the_replay(panda, arm, name):
-    # The published trajectory keeps collision.safety_distance (5 mm) less the documented
-    # 0.5 mm tolerance along the controller's cubic, by the test's own model. Bugs tried:
+    # The published trajectory keeps collision.safety_distance (5 mm) along the
+    # controller's cubic, by the test's own model (the planners keep 0.5 mm more at their
+    # points). Bugs tried:
     # the core's timing without the rests (plain time_parametrize) and the contract's
     # clearance set to 0 (3.7-4.4 mm: fails); the loop's step halving removed (fails).
     spec = ADVERSARIAL[name]
@@ -389,7 +390,7 @@ def test_adversarial_scenes_keep_the_safety_distance_along_the_replay(panda, arm
     finally:
         panda.set_parameters(collision__influence_distance=0.05)
     assert answer.success, answer.message
-    floor = 0.005 - 0.0005
+    floor = 0.005
     for msg in (published, answer.trajectory):
         assert_controller_contract(msg, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
         end = tcp_pose(np.array(msg.points[-1].positions))
@@ -423,7 +424,7 @@ def test_a_held_part_is_carried_over_a_box_the_hand_alone_would_pass(panda):
     tcp_from_bar[:3, 3] = bar_in_tcp
     model.attach('panda_hand', coal.Box(*bar_size), hand_from_tcp @ tcp_from_bar)
     obstacles = [box((0.6, 0.8, 0.04), table_centre), box(block_size, block_centre)]
-    floor = 0.005 - 0.0005
+    floor = 0.005
     assert replayed_clearance(model, answer.trajectory, obstacles) >= floor - 2e-5
     # The scene is what it says: the straight TCP line passes over the block, the bar's
     # lower end (10 cm under the TCP) below the block's top.
@@ -448,7 +449,7 @@ def test_the_fingers_are_where_the_robot_state_says_and_a_cube_fits_between(pand
         answer = panda.call('plan_to_pose', request)
         assert answer.success, answer.message
         assert replayed_clearance(open_arm, answer.trajectory,
-                                  [box(size, goal[:3, 3])]) >= 0.0045 - 1e-6
+                                  [box(size, goal[:3, 3])]) >= 0.005 - 1e-6
         panda.play_state(PANDA_JOINTS + fingers, np.append(PANDA_HOME, [0.0, 0.0]))
         shut = panda.call('plan_to_pose', request)
         assert shut.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, shut.message
@@ -490,9 +491,9 @@ def test_allowed_contacts_let_the_shut_fingers_close_on_a_cube_for_that_request_
     others = [box(size, goal[:3, 3]), box(block, block_at)]
     run = replay(answer.trajectory, samples_per_segment=8)
     assert min(arm.clearance(PANDA_JOINTS, q, others, exclude=fingers)
-               for q in run.q) >= 0.0045 - 1e-6  # every other link keeps its distance
+               for q in run.q) >= 0.005 - 1e-6  # every other link keeps its distance
     assert min(arm.clearance(PANDA_JOINTS, q, [box(block, block_at)])
-               for q in run.q) >= 0.0045 - 1e-6  # and the fingers keep it from the block
+               for q in run.q) >= 0.005 - 1e-6  # and the fingers keep it from the block
     again = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, ''), timeout=2.0))
     assert again.error_code.val == PlannerErrorCode.GOAL_IN_COLLISION, again.message
     path = panda.call('plan_cartesian_path', PlanCartesianPath.Request(

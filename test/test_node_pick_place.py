@@ -35,7 +35,7 @@ PART = (0.04, 0.04, 0.08)
 PART_AT = np.array([0.5, -0.2, 0.24])  # standing on the table
 PLACE_AT = np.array([0.5, 0.25, 0.44])  # standing on the shelf
 OPEN, CLOSED = 0.04, 0.02  # each finger [m]: open, and closed on the 4 cm part
-CLEARANCE = 0.0045 - 1e-6
+CLEARANCE = 0.005 - 1e-6
 FINGERS = ('panda_leftfinger', 'panda_rightfinger')
 
 
