@@ -18,7 +18,9 @@ sphere each, and a group (or a sphere, against the other body's group) too far t
 the closest pair found so far is skipped; a group's spheres are placed only once a pair
 needs them, most are not. :meth:`SphereKernel.below` answers only which bounds are below
 the cap (the planner's "is it clear" checks), so a pair's loops stop at the first sphere
-distance below it.
+distance below it. Along a path (:meth:`SphereKernel.below_path`) a pair's groups of its
+last smallest distance are searched first (its hint): the nearest groups of one sample
+are mostly the nearest of the next, and a small distance from the start skips the rest.
 
 Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centres in
 their joint's frame, primitives in the world [m].
@@ -149,7 +151,7 @@ cdef class SphereKernel:
 
     cdef int dof, joints, bodies, pairs
     cdef int[::1] parent, prismatic, about_z, body_kind, body_joint, body_first, body_last
-    cdef int[::1] first, second, group_first, placed, group_placed
+    cdef int[::1] first, second, group_first, placed, group_placed, hint_a, hint_b
     cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
     cdef double[:, ::1] group_centre
     cdef double[::1] bound_radius, sphere_radius, pad, group_radius
@@ -192,6 +194,8 @@ cdef class SphereKernel:
         self.sphere_world = np.zeros((len(self.sphere_radius), 3))
         self.bound_world = np.zeros((self.bodies, 3))
         self.placed = np.zeros(self.bodies, dtype=np.intc)
+        self.hint_a = np.full(max(self.pairs, 1), -1, dtype=np.intc)
+        self.hint_b = np.full(max(self.pairs, 1), -1, dtype=np.intc)
         self.q_one, self.out_one = np.zeros(max(self.dof, 1)), np.zeros(max(self.pairs, 1))
 
     def _group(self) -> None:
@@ -296,13 +300,26 @@ cdef class SphereKernel:
         for s in range(self.group_first[g], self.group_first[g + 1]):
             _apply(m, &self.sphere_centre[s, 0], &self.sphere_world[s, 0])
 
-    cdef double _spheres_to_spheres(self, int a, int b, double best,
+    cdef inline double _group_pair(self, int g, int h, double best) noexcept nogil:
+        """Return min(best, the smallest distance between the spheres of groups g and h)."""
+        cdef int i, k
+        cdef double radii
+        for i in range(self.group_first[g], self.group_first[g + 1]):
+            for k in range(self.group_first[h], self.group_first[h + 1]):
+                radii = self.sphere_radius[i] + self.sphere_radius[k]
+                if not _apart(&self.sphere_world[i, 0], &self.sphere_world[k, 0], best + radii):
+                    best = sqrt(_square(&self.sphere_world[i, 0],
+                                        &self.sphere_world[k, 0])) - radii
+        return best
+
+    cdef double _spheres_to_spheres(self, int pair, int a, int b, double best,
                                     double stop) noexcept nogil:
         """Return min(best, the smallest distance between the spheres of bodies a and b).
 
-        The first distance found below ``stop`` is returned at once (-inf: never).
+        The first distance found below ``stop`` is returned at once (-inf: never). The
+        groups of the smallest distance found become the pair's hint (:meth:`_hinted`).
         """
-        cdef int g, h, i, k
+        cdef int g, h, i, k, near_g = -1, near_h = -1
         cdef double radii
         self._place_spheres(a)
         self._place_spheres(b)
@@ -326,9 +343,37 @@ cdef class SphereKernel:
                                       best + radii):
                             best = sqrt(_square(&self.sphere_world[i, 0],
                                                 &self.sphere_world[k, 0])) - radii
+                            near_g, near_h = g, h
                             if best < stop:
+                                self.hint_a[pair], self.hint_b[pair] = g, h
                                 return best
+        if near_g >= 0:
+            self.hint_a[pair], self.hint_b[pair] = near_g, near_h
         return best
+
+    cdef double _hinted(self, int pair, int a, int b, double best) noexcept nogil:
+        """Return min(best, the smallest distance between the spheres of the pair's hint).
+
+        The hint is the group of body a (and of body b, if it is spheres) of the pair's
+        last smallest distance. Along a path it is likely the nearest again: searched
+        first, it gives the full search a small ``best`` to skip the other groups with.
+        """
+        cdef int g = self.hint_a[pair], h, i
+        cdef double d
+        if g < 0:
+            return best
+        self._place_spheres(a)
+        self._place_group(a, g)
+        if self.body_kind[b] != _SPHERES:
+            for i in range(self.group_first[g], self.group_first[g + 1]):
+                d = self._to_primitive(b, &self.sphere_world[i, 0]) - self.sphere_radius[i]
+                if d < best:
+                    best = d
+            return best
+        h = self.hint_b[pair]
+        self._place_spheres(b)
+        self._place_group(b, h)
+        return self._group_pair(g, h, best)
 
     cdef inline double _to_primitive(self, int b, const double* p) noexcept nogil:
         """Return the distance of the world point p to primitive b (<= 0 inside)."""
@@ -347,16 +392,17 @@ cdef class SphereKernel:
                         + local[2] * local[2]) - dims[0]
         return _point_cylinder(local, dims)
 
-    cdef double _spheres_to_primitive(self, int a, int b, double best,
+    cdef double _spheres_to_primitive(self, int pair, int a, int b, double best,
                                       double stop) noexcept nogil:
         """Return min(best, the smallest distance of body a's spheres to primitive b).
 
-        The first distance found below ``stop`` is returned at once (-inf: never).
+        The first distance found below ``stop`` is returned at once (-inf: never); the
+        group of the smallest distance found becomes the pair's hint.
 
         A group whose bounding sphere is at least ``best`` from the primitive itself (not
         from its bounding sphere: a shelf's board has a large one) is skipped.
         """
-        cdef int g, i
+        cdef int g, i, near = -1
         cdef double d
         self._place_spheres(a)
         for g in range(self.body_first[a], self.body_last[a]):
@@ -367,8 +413,12 @@ cdef class SphereKernel:
                 d = self._to_primitive(b, &self.sphere_world[i, 0]) - self.sphere_radius[i]
                 if d < best:
                     best = d
+                    near = g
                     if best < stop:
+                        self.hint_a[pair] = g
                         return best
+        if near >= 0:
+            self.hint_a[pair] = near
         return best
 
     cdef void _bounds(self, const double* q, double cap, bint below, double* out,
@@ -409,10 +459,14 @@ cdef class SphereKernel:
             # Along a path the spheres are searched beyond the reach, for a margin to skip.
             search = reach if due == NULL else reach + LOOKAHEAD * closing[k]
             stop = reach if below else -INFINITY
-            if self.body_kind[b] == _SPHERES:
-                found = self._spheres_to_spheres(a, b, search, stop)
+            if due != NULL:  # consecutive samples: the last nearest groups first
+                search = self._hinted(k, a, b, search)
+            if search < stop:
+                found = search
+            elif self.body_kind[b] == _SPHERES:
+                found = self._spheres_to_spheres(k, a, b, search, stop)
             else:
-                found = self._spheres_to_primitive(a, b, search, stop)
+                found = self._spheres_to_primitive(k, a, b, search, stop)
             out[k] = (found - self.pad[k] if due == NULL
                       else self._ahead(k, reach, found, sample, due, closing))
 
