@@ -44,6 +44,12 @@ MAX_CANDIDATES = 3000
 MAX_SURFACE_SAMPLES = 4000
 # Halvings of a triangle no single sphere holds before a sphere grows to hold it.
 SUBDIVISIONS = 5
+# A concave mesh's voxel grid at most, and the points that mark its surface on it: a large
+# body gets larger voxels.
+MAX_VOXELS = 4_000_000
+MAX_MARKS = 2_000_000
+# Pieces of triangles at most, when triangles no single sphere holds are cut (memory).
+MAX_PIECES = 400_000
 # Sides of the polygon that stands in for a cylinder's rims (circumscribed).
 CYLINDER_SIDES = 32
 SEED = 0
@@ -195,10 +201,16 @@ def mesh_spheres(mesh: coal.BVHModelBase, overshoot: float = HULL_OVERSHOOT,
     from scipy import ndimage
     points = np.asarray(mesh.vertices(), dtype=float).reshape(-1, 3)
     triangles = points[mesh_triangles(mesh)]
-    voxel = pitch / 2
+    area = float(np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
+                                         triangles[:, 2] - triangles[:, 0]), axis=1).sum())
+    # A large body (a robot's pedestal) gets larger voxels: the grid and its marks stay
+    # within MAX_VOXELS and MAX_MARKS.
+    extent = np.ptp(points, axis=0) + 4 * pitch
+    voxel = max(pitch / 2, float(np.prod(extent) / MAX_VOXELS) ** (1 / 3),
+                2 * float(np.sqrt(2 * area / MAX_MARKS)))
     origin = points.min(axis=0) - 2 * voxel
     shape = np.ceil((points.max(axis=0) + 2 * voxel - origin) / voxel).astype(int)
-    marks = _subdivided_corners(triangles, voxel / 2)
+    marks = _surface_grid(triangles, voxel / 2)
     occupied = np.zeros(shape, dtype=bool)
     occupied[tuple(np.floor((marks - origin) / voxel).astype(int).T)] = True
     shell = ndimage.binary_dilation(occupied, np.ones((3, 3, 3), dtype=bool))
@@ -217,31 +229,49 @@ def mesh_spheres(mesh: coal.BVHModelBase, overshoot: float = HULL_OVERSHOOT,
         index = np.argwhere(solid[::stride, ::stride, ::stride]) * stride
         return origin + (index + 0.5) * voxel
 
-    stride = 2
-    candidates = centres_every(stride)
-    while len(candidates) > MAX_CANDIDATES:
-        stride += 1
-        candidates = centres_every(stride)
+    def at_most(count: int, stride: int) -> np.ndarray:  # the finest grid within count
+        found = centres_every(stride)
+        while len(found) > count:
+            stride += 1
+            found = centres_every(stride)
+        return found
+
+    candidates = at_most(MAX_CANDIDATES, max(1, round(pitch / voxel)))
     rng = np.random.default_rng(SEED)
-    samples = np.vstack([points, _random_surface(triangles, MAX_SURFACE_SAMPLES, rng),
-                         centres_every(4)])
+    corners = points[rng.permutation(len(points))[:MAX_SURFACE_SAMPLES]]
+    samples = np.vstack([corners, _random_surface(triangles, MAX_SURFACE_SAMPLES, rng),
+                         at_most(MAX_SURFACE_SAMPLES, max(1, round(2 * pitch / voxel)))])
     centres, radii = _greedy_cover(candidates, samples, samples, depth, overshoot)
     radii = _contain_triangles(centres, radii, triangles)
     return Spheres(centres, radii, float((radii - depth(centres)).max()))
 
 
-def _subdivided_corners(triangles: np.ndarray, edge: float) -> np.ndarray:
-    """Return the corners of the triangles (m, 3, 3) cut until no edge exceeds ``edge``.
+def _surface_grid(triangles: np.ndarray, spacing: float) -> np.ndarray:
+    """Return points on the triangles (m, 3, 3), every point of them within ``spacing``.
 
-    Each triangle is cut into four until its edges are at most ``edge`` [m] long: every
-    point of every triangle is then within ``edge`` of a corner.
+    Each triangle in rows parallel to its longest edge, at most ``spacing / 2`` apart, each
+    row sampled at most ``spacing / 2`` apart: about its area over (spacing / 2)^2 points,
+    however thin it is [m].
     """
-    corners, pending = [triangles.reshape(-1, 3)], triangles
-    while len(pending):
-        longest = np.linalg.norm(pending - np.roll(pending, 1, axis=1), axis=2).max(axis=1)
-        pending = _quarters(pending[longest > edge])
-        corners.append(pending.reshape(-1, 3))
-    return np.vstack(corners)
+    step = spacing / 2
+    sides = np.linalg.norm(triangles - np.roll(triangles, -1, axis=1), axis=2)  # i -> i+1
+    first = sides.argmax(axis=1)
+    index = np.arange(len(triangles))
+    p0 = triangles[index, first]
+    p1 = triangles[index, (first + 1) % 3]
+    apex = triangles[index, (first + 2) % 3]
+    length = sides[index, first]
+    height = np.linalg.norm(np.cross(p1 - p0, apex - p0), axis=1) / np.maximum(length, 1e-300)
+    steps = np.maximum(1, np.ceil(height / step)).astype(int)  # rows - 1, per triangle
+    row_tri = np.repeat(index, steps + 1)
+    t = (np.arange(len(row_tri)) - np.repeat(np.cumsum(steps + 1) - steps - 1, steps + 1)
+         ) / steps[row_tri]
+    counts = np.maximum(1, np.ceil(length[row_tri] * (1 - t) / step)).astype(int) + 1
+    row = np.repeat(np.arange(len(t)), counts)
+    u = (np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)) / (counts[row] - 1)
+    tri, t = row_tri[row], t[row][:, None]
+    starts = p0[tri] + t * (apex[tri] - p0[tri])
+    return starts + u[:, None] * (p1[tri] + t * (apex[tri] - p1[tri]) - starts)
 
 
 def _greedy_cover(candidates: np.ndarray, samples: np.ndarray, moved: np.ndarray, depth,
@@ -287,22 +317,31 @@ def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
     """Return radii grown so that the spheres' union contains every triangle (m, 3, 3).
 
     A triangle lies in a sphere that holds its three corners (a sphere is convex); one
-    that no sphere holds is cut into four, down to SUBDIVISIONS levels, and a piece still
-    unheld then grows the sphere that holds it with the least growth.
+    that no sphere holds is cut into four, down to SUBDIVISIONS levels (or until MAX_PIECES
+    are pending: a large mesh's long triangles), and a piece still unheld then grows the
+    sphere that holds it with the least growth. Distances are taken in chunks, so memory
+    stays bounded whatever the mesh.
     """
     from scipy.spatial.distance import cdist
     radii = radii.copy()
     pending = triangles
+    chunk = max(1, 4_000_000 // (3 * len(centres)))
     for level in range(SUBDIVISIONS + 1):
-        worst = (cdist(pending.reshape(-1, 3), centres).reshape(len(pending), 3, -1)
-                 - radii).max(axis=1)  # (m, spheres): the farthest corner's excess
-        pending, worst = pending[(worst > 0).all(axis=1)], worst[(worst > 0).all(axis=1)]
+        unheld, least, growth = [], [], []
+        for start in range(0, len(pending), chunk):
+            part = pending[start:start + chunk]
+            worst = (cdist(part.reshape(-1, 3), centres).reshape(len(part), 3, -1)
+                     - radii).max(axis=1)  # (pieces, spheres): the farthest corner's excess
+            out = (worst > 0).all(axis=1)
+            unheld.append(part[out])
+            least.append(worst[out].argmin(axis=1))
+            growth.append(worst[out].min(axis=1))
+        pending = np.concatenate(unheld)
         if not len(pending):
             break
-        if level == SUBDIVISIONS:
-            least = worst.argmin(axis=1)
-            np.maximum.at(radii, least, radii[least] + worst[np.arange(len(least)), least]
-                          + 1e-9)
+        if level == SUBDIVISIONS or 4 * len(pending) > MAX_PIECES:
+            least, growth = np.concatenate(least), np.concatenate(growth)
+            np.maximum.at(radii, least, radii[least] + growth + 1e-9)
             break
         pending = _quarters(pending)
     return radii
@@ -318,7 +357,8 @@ def cache_directory() -> Path:
 
 def _digest(kind: str, arrays: tuple[np.ndarray, ...]) -> str:
     constants = (CACHE_VERSION, kind, HULL_OVERSHOOT, PITCH, MAX_CANDIDATES,
-                 MAX_SURFACE_SAMPLES, SUBDIVISIONS, CYLINDER_SIDES, SEED)
+                 MAX_SURFACE_SAMPLES, SUBDIVISIONS, MAX_VOXELS, MAX_MARKS, MAX_PIECES,
+                 CYLINDER_SIDES, SEED)
     digest = hashlib.sha256(repr(constants).encode())
     for array in arrays:
         digest.update(np.ascontiguousarray(array, dtype=float).tobytes())

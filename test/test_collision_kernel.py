@@ -452,3 +452,51 @@ def test_a_fit_is_kept_and_a_damaged_one_is_fitted_again(tmp_path, monkeypatch):
         reach = np.linalg.norm(points[:, None] - fitted.centres[None], axis=2) - fitted.radii
         assert reach.min(axis=1).max() <= 1e-9
     assert len(list(tmp_path.glob('*.npz'))) == 2  # another shape, another file
+
+
+def l_prism(length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return (vertices, faces) of an L-shaped prism along z: 20 long, thin triangles."""
+    profile = np.array([(0, 0), (0.1, 0), (0.1, 0.02), (0.02, 0.02), (0.02, 0.1), (0, 0.1)])
+    vertices = np.vstack([np.column_stack((profile, np.full(6, z))) for z in (0.0, length)])
+    sides = [f for i in range(6)
+             for f in ((i, (i + 1) % 6, 6 + (i + 1) % 6), (i, 6 + (i + 1) % 6, 6 + i))]
+    caps = [(0, 2, 1), (0, 3, 2), (0, 4, 3), (0, 5, 4)]
+    faces = np.array(sides + caps + [(6 + a, 6 + c, 6 + b) for a, b, c in caps])
+    return vertices - (0.0, 0.0, length / 2), faces
+
+
+def test_a_long_concave_mesh_is_fitted_in_bounded_work():
+    # A robot's pedestal or torso (example-robot-data's Baxter) has triangles of 0.5-0.7 m:
+    # marking its surface by halving triangles until their edges were 2 mm long made 4^9
+    # pieces of each and took the process past 24 GB. The surface is now sampled in rows,
+    # about its area over the spacing squared however thin a triangle is; the fit of a
+    # 1 m L-shaped prism (every side a 1 m sliver) must contain its surface and reach at
+    # most its stated overshoot beyond it (its 2 cm walls leave few voxels inside: the
+    # overshoot grows to 26 mm there). Bug tried: the old halving marks (12.7 million
+    # points for this prism against 417 000; the bound fails).
+    from dq_planner.sphere_fit import _surface_grid, mesh_spheres
+    from scipy.spatial import cKDTree
+    vertices, faces = l_prism(1.0)
+    triangles = vertices[faces]
+    spacing = 0.002
+    marks = _surface_grid(triangles, spacing)
+    area = np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
+                                   triangles[:, 2] - triangles[:, 0]), axis=1).sum() / 2
+    assert len(marks) <= 2 * area / (spacing / 2) ** 2 + 40 * 3 / (spacing / 2)
+    rng = np.random.default_rng(3)
+    surface = triangle_surface(vertices, faces, rng, 20000)
+    assert cKDTree(marks).query(surface)[0].max() <= spacing
+    fitted = mesh_spheres(coal_mesh(vertices, faces))
+    reach = np.linalg.norm(surface[:, None] - fitted.centres[None], axis=2) - fitted.radii
+    assert reach.min(axis=1).max() <= 1e-9  # the surface is inside the spheres
+    turns = np.pi * (3 - np.sqrt(5)) * np.arange(24)
+    z = 1 - 2 * (np.arange(24) + 0.5) / 24
+    directions = np.column_stack((np.sqrt(1 - z ** 2) * np.cos(turns),
+                                  np.sqrt(1 - z ** 2) * np.sin(turns), z))
+    points = (fitted.centres[:, None] + fitted.radii[:, None, None] * directions).reshape(-1, 3)
+    outside = points[winding_numbers(points, vertices, faces) < 0.5]
+    probe, request, solid = coal.Sphere(1e-9), coal.DistanceRequest(), coal_mesh(vertices, faces)
+    beyond = max(coal.distance(solid, coal.Transform3s(), probe,
+                               coal.Transform3s(np.eye(3), p), request, coal.DistanceResult())
+                 for p in outside)
+    assert beyond <= fitted.overshoot + 1e-6 and fitted.overshoot <= 0.03
