@@ -115,7 +115,8 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         probe = solve_ik(chain, target, q_start, config=replace(settings, mode='speed'),
                          avoidance=avoidance, should_stop=stopped)
         if not probe.success and probe.contact is not None and not stopped():
-            return MotionPlan(_goal_in_collision(chain, q_start, target, probe.contact),
+            return MotionPlan(_goal_in_collision(chain, q_start, target, probe.contact,
+                                                 avoidance.keep),
                               Motion.SCREW, goal_contact=probe.contact)
     screw_end = None
     if deadline is not None and config.fallback == 'joint':
@@ -286,13 +287,14 @@ def _shortcut_detour(chain: RobotChain, screw: PlanResult, target: DualQuaternio
 
 
 def _goal_in_collision(chain: RobotChain, q_start: np.ndarray, target: DualQuaternion,
-                       contact: Contact) -> PlanResult:
-    """Return the failed plan of a goal whose every IK solution found collides."""
+                       contact: Contact, keep: float) -> PlanResult:
+    """Return the failed plan of a goal whose every IK solution found is closer than keep."""
     q = chain.clip(np.asarray(q_start, dtype=float))
     pose = chain.tip_pose(q)
     position_error, orientation_error = pose_error(pose, target)
     return PlanResult(
         False, PlanStatus.STALLED,
         f'the goal is in collision: every IK solution found in {FALLBACK_IK_TIMEOUT * 1e3:g} ms '
-        f'collides ({contact.describe()}); no motion was planned',
+        f'collides or comes within the planning distance, {keep * 1e3:.3g} mm '
+        f'({contact.describe()}); no motion was planned',
         q[None, :], [pose], position_error, orientation_error, 0, 0, np.zeros(1), 0.0, contact)
