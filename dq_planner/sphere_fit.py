@@ -189,8 +189,9 @@ def mesh_spheres(mesh: coal.BVHModelBase, overshoot: float = HULL_OVERSHOOT,
                  pitch: float = PITCH) -> Spheres:
     """Return spheres covering a mesh's own volume, not its hull (for concave meshes) [m].
 
-    The mesh's solid is found on a voxel grid of half the pitch: voxels within one voxel of
-    the surface are its shell (every voxel the surface passes through is among them), and
+    The mesh's solid is found on a voxel grid of half the pitch (coarser for a body so
+    large that the grid would pass MAX_VOXELS): voxels within one voxel of the surface are
+    its shell (every voxel the surface passes through is among them), and
     the voxels the shell encloses, less the shell, lie wholly inside. Those are the
     candidate centres, each with radius ``d + overshoot`` for d its exact distance to the
     surface (coal's), so that it reaches at most ``overshoot`` beyond the mesh; a surface
