@@ -128,11 +128,17 @@ def _hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return hull.equations[:, :3], -hull.equations[:, 3], hull.points[hull.simplices]
 
 
+def _doubled_areas(triangles: np.ndarray) -> np.ndarray:
+    """Return twice the area of each triangle (m, 3, 3) [m^2]: |(b - a) x (c - a)|."""
+    return np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
+                                   triangles[:, 2] - triangles[:, 0]), axis=1)
+
+
 def _random_surface(triangles: np.ndarray, count: int,
                     rng: np.random.Generator) -> np.ndarray:
     """Return ``count`` points uniform over the triangles' area."""
     a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
-    area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    area = _doubled_areas(triangles)
     pick = rng.choice(len(triangles), count, p=area / area.sum())
     u, v = rng.random(count), rng.random(count)
     flip = u + v > 1
@@ -166,8 +172,7 @@ def hull_spheres(points: np.ndarray, overshoot: float = HULL_OVERSHOOT,
         step *= 1.25
         candidates = _interior_grid(low, high, step, depth)
     rng = np.random.default_rng(SEED)
-    area = float(np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
-                                         triangles[:, 2] - triangles[:, 0]), axis=1).sum())
+    area = float(_doubled_areas(triangles).sum())
     own = (np.zeros((0, 3)) if body is None
            else _random_surface(body, MAX_SURFACE_SAMPLES, rng))
     samples = np.vstack([triangles.reshape(-1, 3), _random_surface(
@@ -202,13 +207,12 @@ def mesh_spheres(mesh: coal.BVHModelBase, overshoot: float = HULL_OVERSHOOT,
     from scipy import ndimage
     points = np.asarray(mesh.vertices(), dtype=float).reshape(-1, 3)
     triangles = points[mesh_triangles(mesh)]
-    area = float(np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
-                                         triangles[:, 2] - triangles[:, 0]), axis=1).sum())
-    # A large body (a robot's pedestal) gets larger voxels: the grid and its marks stay
-    # within MAX_VOXELS and MAX_MARKS.
+    area = float(_doubled_areas(triangles).sum()) / 2
+    # A large body (a robot's pedestal) gets larger voxels: the grid and its marks (about
+    # the area over (voxel / 4)^2, _surface_grid) stay within MAX_VOXELS and MAX_MARKS.
     extent = np.ptp(points, axis=0) + 4 * pitch
     voxel = max(pitch / 2, float(np.prod(extent) / MAX_VOXELS) ** (1 / 3),
-                2 * float(np.sqrt(2 * area / MAX_MARKS)))
+                4 * float(np.sqrt(area / MAX_MARKS)))
     origin = points.min(axis=0) - 2 * voxel
     shape = np.ceil((points.max(axis=0) + 2 * voxel - origin) / voxel).astype(int)
     marks = _surface_grid(triangles, voxel / 2)

@@ -277,6 +277,22 @@ def test_a_bound_is_its_smallest_sphere_distance_found_without_pruning(geometrie
         assert np.all(bounds[~apart] < 0) and np.all(bounds[~apart] >= expected[~apart] - 1e-9)
 
 
+def even_directions(count: int) -> np.ndarray:
+    """Return ``count`` unit vectors (count, 3) spread evenly (a Fibonacci sphere)."""
+    turns = np.pi * (3 - np.sqrt(5)) * np.arange(count)
+    z = 1 - 2 * (np.arange(count) + 0.5) / count
+    return np.column_stack((np.sqrt(1 - z ** 2) * np.cos(turns),
+                            np.sqrt(1 - z ** 2) * np.sin(turns), z))
+
+
+def distances_to(mesh: coal.BVHModelOBBRSS, points: np.ndarray) -> np.ndarray:
+    """Return coal's distance [m] of each point (n, 3) to the mesh's triangles."""
+    probe, request = coal.Sphere(1e-9), coal.DistanceRequest()
+    return np.array([coal.distance(mesh, coal.Transform3s(), probe,
+                                   coal.Transform3s(np.eye(3), point), request,
+                                   coal.DistanceResult()) for point in points])
+
+
 def coal_mesh(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
     """Return coal's triangle mesh of the vertices (n, 3) and faces (m, 3)."""
     points, triangles = coal.StdVec_Vec3s(), coal.StdVec_Triangle()
@@ -314,10 +330,7 @@ def test_concave_meshes_spheres_reach_at_most_their_overshoot_beyond_the_mesh(ge
     # voxels kept as centres (28.1 beyond, 12.3 stated); depths twice the distance to the
     # surface (21.2 beyond, 12.5 stated).
     robot = geometries['erd_ur5']
-    turns = np.pi * (3 - np.sqrt(5)) * np.arange(48)  # 48 directions, evenly spread
-    z = 1 - 2 * (np.arange(48) + 0.5) / 48
-    directions = np.column_stack((np.sqrt(1 - z ** 2) * np.cos(turns),
-                                  np.sqrt(1 - z ** 2) * np.sin(turns), z))
+    directions = even_directions(48)
     concave = 0
     for obj, fitted, hull in zip(robot.geometry.geometryObjects, robot.spheres, robot.hulls):
         if hull is None or hull[1]:
@@ -326,15 +339,11 @@ def test_concave_meshes_spheres_reach_at_most_their_overshoot_beyond_the_mesh(ge
         mesh = trimesh.load(obj.meshPath, force='mesh')
         vertices = np.asarray(mesh.vertices) * np.asarray(obj.meshScale)
         faces = np.asarray(mesh.faces)
-        scaled = coal_mesh(vertices, faces)
         points = (fitted.centres[:, None]
                   + fitted.radii[:, None, None] * directions).reshape(-1, 3)
         outside = points[winding_numbers(points, vertices, faces) < 0.5]
-        probe, request = coal.Sphere(1e-9), coal.DistanceRequest()
-        beyond = [coal.distance(scaled, coal.Transform3s(), probe,
-                                coal.Transform3s(np.eye(3), point), request,
-                                coal.DistanceResult()) for point in outside]
-        assert max(beyond) <= fitted.overshoot + 1e-6, obj.name
+        beyond = distances_to(coal_mesh(vertices, faces), outside)
+        assert beyond.max() <= fitted.overshoot + 1e-6, obj.name
         assert fitted.overshoot <= 0.02, obj.name
     assert concave == 7
     rng = np.random.default_rng(8)
@@ -489,14 +498,8 @@ def test_a_long_concave_mesh_is_fitted_in_bounded_work():
     fitted = mesh_spheres(coal_mesh(vertices, faces))
     reach = np.linalg.norm(surface[:, None] - fitted.centres[None], axis=2) - fitted.radii
     assert reach.min(axis=1).max() <= 1e-9  # the surface is inside the spheres
-    turns = np.pi * (3 - np.sqrt(5)) * np.arange(24)
-    z = 1 - 2 * (np.arange(24) + 0.5) / 24
-    directions = np.column_stack((np.sqrt(1 - z ** 2) * np.cos(turns),
-                                  np.sqrt(1 - z ** 2) * np.sin(turns), z))
-    points = (fitted.centres[:, None] + fitted.radii[:, None, None] * directions).reshape(-1, 3)
+    points = (fitted.centres[:, None]
+              + fitted.radii[:, None, None] * even_directions(24)).reshape(-1, 3)
     outside = points[winding_numbers(points, vertices, faces) < 0.5]
-    probe, request, solid = coal.Sphere(1e-9), coal.DistanceRequest(), coal_mesh(vertices, faces)
-    beyond = max(coal.distance(solid, coal.Transform3s(), probe,
-                               coal.Transform3s(np.eye(3), p), request, coal.DistanceResult())
-                 for p in outside)
+    beyond = distances_to(coal_mesh(vertices, faces), outside).max()
     assert beyond <= fitted.overshoot + 1e-6 and fitted.overshoot <= 0.03
