@@ -5,8 +5,10 @@
 import os
 from pathlib import Path
 import shutil
+import sys
 import sysconfig
 import tempfile
+import time
 
 from dq_planner import load_chain
 import numpy as np
@@ -23,6 +25,7 @@ os.environ['ROS_DOMAIN_ID'] = os.environ.get('DQ_PLANNER_TEST_DOMAIN_ID',
 os.environ['DQ_PLANNER_CACHE'] = tempfile.mkdtemp(prefix='dq_planner_spheres_')
 
 ROOT = Path(__file__).resolve().parents[1]
+NODE_LOG_TAIL = 4000  # [characters] of each node's log shown with a failed test
 URDF_DIR = ROOT / 'urdf'
 # The PyPI package example-robot-data installs its URDFs under the cmeel prefix.
 ERD = Path(sysconfig.get_paths()['purelib']) / 'cmeel.prefix/share/example-robot-data'
@@ -35,6 +38,26 @@ ARMS = {
                   'panda_link8'),
     'erd_ur5': (ERD / 'robots/ur_description/urdf/ur5_robot.urdf', 'base_link', 'tool0'),
 }
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Add the logs' ends of the nodes a failed test ran with (started by it or still alive)."""
+    outcome = yield
+    report = outcome.get_result()
+    if report.when != 'call' or not report.failed or 'ros_harness' not in sys.modules:
+        return
+    harness = sys.modules['ros_harness']
+    for process in harness.NodeProcess.started:
+        if process.alive() or process.started_at >= item.started_at:
+            report.sections.append((f'node log {process.log_path}',
+                                    process.output()[-NODE_LOG_TAIL:]))
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    """Note when a test starts (its nodes are those started since)."""
+    item.started_at = time.monotonic()
 
 
 @pytest.fixture(scope='session', autouse=True)

@@ -21,7 +21,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -39,7 +39,33 @@ WAIT = 30.0  # [s] for an answer to arrive
 # [s] for a node to come up: 3.5 s on a quiet machine, but a busy CI machine running two
 # nodes at once was seen to need more than 30 s; only a node that never comes costs it.
 STARTUP_WAIT = 120.0
+PROBE_WAIT = 2.0  # [s] before a probe of wait_ready is taken as dropped and sent again
+PROBE_FRAME = 'dq_planner_test_probe'  # no robot has this link: requests naming it fail
 _count = itertools.count()
+
+
+def _probes() -> dict:
+    """Return a request per service that the node refuses at once, changing nothing."""
+    nowhere = PoseStamped()
+    nowhere.header.frame_id = PROBE_FRAME
+    return {'compute_ik': ComputeIK.Request(target=nowhere),
+            'plan_to_pose': PlanToPose.Request(goal=nowhere),
+            'plan_cartesian_path': PlanCartesianPath.Request(),  # no waypoints
+            'plan_pick_and_place': PlanPickAndPlace.Request(),  # no object
+            'get_planning_scene': GetPlanningScene.Request(),
+            'get_parameters': GetParameters.Request(),
+            'describe_parameters': DescribeParameters.Request(),
+            'set_parameters': SetParameters.Request()}
+
+
+def _wait_done(future, timeout: float) -> bool:
+    """Return whether ``future`` is done within ``timeout`` [s]."""
+    end = time.monotonic() + timeout
+    while not future.done():
+        if time.monotonic() >= end:
+            return False
+        time.sleep(0.005)
+    return True
 
 
 class NodeProcess:
@@ -47,7 +73,10 @@ class NodeProcess:
 
     The params file is passed as it is, exactly as a user passes it; ``overrides`` go into
     a second params file after it (ROS applies files in order, the later one winning).
+    Every process started is kept in ``started``: a failed test shows their logs.
     """
+
+    started: list[NodeProcess] = []
 
     def __init__(self, workdir: Path, params_file: Path | None = None,
                  overrides: dict | None = None, namespace: str = '',
@@ -55,6 +84,7 @@ class NodeProcess:
         """Start the node; ``arguments`` are more ROS arguments (e.g. ``-r __node:=x``)."""
         assert NODE_EXE.exists(), f'{NODE_EXE} is missing: run make setup first'
         number = next(_count)
+        self.started_at = time.monotonic()
         command = [str(NODE_EXE), '--ros-args']
         if params_file is not None:
             command += ['--params-file', str(params_file)]
@@ -70,6 +100,7 @@ class NodeProcess:
         # Run from the work directory: a relative urdf_path must resolve through the share dir.
         self.process = subprocess.Popen(command, cwd=workdir, stdout=self._log,
                                         stderr=subprocess.STDOUT, env=os.environ.copy())
+        NodeProcess.started.append(self)
 
     def output(self) -> str:
         """Return everything the node printed so far."""
@@ -138,6 +169,8 @@ class Client:
             'get_planning_scene': node.create_client(GetPlanningScene, 'get_planning_scene'),
             'set_parameters': node.create_client(SetParameters, f'{node_name}/set_parameters'),
             'get_parameters': node.create_client(GetParameters, f'{node_name}/get_parameters'),
+            'describe_parameters': node.create_client(DescribeParameters,
+                                                      f'{node_name}/describe_parameters'),
         }
         self.joint_names: tuple[str, ...] = ()
         self.q: np.ndarray | None = None
@@ -157,23 +190,28 @@ class Client:
         time.sleep(0.3)
 
     def wait_ready(self, timeout: float = STARTUP_WAIT) -> None:
-        """Wait until the node offers its services, and a moment for discovery to settle.
+        """Wait until each service of the node has answered this client once.
 
         A service found is not yet a path back: a response sent before the node has
         matched this client's response reader is dropped ("failed to send response
-        (timeout)" in the node's log, seen under load right after discovery).
+        (timeout)" in the node's log, seen under load right after discovery). So each
+        service is asked a request it refuses at once, again until an answer comes.
         """
-        for name in ('compute_ik', 'plan_to_pose', 'plan_cartesian_path', 'plan_pick_and_place'):
-            assert self.services[name].wait_for_service(timeout_sec=timeout), f'no {name}'
-        time.sleep(0.5)
+        end = time.monotonic() + timeout
+        for name, request in _probes().items():
+            service = self.services[name]
+            assert service.wait_for_service(timeout_sec=end - time.monotonic()), f'no {name}'
+            while True:
+                future = service.call_async(request)
+                if _wait_done(future, min(PROBE_WAIT, max(0.0, end - time.monotonic()))):
+                    break
+                service.remove_pending_request(future)
+                assert time.monotonic() < end, f'{name}: no answer within {timeout} s'
 
     def call(self, name: str, request, timeout: float = WAIT):
         """Call a service and return the response; fail on timeout."""
         future = self.services[name].call_async(request)
-        end = time.monotonic() + timeout
-        while not future.done():
-            assert time.monotonic() < end, f'{name}: no answer within {timeout} s'
-            time.sleep(0.005)
+        assert _wait_done(future, timeout), f'{name}: no answer within {timeout} s'
         return future.result()
 
     def call_async(self, name: str, request):

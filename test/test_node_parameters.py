@@ -153,12 +153,8 @@ def client(shipped_panda):
 
 
 def describe(client, name):
-    service = client.node.create_client(DescribeParameters, 'dq_planner/describe_parameters')
-    assert service.wait_for_service(timeout_sec=10.0)
-    future = service.call_async(DescribeParameters.Request(names=[name]))
-    while not future.done():
-        pass
-    return future.result().descriptors[0]
+    request = DescribeParameters.Request(names=[name])
+    return client.call('describe_parameters', request).descriptors[0]
 
 
 def test_descriptors_carry_the_ranges_and_rclpy_enforces_them(client):
