@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import itertools
 import os
 from pathlib import Path
@@ -23,6 +24,7 @@ import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 import rclpy
+from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -44,10 +46,16 @@ PROBE_FRAME = 'dq_planner_test_probe'  # no robot has this link: requests naming
 _count = itertools.count()
 
 
-def _probes() -> dict:
-    """Return a request per service that the node refuses at once, changing nothing."""
+def probe_pose() -> PoseStamped:
+    """Return a pose in a frame no robot has: every request or goal naming it fails at once."""
     nowhere = PoseStamped()
     nowhere.header.frame_id = PROBE_FRAME
+    return nowhere
+
+
+def _probes() -> dict:
+    """Return a request per service that the node refuses at once, changing nothing."""
+    nowhere = probe_pose()
     return {'compute_ik': ComputeIK.Request(target=nowhere),
             'plan_to_pose': PlanToPose.Request(goal=nowhere),
             'plan_cartesian_path': PlanCartesianPath.Request(),  # no waypoints
@@ -56,6 +64,31 @@ def _probes() -> dict:
             'get_parameters': GetParameters.Request(),
             'describe_parameters': DescribeParameters.Request(),
             'set_parameters': SetParameters.Request()}
+
+
+def action_client(node, kind, name: str, probe) -> ActionClient:
+    """Return an action client of ``name`` whose three services have answered it once.
+
+    As :meth:`Client.wait_ready` does for services: ``probe`` is a goal the server aborts at
+    once (sent again until the goal service answers); its result, then a cancel of it, are
+    asked again until they are answered.
+    """
+    action = ActionClient(node, kind, name)
+    end = time.monotonic() + STARTUP_WAIT
+    assert action.wait_for_server(timeout_sec=STARTUP_WAIT), f'no {name} action server'
+    handle = _answered(lambda: action.send_goal_async(probe), end, f'{name} goal')
+    _answered(handle.get_result_async, end, f'{name} result')
+    _answered(handle.cancel_goal_async, end, f'{name} cancel')
+    return action
+
+
+def _answered(ask: Callable, end: float, what: str):
+    """Return the answer to ``ask()``'s future, asking again every PROBE_WAIT until ``end``."""
+    while True:
+        future = ask()
+        if _wait_done(future, min(PROBE_WAIT, max(0.0, end - time.monotonic()))):
+            return future.result()
+        assert time.monotonic() < end, f'{what}: no answer'
 
 
 def _wait_done(future, timeout: float) -> bool:

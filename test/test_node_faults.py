@@ -14,9 +14,8 @@ from dq_planner_interfaces.srv import (ApplyPlanningScene, ComputeIK, GetPlannin
 from geometry_msgs.msg import Pose
 import numpy as np
 import pytest
-from rclpy.action import ActionClient
 from rclpy.serialization import serialize_message
-from ros_harness import NODE_EXE, NodeProcess, stamped, WAIT
+from ros_harness import action_client, NODE_EXE, NodeProcess, probe_pose, stamped, WAIT
 from sensor_msgs.msg import JointState
 from shape_msgs.msg import SolidPrimitive
 from test_node import ik_request, moved_goal, panda_client, PANDA_PARAMS, tcp_pose
@@ -122,8 +121,8 @@ def test_a_superseded_goal_is_never_published(node, client):
 def test_sigterm_while_planning_answers_the_action_and_ends_cleanly(tmp_path, client_factory):
     process = NodeProcess(tmp_path, PANDA_PARAMS, namespace='/term')
     client = panda_client(client_factory, '/term')
-    action = ActionClient(client.node, MoveToPose, 'move_to_pose')
-    assert action.wait_for_server(timeout_sec=WAIT)
+    action = action_client(client.node, MoveToPose, 'move_to_pose',
+                           MoveToPose.Goal(goal=probe_pose()))
     # Tiny steps (stall detection off): the plan runs its whole budget.
     assert all(r.successful for r in client.set_parameters(
         planner__max_linear_step=2e-6, planner__stall_iterations=10**6,

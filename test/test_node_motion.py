@@ -11,8 +11,7 @@ from dq_planner_interfaces.msg import Motion, PlannerErrorCode
 from dq_planner_interfaces.srv import PlanToPose
 import numpy as np
 import pytest
-from rclpy.action import ActionClient
-from ros_harness import stamped, WAIT
+from ros_harness import action_client, probe_pose, stamped, WAIT
 from scene_geometry import ArmGeometry
 from test_node import (assert_controller_contract, moved_goal, panda_client, PANDA_JOINTS,
                        tcp_pose)
@@ -28,8 +27,8 @@ class MoveClient:
 
     def __init__(self, client) -> None:
         """Create the action client and wait for the server."""
-        self.action = ActionClient(client.node, MoveToPose, 'move_to_pose')
-        assert self.action.wait_for_server(timeout_sec=WAIT)
+        self.action = action_client(client.node, MoveToPose, 'move_to_pose',
+                                    MoveToPose.Goal(goal=probe_pose()))
         self.feedback = []
 
     def send(self, goal):

@@ -20,8 +20,7 @@ from dq_planner_interfaces.srv import PlanPickAndPlace
 from geometry_msgs.msg import Vector3
 import numpy as np
 import pytest
-from rclpy.action import ActionClient
-from ros_harness import stamped, WAIT
+from ros_harness import action_client, stamped, WAIT
 from scene_geometry import ArmGeometry, box
 from sensor_msgs.msg import JointState
 from test_node import assert_controller_contract, PANDA_HOME, PANDA_JOINTS, tcp_pose
@@ -240,8 +239,8 @@ class PickClient:
 
     def __init__(self, client) -> None:
         """Create the action client and wait for the server."""
-        self.action = ActionClient(client.node, PickAndPlace, 'pick_and_place')
-        assert self.action.wait_for_server(timeout_sec=WAIT)
+        self.action = action_client(client.node, PickAndPlace, 'pick_and_place',
+                                    PickAndPlace.Goal())  # no object: aborted at once
         self.feedback = []
 
     def send(self, request: PlanPickAndPlace.Request):
