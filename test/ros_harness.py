@@ -218,8 +218,17 @@ class Client:
             self.state_pub.publish(conv.joint_state(self.joint_names, self.q))
 
     def play_state(self, joint_names: tuple[str, ...], q: np.ndarray | None) -> None:
-        """Publish q on joint_states at 50 Hz (None: stop publishing); wait for it to flow."""
+        """Publish q on joint_states at 50 Hz (None: stop publishing); wait for it to flow.
+
+        Flowing: the node's joint_states reader has matched this publisher (a new client's
+        publisher takes discovery's time, seconds on a busy machine, during which the node
+        plans from the state it had), then 0.3 s of messages.
+        """
         self.joint_names, self.q = tuple(joint_names), None if q is None else np.array(q)
+        end = time.monotonic() + STARTUP_WAIT
+        while q is not None and not self.state_pub.get_subscription_count():
+            assert time.monotonic() < end, 'no node reads joint_states'
+            time.sleep(0.01)
         time.sleep(0.3)
 
     def wait_ready(self, timeout: float = STARTUP_WAIT) -> None:
