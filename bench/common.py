@@ -108,8 +108,27 @@ class ServiceClient:
         self.rclpy, self.node = rclpy, rclpy.create_node(name)
         self.clients = {service: self.node.create_client(kind, service)
                         for service, kind in services.items()}
-        for client in self.clients.values():
-            assert client.wait_for_service(timeout_sec=60.0), 'the node has no services'
+        for service, kind in services.items():
+            self._settle(service, kind)
+
+    def _settle(self, service: str, kind: type, timeout: float = 60.0) -> None:
+        """Wait until ``service`` has answered this client once (its empty request).
+
+        A service found is not yet a way back: a response sent before the node matched
+        this client's reader is dropped, and the benchmark would count a failure. Every
+        service here refuses or ignores an empty request at once (no waypoints, no object,
+        no joint state, nothing to apply).
+        """
+        client = self.clients[service]
+        end = time.monotonic() + timeout
+        assert client.wait_for_service(timeout_sec=timeout), f'the node has no {service}'
+        while time.monotonic() < end:
+            future = client.call_async(kind.Request())
+            self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=2.0)
+            if future.done():
+                return
+            client.remove_pending_request(future)
+        raise AssertionError(f'{service}: no answer within {timeout} s')
 
     def call(self, service: str, request, timeout: float = 60.0):
         """Call ``service`` and return the response (None after ``timeout``)."""
