@@ -179,7 +179,7 @@ def _track_segment(chain: RobotChain, start: DualQuaternion, goal: DualQuaternio
         if should_stop is not None and should_stop():
             return StopReason.CANCELLED, 'cancelled'
         target = tau + dtau if tau + dtau < 1.0 - TAU_ROUNDING else 1.0
-        q_next, errors = _converge(chain, kernel, q, target, point)
+        q_next, errors = _converge(chain, kernel, q, target, point, dtau / nominal)
         if q_next is None:
             if dtau > nominal * MIN_STEP_FRACTION:
                 dtau *= 0.5
@@ -210,18 +210,21 @@ def _track_segment(chain: RobotChain, start: DualQuaternion, goal: DualQuaternio
 
 
 def _converge(chain: RobotChain, kernel: ScrewStep, q: np.ndarray, tau: float,
-              tolerances: tuple[float, float]) -> tuple[np.ndarray | None, tuple[float, float]]:
+              tolerances: tuple[float, float], share: float
+              ) -> tuple[np.ndarray | None, tuple[float, float]]:
     """Return (q with the tip at the screw's tau within tolerances, or None; the errors).
 
-    The posture pull acts on the first step only: its null-space motion is exact only to
-    first order, and would keep the later steps from converging.
+    The posture pull acts on the first step only, scaled by ``share``, the step's part of
+    the nominal one: its null-space motion is exact only to first order, so it would keep
+    the later steps from converging, and a pull that did not shrink with the step would
+    move the tip off the path between two points however close they are.
     """
     for iteration in range(POINT_ITERATIONS):
         kernel.measure(*chain.world_jacobian_and_tip(q))
         errors = kernel.lag(tau)
         if errors[0] <= tolerances[0] and errors[1] <= tolerances[1]:
             return q, errors
-        q = kernel.step(q, tau, 1.0 if iteration == 0 else 0.0)
+        q = kernel.step(q, tau, share if iteration == 0 else 0.0)
     return None, errors
 
 

@@ -9,6 +9,7 @@ interpolated as a controller moving straight in joint space would).
 from conftest import ARMS
 from dq_planner import DualQuaternion, PlannerConfig
 from dq_planner.cartesian import plan_cartesian_path, StopReason
+from dq_planner.ik import solve_ik
 from dq_planner.sclerp import screw_deviation
 import numpy as np
 import pinocchio as pin
@@ -80,6 +81,41 @@ def test_a_tighter_tolerance_is_met_by_tracking_and_an_impossible_one_stops(pand
                                      PlannerConfig(path_position_tolerance=1e-10))
     assert impossible.fraction < 1.0
     assert impossible.stop_reason in (StopReason.PATH_DEVIATION, StopReason.UNREACHABLE)
+
+
+def test_a_line_is_followed_from_branches_far_from_mid_range(panda):
+    # test_node_pick_place's place line: 10 cm down (0, -1, -2) / sqrt(5) onto the shelf,
+    # from the IK branches of its start that random seeds find. Far from mid-range the
+    # posture pull is strong; a pull that did not shrink with the step left the path
+    # between two points however close (63 of 118 branches stopped so, most at 0 %).
+    end = np.diag([1.0, -1.0, -1.0, 1.0])
+    end[:3, 3] = (0.5, 0.25, 0.44)
+    start = end.copy()
+    start[:3, 3] += 0.1 * np.array([0.0, 1.0, 2.0]) / np.sqrt(5.0)
+    rng = np.random.default_rng(0)
+    branches = []
+    while len(branches) < 24:
+        ik = solve_ik(panda, start, panda.random_configuration(rng, 1)[0], timeout=0.05)
+        if ik.success and all(np.abs(ik.q - q).max() > 1e-2 for q in branches):
+            branches.append(ik.q)
+    urdf, base, tip = ARMS['panda']
+    tolerance = PlannerConfig().path_position_tolerance
+    followed = 0
+    for q in branches:
+        result = plan_cartesian_path(panda, q, [end])
+        assert result.stop_reason in (StopReason.COMPLETED, StopReason.UNREACHABLE), (
+            result.message)  # joint limits end some branches; leaving the path none
+        if result.fraction < 1.0:
+            assert 'joints at their limits' in result.message, result.message
+            continue
+        followed += 1
+        path = result.plan.path
+        between = [a + (b - a) * t for a, b in zip(path[:-1], path[1:]) for t in (0.25, 0.5, 0.75)]
+        worst = max(_distance_to_segment(yourdfpy_pose(urdf, panda.joint_names, x, base,
+                                                       tip)[:3, 3], start[:3, 3], end[:3, 3])
+                    for x in between)
+        assert worst <= tolerance
+    assert followed >= 0.75 * len(branches)
 
 
 def test_screw_deviation_against_pinocchio():
