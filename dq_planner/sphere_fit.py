@@ -21,11 +21,13 @@ exactly. Centres and radii are in the shape's own frame [m].
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 import hashlib
 import os
 from pathlib import Path
 import tempfile
+import threading
 from typing import Callable
 
 import coal
@@ -56,6 +58,10 @@ SEED = 0
 # Fits of hull-covered shapes are kept between runs (a mesh robot's take seconds), under a
 # digest of the shape and of every constant above; bump the version when the fit changes.
 CACHE_VERSION = 1
+# Fits kept in memory, the least recently asked for dropped first.
+MEMORY_FITS = 256
+_memory: OrderedDict[str, Spheres] = OrderedDict()
+_memory_lock = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -377,18 +383,44 @@ def _cached(kind: str, arrays: tuple[np.ndarray, ...], triangles: np.ndarray,
 
     A cached fit is used only if it still contains every triangle (m, 3, 3) (the same
     check the fit ends with): a damaged or foreign file is fitted again, never trusted. A
-    cache that cannot be written is skipped.
+    cache that cannot be written is skipped. Fits made or checked in this process are
+    kept in memory too (the MEMORY_FITS latest): a held object's is asked for at every
+    scene built with it, and the file's check costs 1-60 ms.
     """
-    path = cache_directory() / f'{_digest(kind, arrays)}.npz'
+    digest = _digest(kind, arrays)
+    with _memory_lock:
+        if digest in _memory:
+            _memory.move_to_end(digest)
+            return _memory[digest]
+    fitted = _from_file(digest, triangles)
+    if fitted is None:
+        fitted = fit()
+        _to_file(digest, fitted)
+    for array in (fitted.centres, fitted.radii):  # shared from now on
+        array.setflags(write=False)
+    with _memory_lock:
+        _memory[digest] = fitted
+        if len(_memory) > MEMORY_FITS:
+            _memory.popitem(last=False)
+    return fitted
+
+
+def _from_file(digest: str, triangles: np.ndarray) -> Spheres | None:
+    """Return the cache file's fit of ``digest`` if it contains every triangle, else None."""
     try:
-        with np.load(path) as kept:
+        with np.load(cache_directory() / f'{digest}.npz') as kept:
             fitted = Spheres(kept['centres'], kept['radii'], float(kept['overshoot']))
         if np.array_equal(_contain_triangles(fitted.centres, fitted.radii, triangles),
                           fitted.radii):
             return fitted
     except (OSError, KeyError, ValueError):
         pass
-    fitted = fit()
+    return None
+
+
+def _to_file(digest: str, fitted: Spheres) -> None:
+    """Write a fit to the cache (a cache that cannot be written is skipped)."""
+    path = cache_directory() / f'{digest}.npz'
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix='.npz', delete=False) as out:
@@ -397,7 +429,6 @@ def _cached(kind: str, arrays: tuple[np.ndarray, ...], triangles: np.ndarray,
         os.replace(out.name, path)
     except OSError:
         pass
-    return fitted
 
 
 def body_spheres(geometry: coal.CollisionGeometry, overshoot: float = OVERSHOOT,

@@ -9,8 +9,11 @@ coal's exact distances on mesh robots: never larger, and on the shipped robots w
 15 mm of it.
 """
 
+from collections import OrderedDict
+
 import coal
 from conftest import ARMS, ERD, URDF_DIR
+from dq_planner import sphere_fit
 from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
@@ -445,16 +448,24 @@ def test_concave_meshes_first_contact_is_the_first_sample_closer(chains):
 
 def test_a_fit_is_kept_and_a_damaged_one_is_fitted_again(tmp_path, monkeypatch):
     # Bug tried: a cached fit trusted as read (the halved radii are then used: the
-    # containment assertion fails).
+    # containment assertion fails). Each "process" starts with an empty in-memory cache.
+    def new_process():
+        monkeypatch.setattr(sphere_fit, '_memory', OrderedDict())
+
     monkeypatch.setenv('DQ_PLANNER_CACHE', str(tmp_path))
+    new_process()
     rng = np.random.default_rng(7)
     shape = coal.Box(0.12, 0.05, 0.03)
     first = body_spheres(shape)
     (kept,) = tmp_path.glob('*.npz')
-    second = body_spheres(shape)
+    new_process()
+    second = body_spheres(shape)  # read from the file
     assert np.array_equal(second.centres, first.centres)
     assert np.array_equal(second.radii, first.radii)
+    kept.unlink()
+    assert body_spheres(shape) is second  # kept in memory: the file is not read again
     np.savez(kept, centres=first.centres, radii=first.radii / 2, overshoot=first.overshoot)
+    new_process()
     for fitted, body in ((body_spheres(shape), shape),
                          (body_spheres(coal.Box(0.2, 0.05, 0.03)), coal.Box(0.2, 0.05, 0.03))):
         points = surface_points(body, rng)
