@@ -272,7 +272,7 @@ def _surface_grid(triangles: np.ndarray, spacing: float) -> np.ndarray:
     p1 = triangles[index, (first + 1) % 3]
     apex = triangles[index, (first + 2) % 3]
     length = sides[index, first]
-    height = np.linalg.norm(np.cross(p1 - p0, apex - p0), axis=1) / np.maximum(length, 1e-300)
+    height = _doubled_areas(triangles) / np.maximum(length, 1e-300)
     steps = np.maximum(1, np.ceil(height / step)).astype(int)  # rows - 1, per triangle
     row_tri = np.repeat(index, steps + 1)
     t = (np.arange(len(row_tri)) - np.repeat(np.cumsum(steps + 1) - steps - 1, steps + 1)
@@ -392,10 +392,11 @@ def _cached(kind: str, arrays: tuple[np.ndarray, ...], triangles: np.ndarray,
         if digest in _memory:
             _memory.move_to_end(digest)
             return _memory[digest]
-    fitted = _from_file(digest, triangles)
+    path = cache_directory() / f'{digest}.npz'
+    fitted = _from_file(path, triangles)
     if fitted is None:
         fitted = fit()
-        _to_file(digest, fitted)
+        _to_file(path, fitted)
     for array in (fitted.centres, fitted.radii):  # shared from now on
         array.setflags(write=False)
     with _memory_lock:
@@ -405,10 +406,10 @@ def _cached(kind: str, arrays: tuple[np.ndarray, ...], triangles: np.ndarray,
     return fitted
 
 
-def _from_file(digest: str, triangles: np.ndarray) -> Spheres | None:
-    """Return the cache file's fit of ``digest`` if it contains every triangle, else None."""
+def _from_file(path: Path, triangles: np.ndarray) -> Spheres | None:
+    """Return the fit kept at ``path`` if it contains every triangle (m, 3, 3), else None."""
     try:
-        with np.load(cache_directory() / f'{digest}.npz') as kept:
+        with np.load(path) as kept:
             fitted = Spheres(kept['centres'], kept['radii'], float(kept['overshoot']))
         if np.array_equal(_contain_triangles(fitted.centres, fitted.radii, triangles),
                           fitted.radii):
@@ -418,9 +419,8 @@ def _from_file(digest: str, triangles: np.ndarray) -> Spheres | None:
     return None
 
 
-def _to_file(digest: str, fitted: Spheres) -> None:
-    """Write a fit to the cache (a cache that cannot be written is skipped)."""
-    path = cache_directory() / f'{digest}.npz'
+def _to_file(path: Path, fitted: Spheres) -> None:
+    """Write a fit to ``path`` (a cache that cannot be written is skipped)."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix='.npz', delete=False) as out:
