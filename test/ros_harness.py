@@ -86,12 +86,12 @@ def _answered(ask: Callable, end: float, what: str):
     """Return the answer to ``ask()``'s future, asking again every PROBE_WAIT until ``end``."""
     while True:
         future = ask()
-        if _wait_done(future, min(PROBE_WAIT, max(0.0, end - time.monotonic()))):
+        if wait_done(future, min(PROBE_WAIT, max(0.0, end - time.monotonic()))):
             return future.result()
         assert time.monotonic() < end, f'{what}: no answer'
 
 
-def _wait_done(future, timeout: float) -> bool:
+def wait_done(future, timeout: float) -> bool:
     """Return whether ``future`` is done within ``timeout`` [s]."""
     end = time.monotonic() + timeout
     while not future.done():
@@ -243,17 +243,12 @@ class Client:
         for name, request in _probes().items():
             service = self.services[name]
             assert service.wait_for_service(timeout_sec=end - time.monotonic()), f'no {name}'
-            while True:
-                future = service.call_async(request)
-                if _wait_done(future, min(PROBE_WAIT, max(0.0, end - time.monotonic()))):
-                    break
-                service.remove_pending_request(future)
-                assert time.monotonic() < end, f'{name}: no answer within {timeout} s'
+            _answered(lambda: service.call_async(request), end, name)
 
     def call(self, name: str, request, timeout: float = WAIT):
         """Call a service and return the response; fail on timeout."""
         future = self.services[name].call_async(request)
-        assert _wait_done(future, timeout), f'{name}: no answer within {timeout} s'
+        assert wait_done(future, timeout), f'{name}: no answer within {timeout} s'
         return future.result()
 
     def call_async(self, name: str, request):

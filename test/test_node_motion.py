@@ -11,7 +11,7 @@ from dq_planner_interfaces.msg import Motion, PlannerErrorCode
 from dq_planner_interfaces.srv import PlanToPose
 import numpy as np
 import pytest
-from ros_harness import action_client, probe_pose, stamped, WAIT
+from ros_harness import action_client, probe_pose, stamped, WAIT, wait_done
 from scene_geometry import ArmGeometry
 from test_node import (assert_controller_contract, moved_goal, panda_client, PANDA_JOINTS,
                        tcp_pose)
@@ -41,10 +41,7 @@ class MoveClient:
 
 
 def wait(future, timeout=WAIT):
-    end = time.monotonic() + timeout
-    while not future.done():
-        assert time.monotonic() < end, 'no answer in time'
-        time.sleep(0.005)
+    assert wait_done(future, timeout), 'no answer in time'
     return future.result()
 
 
