@@ -298,16 +298,17 @@ def _greedy_cover(candidates: np.ndarray, samples: np.ndarray, moved: np.ndarray
     while uncovered.any():
         radii = np.maximum(depth(candidates), 0.0) + overshoot
         todo = samples[uncovered]
-        covers = (cdist(candidates, todo) <= radii[:, None]).astype(np.float32)
+        # (samples, candidates): a sample's row is what covering it takes from each gain.
+        covered_by = (cdist(todo, candidates) <= radii).astype(np.float32)
         left = np.ones(len(todo), dtype=np.float32)
-        gain = covers @ left
+        gain = covered_by.sum(axis=0)
         while gain.max(initial=0.0) > 0:
             best = int(np.argmax(gain))
             chosen_centres.append(candidates[best])
             chosen_radii.append(radii[best])
-            newly = covers[best] * left
-            left -= newly
-            gain -= covers @ newly
+            newly = np.flatnonzero(covered_by[:, best] * left)
+            left[newly] = 0
+            gain -= covered_by[newly].sum(axis=0)
         index = np.flatnonzero(uncovered)
         uncovered[index[left == 0]] = False
         missed = np.flatnonzero(uncovered)
