@@ -16,7 +16,9 @@ margin, no distance), ``clearance(q)`` (the exact smallest distance), and, as th
 baseline in the same run, coal's exact distance of every pair
 (``pinocchio.computeDistances``). The bounds' quality against coal on the
 same configurations: how much lower than the exact distance they are for pairs closer
-than 0.1 m, and how often they are higher (never, if the spheres contain the bodies).
+than 0.1 m, and how often they are higher (never, if the spheres contain the bodies); for
+self pairs also with the fine pass (each body's finer spheres, ``fine_bounds``, the larger
+of the two bounds), which closest and is_clear take before coal.
 Usage: python bench/collision_kernel.py [--configurations N]
 """
 
@@ -111,13 +113,14 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
     clear = per_call_us(lambda q: scene.is_clear(q, SAFETY), qs)
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
-    below, to_obstacles, above, enclosed = [], [], 0, 0
+    below, fine_below, to_obstacles, above, enclosed = [], [], [], 0, 0
     obstacle_pair = np.arange(kernel.pair_count) >= len(geometry.self_pairs)
     solids = {i: np.asarray(o.geometry.vertices()).reshape(-1, 3)[mesh_triangles(o.geometry)]
               for i, o in enumerate(scene.geometry.geometryObjects)
               if isinstance(o.geometry, coal.BVHModelBase)}
     for q in qs[:100]:
         bounds = kernel.bounds(q)
+        both = np.maximum(bounds, kernel.fine_bounds(q, range(kernel.pair_count), np.inf))
         exact(q)
         distances = np.array([r.min_distance for r in scene.geometry_data.distanceResults])
         separated = distances > 0
@@ -125,15 +128,18 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
                            for k in range(len(distances))], dtype=bool)
         enclosed += int(inside.sum())
         separated &= ~inside
-        above += int((bounds[separated] > distances[separated] + 1e-9).sum())
+        above += int((both[separated] > distances[separated] + 1e-9).sum())
         near = separated & (distances < 0.1)
         below.append((distances - bounds)[near])
+        fine_below.append((distances - both)[near & ~obstacle_pair])
         to_obstacles.append((distances - bounds)[near & obstacle_pair])
     below, to_obstacles = np.concatenate(below) * 1e3, np.concatenate(to_obstacles) * 1e3
+    fine_below = np.concatenate(fine_below) * 1e3
     return [kernel.pair_count, one, batch, flags, motion_flags, motion_path, closest, clear,
             clearance, coal_all,
             coal_all / closest, np.median(below), below.max(),
-            to_obstacles.max() if len(to_obstacles) else np.nan, above, enclosed]
+            to_obstacles.max() if len(to_obstacles) else np.nan,
+            np.median(fine_below), fine_below.max(), above, enclosed]
 
 
 def one_inside_other(scene, k: int, solids: dict) -> bool:
@@ -177,28 +183,36 @@ def main() -> None:
         build = time.perf_counter() - start
         spheres = sum(len(s.radii) for s in geometry.spheres)
         overshoot = max(s.overshoot for s in geometry.spheres) * 1e3
+        fine = [f or s for f, s in zip(geometry.fine, geometry.spheres)]
+        fine_spheres = sum(len(s.radii) for s in fine)
+        fine_overshoot = max(s.overshoot for s in fine) * 1e3
         rng = np.random.default_rng(0)
         qs = np.array(chain.random_configuration(rng, args.configurations))
         for obstacles in (0, 10):
-            rows.append([robot.name, len(geometry.names), spheres, overshoot, build, obstacles,
+            rows.append([robot.name, len(geometry.names), spheres, overshoot, fine_spheres,
+                         fine_overshoot, build, obstacles,
                          *measure(geometry, random_scene(rng, obstacles), qs, rng)])
     write_table(
         'collision_kernel', 'Collision checks: the compiled kernel against coal',
-        ['robot', 'bodies', 'spheres', 'largest overshoot [mm]', 'geometry built [s]',
+        ['robot', 'bodies', 'spheres', 'largest overshoot [mm]', 'fine spheres',
+         'fine, largest overshoot [mm]', 'geometry built [s]',
          'obstacles', 'pairs', 'kernel, 1 config [us]', 'kernel, batch of 64 [us]',
          'below 5 mm, batch of 64 [us]', 'below 5 mm, 64 along a motion [us]',
          'below_path, 64 along a motion [us]',
          'closest(q, 5 mm) [us]', 'is_clear(q, 5 mm) [us]', 'clearance(q) [us]',
          'coal, every pair [us]',
          'coal / closest', 'bound below exact, p50 [mm]', 'bound below exact, max [mm]',
-         'to obstacles, max [mm]', 'bounds above exact', 'inside another'],
+         'to obstacles, max [mm]', 'self, fine pass, below exact, p50 [mm]',
+         'self, fine pass, below exact, max [mm]', 'bounds above exact', 'inside another'],
         rows,
         f'{args.configurations} random configurations per row (coal and the bound quality: '
         'the first 100). "Largest overshoot": how far a sphere reaches beyond its body '
         "(beyond a convex mesh's hull, beyond a concave mesh itself). \"Bound below exact\": "
         "coal's exact distance minus the kernel's bound, for separated pairs closer than "
         "0.1 m (a self pair adds both bodies' overshoots; \"to obstacles\": the "
-        'robot-obstacle pairs, where the obstacle is exact). '
+        'robot-obstacle pairs, where the obstacle is exact; "fine pass": self pairs '
+        "bounded by the larger of the first and the fine spheres' bounds, the fine spheres "
+        'reaching up to the "fine" overshoot beyond their body). '
         '"Bounds above exact" counts separated pairs whose bound exceeds the exact distance '
         '(0 when the spheres contain the bodies). "Inside another": pairs coal reports '
         'separated (its mesh distance is between surfaces) though one body lies inside the '

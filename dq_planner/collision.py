@@ -20,8 +20,9 @@ dampers steer by those hulls alone (they only shape the step; every check is exa
 
 Every query starts from the compiled kernel (:mod:`dq_planner.collision_kernel`): the
 bodies as spheres that contain them, all pairs bounded from below in one call per
-configuration (or per batch). Only the pairs the bounds cannot clear get coal's exact
-distance, so every answer is the exact one.
+configuration (or per batch); the pairs those bounds cannot clear are bounded again by
+finer spheres (each body's fine twin, FINE_OVERSHOOT). Only the pairs neither clears get
+coal's exact distance, so every answer is the exact one.
 
 Distances are signed clearances [m] after padding: negative in penetration. Everything is
 in Pinocchio's world frame (the reduced model's root); the damper rows are frame-free.
@@ -40,7 +41,7 @@ from dq_planner.errors import UrdfError
 from dq_planner.mesh_files import check_meshes, package_directories, with_own_meshes
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene
-from dq_planner.sphere_fit import body_spheres, Spheres
+from dq_planner.sphere_fit import body_spheres, fine_spheres, Spheres
 from lxml import etree
 import numpy as np
 import pinocchio as pin
@@ -90,11 +91,13 @@ class RobotGeometry:
                  srdf_xml: str = '', package_dirs: list[str] | None = None,
                  disabled: set[frozenset[str]] | None = None,
                  spheres: list[Spheres] | None = None,
-                 hulls: list[tuple[np.ndarray, bool] | None] | None = None) -> None:
+                 hulls: list[tuple[np.ndarray, bool] | None] | None = None,
+                 fine: list[Spheres | None] | None = None) -> None:
         """Build the geometry; raises UrdfError for a mesh that cannot be found.
 
         ``disabled`` (body-name pairs) replaces the SRDF and sampling, ``spheres`` (per
-        body, in its own frame) the fitting, and ``hulls`` (per body, :func:`mesh_hull`'s
+        body, in its own frame) and ``fine`` (the finer sets, None for none) the fitting,
+        and ``hulls`` (per body, :func:`mesh_hull`'s
         answer) the hulls and the convexity test, for unpickling.
         """
         self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
@@ -122,6 +125,9 @@ class RobotGeometry:
         self.spheres = spheres if spheres is not None else [
             body_spheres(o.geometry, concave=hull is not None and not hull[1])
             for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
+        self.fine = fine if fine is not None else [
+            fine_spheres(o.geometry, concave=hull is not None and not hull[1])
+            for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
         for obj, hull in zip(self.geometry.geometryObjects, self.hulls):
             if hull is not None and hull[1]:  # fitted on the mesh, queried as its hull
                 obj.geometry = convex_polytope(hull[0])
@@ -141,7 +147,7 @@ class RobotGeometry:
     def __reduce__(self) -> tuple:
         """Rebuild from the URDF in the receiving process, with the same pairs."""
         return (RobotGeometry, (self.chain, self.config, self.srdf_xml, self.package_dirs,
-                                self.disabled, self.spheres, self.hulls))
+                                self.disabled, self.spheres, self.hulls, self.fine))
 
     def placed_at(self, joint_positions: tuple[tuple[str, float], ...]
                   ) -> tuple[pin.Model, list[pin.SE3]]:
@@ -259,8 +265,10 @@ class CollisionScene:
         for a, b, _ in pairs:
             geometry.addCollisionPair(pin.CollisionPair(a, b))
         self._centres = [bounding_sphere(o.geometry)[0] for o in geometry.geometryObjects]
+        fine = {i: placed(robot.fine[i], geometry.geometryObjects[i].placement)
+                for i in robot_bodies if robot.fine[i] is not None}
         self.kernel = sphere_kernel(self.model, geometry, spheres, self._pair_first,
-                                    self._pair_second, self._pad)
+                                    self._pair_second, self._pad, fine)
         self._self_count = len(robot.self_pairs)
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
@@ -364,7 +372,7 @@ class CollisionScene:
         Exact: the kernel clears most pairs, coal decides the others.
         """
         hits = np.zeros(self._self_count, dtype=bool)
-        due = [k for k in self.kernel.below(q, 0.0) if k < self._self_count]
+        due = [k for k in self.kernel.below(q, 0.0, fine=True) if k < self._self_count]
         if due:
             self._place(q)
             for k in due:
@@ -380,7 +388,7 @@ class CollisionScene:
         if not self.pair_count:
             return None
         # The bounds hold for separated bodies: below 0 they do not order penetrations.
-        bounds = self.kernel.bounds(q, max(within, 0.0))
+        bounds = self.kernel.bounds(q, max(within, 0.0), fine=within < np.inf)
         if bounds.min() >= max(within, 0.0):
             return None
         self._place(q)
@@ -405,7 +413,7 @@ class CollisionScene:
         """
         if not self.pair_count:
             return True
-        due = self.kernel.below(q, max(within, 0.0))
+        due = self.kernel.below(q, max(within, 0.0), fine=True)
         if not due:
             return True
         self._place(np.asarray(q, dtype=float))
@@ -440,9 +448,15 @@ class CollisionScene:
                 if not len(pairs):
                     continue
                 i = start + int(row)
-                self._place(samples[i])
-                for k in pairs:
-                    d = self._at_least(k, within, within + EXACT_LOOKAHEAD * closing[k])
+                hoped = within + EXACT_LOOKAHEAD * closing[pairs]
+                fine = self.kernel.fine_bounds(samples[i], pairs, np.maximum(hoped, clear))
+                exact = False  # coal's placements are at sample i
+                for k, d, hope in zip(pairs, fine, hoped):
+                    if d < clear:
+                        if not exact:
+                            self._place(samples[i])
+                            exact = True
+                        d = self._at_least(k, within, hope)
                     if d < within:
                         return i, self.closest(samples[i], within)
                     # Clear for this many samples after i: the later rows skip it too.
@@ -472,7 +486,7 @@ class CollisionScene:
         dof = self.chain.dof
         if not self.pair_count:
             return np.zeros((0, dof)), np.zeros(0), None
-        near = self.kernel.below(q, config.influence_distance)
+        near = self.kernel.below(q, config.influence_distance, fine=True)
         if not near:
             return np.zeros((0, dof)), np.zeros(0), None
         self._place(q)

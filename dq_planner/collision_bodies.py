@@ -110,12 +110,13 @@ def body_rates(model: pin.Model, chain: RobotChain, geometry: pin.GeometryModel,
 
 
 def sphere_kernel(model: pin.Model, geometry: pin.GeometryModel, spheres: dict[int, Spheres],
-                  first: np.ndarray, second: np.ndarray, pad: np.ndarray
-                  ) -> collision_kernel.SphereKernel:
+                  first: np.ndarray, second: np.ndarray, pad: np.ndarray,
+                  fine: dict[int, Spheres] | None = None) -> collision_kernel.SphereKernel:
     """Return the compiled bounds of the pairs (first[k], second[k]) less pad[k].
 
     Bodies in ``spheres`` (index -> spheres in the joint's frame) are sphere sets; every
-    other body must be a box, sphere or cylinder fixed in the world.
+    other body must be a box, sphere or cylinder fixed in the world. Bodies in ``fine``
+    (the same way) get those as their fine twins.
     """
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
@@ -162,7 +163,21 @@ def sphere_kernel(model: pin.Model, geometry: pin.GeometryModel, spheres: dict[i
         centre.append(m.translation)
         radius.append(bounding_sphere(shape)[1])
         ranges.append((count, count))
+    twins = list(range(len(kind)))
+    for i, twin in sorted((fine or {}).items()):
+        middle, reach = collision_kernel.enclosing_sphere(twin.centres, twin.radii)
+        twins[i] = len(kind)
+        kind.append(collision_kernel.SPHERES)
+        joint.append(joint[i])
+        frame.append(frame[i])
+        dims.append(np.zeros(3))
+        centre.append(middle)
+        radius.append(reach)
+        ranges.append((count, count + len(twin.radii)))
+        centres.append(twin.centres)
+        radii.append(twin.radii)
+        count += len(twin.radii)
     return collision_kernel.SphereKernel(
         list(model.parents), placement, axis, prismatic, kind, joint,
         [a for a, _ in ranges], [b for _, b in ranges], frame, dims, centre, radius,
-        np.vstack(centres), np.concatenate(radii), first, second, pad)
+        np.vstack(centres), np.concatenate(radii), first, second, pad, twins)

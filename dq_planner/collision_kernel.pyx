@@ -21,6 +21,10 @@ the cap (the planner's "is it clear" checks), so a pair's loops stop at the firs
 distance below it. Along a path (:meth:`SphereKernel.below_path`) a pair's groups of its
 last smallest distance are searched first (its hint): the nearest groups of one sample
 are mostly the nearest of the next, and a small distance from the start skips the rest.
+A body may also have a finer set of spheres (its fine twin, about 3x as many): the pairs a
+first pass cannot clear are bounded again with the twins (:meth:`SphereKernel.fine_bounds`, or
+``fine`` in :meth:`SphereKernel.bounds` and :meth:`SphereKernel.below`) before any exact
+query.
 
 Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centres in
 their joint's frame, primitives in the world [m].
@@ -149,8 +153,9 @@ cdef inline int _skipped(double gap, double closing) noexcept nogil:
 cdef class SphereKernel:
     """Spheres, primitives and pairs of one collision scene; scratch for one thread."""
 
-    cdef int dof, joints, bodies, pairs
-    cdef int[::1] parent, prismatic, about_z, body_kind, body_joint, body_first, body_last
+    cdef int dof, joints, bodies, coarse, pairs
+    cdef bint twins_placed
+    cdef int[::1] fine, parent, prismatic, about_z, body_kind, body_joint, body_first, body_last
     cdef int[::1] first, second, group_first, placed, group_placed, hint_a, hint_b
     cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
     cdef double[:, ::1] group_centre
@@ -160,7 +165,7 @@ cdef class SphereKernel:
 
     def __init__(self, parent, placement, axis, prismatic, body_kind, body_joint,
                  body_first, body_last, body_frame, body_dims, bound_centre, bound_radius,
-                 sphere_centre, sphere_radius, first, second, pad):
+                 sphere_centre, sphere_radius, first, second, pad, fine=None):
         """Take the arrays (see the module docstring); joint 0 is the world.
 
         parent (J,), placement (J, 12) joint placement in its parent as (R row-major, t),
@@ -169,6 +174,8 @@ cdef class SphereKernel:
         (box half sides; ball radius; cylinder radius and half height), bounding sphere
         (centre in the joint frame, radius); per sphere: centre (joint frame), radius; per
         pair: the bodies (the second may be a primitive) and the padding to subtract.
+        ``fine`` (coarse bodies,): each body's fine twin, itself when it has none; the
+        twins come after the bodies pairs name (default: no twins, every body its own).
         """
         as_int = lambda a: np.ascontiguousarray(a, dtype=np.intc)
         as_float = lambda a, width: np.ascontiguousarray(a, dtype=float).reshape(-1, width)
@@ -184,6 +191,8 @@ cdef class SphereKernel:
         self.bound_centre = as_float(bound_centre, 3)
         self.bound_radius = np.ascontiguousarray(bound_radius, dtype=float)
         self.bodies = len(self.body_kind)
+        self.fine = as_int(np.arange(self.bodies) if fine is None else fine)
+        self.coarse = len(self.fine)
         self.sphere_centre = as_float(sphere_centre, 3)
         self.sphere_radius = np.ascontiguousarray(sphere_radius, dtype=float)
         self.first, self.second = as_int(first), as_int(second)
@@ -273,7 +282,19 @@ cdef class SphereKernel:
                     v * a1 * a2 + si * a0, c + v * a2 * a2
             _compose(m, motion, local)
             _compose(&self.world[self.parent[j], 0], local, &self.world[j, 0])
-        for b in range(self.bodies):
+        for b in range(self.coarse):
+            _apply(&self.world[self.body_joint[b], 0], &self.bound_centre[b, 0],
+                   &self.bound_world[b, 0])
+            self.placed[b] = 0
+        self.twins_placed = 0
+
+    cdef void _place_twins(self) noexcept nogil:
+        """Place the fine twins' bounding spheres, once per configuration."""
+        cdef int b
+        if self.twins_placed:
+            return
+        self.twins_placed = 1
+        for b in range(self.coarse, self.bodies):
             _apply(&self.world[self.body_joint[b], 0], &self.bound_centre[b, 0],
                    &self.bound_world[b, 0])
             self.placed[b] = 0
@@ -317,7 +338,8 @@ cdef class SphereKernel:
         """Return min(best, the smallest distance between the spheres of bodies a and b).
 
         The first distance found below ``stop`` is returned at once (-inf: never). The
-        groups of the smallest distance found become the pair's hint (:meth:`_hinted`).
+        groups of the smallest distance found become the pair's hint (:meth:`_hinted`;
+        pair -1: no hint kept).
         """
         cdef int g, h, i, k, near_g = -1, near_h = -1
         cdef double radii
@@ -345,9 +367,10 @@ cdef class SphereKernel:
                                                 &self.sphere_world[k, 0])) - radii
                             near_g, near_h = g, h
                             if best < stop:
-                                self.hint_a[pair], self.hint_b[pair] = g, h
+                                if pair >= 0:
+                                    self.hint_a[pair], self.hint_b[pair] = g, h
                                 return best
-        if near_g >= 0:
+        if near_g >= 0 and pair >= 0:
             self.hint_a[pair], self.hint_b[pair] = near_g, near_h
         return best
 
@@ -397,7 +420,7 @@ cdef class SphereKernel:
         """Return min(best, the smallest distance of body a's spheres to primitive b).
 
         The first distance found below ``stop`` is returned at once (-inf: never); the
-        group of the smallest distance found becomes the pair's hint.
+        group of the smallest distance found becomes the pair's hint (pair -1: none kept).
 
         A group whose bounding sphere is at least ``best`` from the primitive itself (not
         from its bounding sphere: a shelf's board has a large one) is skipped.
@@ -415,16 +438,20 @@ cdef class SphereKernel:
                     best = d
                     near = g
                     if best < stop:
-                        self.hint_a[pair] = g
+                        if pair >= 0:
+                            self.hint_a[pair] = g
                         return best
-        if near >= 0:
+        if near >= 0 and pair >= 0:
             self.hint_a[pair] = near
         return best
 
     cdef void _bounds(self, const double* q, double cap, bint below, double* out,
-                      int sample=0, int* due=NULL, const double* closing=NULL) noexcept nogil:
+                      int sample=0, int* due=NULL, const double* closing=NULL,
+                      bint fine=False) noexcept nogil:
         """out[k] = pair k's bound at q, capped at ``cap``; with ``below``, a pair whose
         bound is below the cap gets the first sphere distance found below it instead.
+        With ``fine``, a pair left below the cap that its bodies' fine twins clear by it
+        gets the cap.
 
         Along a path (``due`` given): q is sample ``sample``; a pair with due[k] > sample
         is proven clear by the cap already (out[k] = cap, no test), and a pair cleared by
@@ -469,6 +496,8 @@ cdef class SphereKernel:
                 found = self._spheres_to_primitive(k, a, b, search, stop)
             out[k] = (found - self.pad[k] if due == NULL
                       else self._ahead(k, reach, found, sample, due, closing))
+            if fine and out[k] < cap and self._fine(k, cap, True) >= cap:
+                out[k] = cap
 
     cdef inline double _ahead(self, int k, double reach, double found, int sample, int* due,
                               const double* closing) noexcept nogil:
@@ -480,24 +509,75 @@ cdef class SphereKernel:
         due[k] = sample + 1 + _skipped(found - reach, closing[k])
         return reach - self.pad[k]
 
-    def bounds(self, q, double cap=INFINITY):
-        """Return (pairs,) lower bounds of the pairs' clearances at q (dof,) [m]."""
+    cdef double _fine(self, int k, double cap, bint below) noexcept nogil:
+        """Return pair k's bound by its bodies' fine twins, capped at ``cap``; with
+        ``below``, the first sphere distance found below the cap instead (less the padding).
+        """
+        cdef int a = self.fine[self.first[k]], b = self.second[k]
+        cdef double reach = cap + self.pad[k], found
+        cdef double stop = reach if below else -INFINITY
+        if self.body_kind[b] == _SPHERES:
+            b = self.fine[b]
+        self._place_twins()
+        if _apart(&self.bound_world[a, 0], &self.bound_world[b, 0],
+                  reach + self.bound_radius[a] + self.bound_radius[b]):
+            return cap
+        if self.body_kind[b] == _SPHERES:
+            found = self._spheres_to_spheres(-1, a, b, reach, stop)
+        elif self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a] >= reach:
+            return cap
+        else:
+            found = self._spheres_to_primitive(-1, a, b, reach, stop)
+        return found - self.pad[k]
+
+    def fine_bounds(self, q, pairs, caps) -> np.ndarray:
+        """Return (len(pairs),) the pairs' bounds at q by their bodies' fine twins [m].
+
+        Each capped at its cap (``caps``: one per pair, or one for all). The twins contain
+        the bodies too, so each is a lower bound of the pair's clearance as :meth:`bounds`'
+        is, and the larger of the two holds; only the pairs listed are searched.
+        """
+        cdef int i
+        pairs = list(pairs)
+        if len(q) != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {len(q)}')
+        for i in pairs:
+            if not 0 <= i < self.pairs:
+                raise IndexError(f'no pair {i} of {self.pairs}')
+        for i in range(self.dof):
+            self.q_one[i] = q[i]
+        cdef double[::1] cap = np.broadcast_to(np.asarray(caps, dtype=float),
+                                               (len(pairs),)).copy()
+        out = np.empty(len(pairs))
+        cdef double[::1] ov = out
+        if pairs:
+            self._place(&self.q_one[0])
+            for i in range(len(pairs)):
+                ov[i] = self._fine(pairs[i], cap[i], False)
+        return out
+
+    def bounds(self, q, double cap=INFINITY, bint fine=False):
+        """Return (pairs,) lower bounds of the pairs' clearances at q (dof,) [m].
+
+        ``fine``: the pairs below the cap are bounded again by the fine twins, and those
+        these clear by it get the cap.
+        """
         cdef double[::1] qv = np.ascontiguousarray(q, dtype=float)
         out = np.empty(self.pairs)
         cdef double[::1] ov = out
         if qv.shape[0] != self.dof:
             raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
         if self.pairs:
-            self._bounds(&qv[0], cap, False, &ov[0])
+            self._bounds(&qv[0], cap, False, &ov[0], 0, NULL, NULL, fine)
         return out
 
-    def below(self, q, double cap) -> list:
+    def below(self, q, double cap, bint fine=False) -> list:
         """Return the pairs (ascending) whose bound at q (dof,) is below ``cap`` [m].
 
         As ``np.flatnonzero(bounds(q, cap) < cap)``, sooner: a pair's sphere loop stops at
         the first distance below the cap, and q may be any sequence of floats (a sampling
         planner's state, read once) with no array made. Only the pairs listed can be
-        closer than the cap.
+        closer than the cap. ``fine``: as for :meth:`bounds`.
         """
         cdef int i, k
         if len(q) != self.dof:
@@ -507,7 +587,7 @@ cdef class SphereKernel:
         if not self.pairs:
             return []
         with nogil:
-            self._bounds(&self.q_one[0], cap, True, &self.out_one[0])
+            self._bounds(&self.q_one[0], cap, True, &self.out_one[0], 0, NULL, NULL, fine)
         return [k for k in range(self.pairs) if self.out_one[k] < cap]
 
     def below_batch(self, qs, double cap):

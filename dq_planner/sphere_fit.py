@@ -16,7 +16,9 @@ own solid (:func:`mesh_spheres`: voxels inside it, d_in the distance to its tria
 its hull, whose space beyond the mesh would loosen every bound. Last, every triangle of the
 body is made to lie in one sphere (cut into smaller triangles where none holds it, and a
 sphere grown where a small piece is still out), so the spheres contain the body's surface
-exactly. Centres and radii are in the shape's own frame [m].
+exactly. Each body gets two covers: :func:`body_spheres` (HULL_OVERSHOOT, few spheres, for
+the kernel's first pass) and :func:`fine_spheres` (FINE_OVERSHOOT, about 3x as many, for
+the pairs the first cannot clear). Centres and radii are in the shape's own frame [m].
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ import numpy as np
 OVERSHOOT = 0.004
 # The same for shapes covered through their hull (boxes, cylinders, meshes): fewer spheres.
 HULL_OVERSHOOT = 0.01
+# The same for the finer sets (the kernel's second pass, for pairs the first cannot clear).
+FINE_OVERSHOOT = 0.005
 # Sample spacing [m] over the hull's surface; the interior is sampled at twice this.
 PITCH = 0.008
 # Candidate centres per body at most: the interior grid is coarsened until it fits.
@@ -56,7 +60,8 @@ MAX_PIECES = 400_000
 CYLINDER_SIDES = 32
 SEED = 0
 # Fits of hull-covered shapes are kept between runs (a mesh robot's take seconds), under a
-# digest of the shape and of every constant above; bump the version when the fit changes.
+# digest of the shape, of every constant above and of a fine fit's overshoot (in its kind);
+# bump the version when the fit changes.
 CACHE_VERSION = 1
 # Fits kept in memory, the least recently asked for dropped first.
 MEMORY_FITS = 256
@@ -443,11 +448,29 @@ def body_spheres(geometry: coal.CollisionGeometry, overshoot: float = OVERSHOOT,
         return Spheres(np.zeros((1, 3)), np.array([geometry.radius]), 0.0)
     if isinstance(geometry, coal.Capsule):
         return capsule_spheres(geometry.radius, geometry.halfLength, overshoot)
+    return _fitted(geometry, concave, HULL_OVERSHOOT)
+
+
+def fine_spheres(geometry: coal.CollisionGeometry, concave: bool = False) -> Spheres | None:
+    """Return a finer cover of a shape (FINE_OVERSHOOT), cached as body_spheres' fits.
+
+    None for spheres and capsules: body_spheres' are within OVERSHOOT of them already.
+    """
+    if isinstance(geometry, coal.Sphere | coal.Capsule):
+        return None
+    return _fitted(geometry, concave, FINE_OVERSHOOT)
+
+
+def _fitted(geometry: coal.CollisionGeometry, concave: bool, overshoot: float) -> Spheres:
+    """Return the cached hull or mesh fit of a shape at ``overshoot`` (see body_spheres)."""
     points = shape_points(geometry)
+    tag = '' if overshoot == HULL_OVERSHOOT else f'@{overshoot}'
     if isinstance(geometry, coal.Box | coal.Cylinder | coal.ConvexBase):
-        return _cached('hull', (points,), _hull(points)[2], lambda: hull_spheres(points))
+        return _cached('hull' + tag, (points,), _hull(points)[2],
+                       lambda: hull_spheres(points, overshoot))
     triangles = points[mesh_triangles(geometry)]
     if concave:
-        return _cached('mesh', (triangles,), triangles, lambda: mesh_spheres(geometry))
-    return _cached('hull', (points, triangles), triangles,
-                   lambda: hull_spheres(points, body=triangles))
+        return _cached('mesh' + tag, (triangles,), triangles,
+                       lambda: mesh_spheres(geometry, overshoot))
+    return _cached('hull' + tag, (points, triangles), triangles,
+                   lambda: hull_spheres(points, overshoot, body=triangles))

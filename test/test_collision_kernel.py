@@ -117,10 +117,14 @@ def surface_points(shape, rng, count=20000, mesh_of=None):
 
 
 @pytest.mark.parametrize('name', list(SHIPPED) + list(MESH_ARMS))
-def test_spheres_contain_every_body(geometries, name):
+@pytest.mark.parametrize('level', ['spheres', 'fine'])
+def test_spheres_contain_every_body(geometries, name, level):
     rng = np.random.default_rng(2)
     robot = geometries[name]
-    for obj, fitted in zip(robot.geometry.geometryObjects, robot.spheres):
+    for obj, fitted in zip(robot.geometry.geometryObjects, getattr(robot, level)):
+        if fitted is None:  # no fine twin: the body's first spheres are close enough
+            assert isinstance(obj.geometry, coal.Sphere | coal.Capsule)
+            continue
         points = surface_points(obj.geometry, rng, mesh_of=obj)
         reach = np.linalg.norm(points[:, None] - fitted.centres[None], axis=2) - fitted.radii
         assert reach.min(axis=1).max() <= 1e-9, obj.name
@@ -163,12 +167,87 @@ def test_bounds_are_below_and_near_the_independent_distance(geometries, name):
     assert near > 50  # the tight side was tried on close pairs
 
 
+@pytest.mark.parametrize('name', list(SHIPPED))
+def test_with_the_fine_pass_self_bounds_are_within_15_mm_of_the_independent_distance(
+        geometries, name):
+    # The fine twins (FINE_OVERSHOOT) bound the pairs the first spheres cannot clear: a
+    # self pair then adds the two bodies' finer overshoots, within TIGHT (issue 22), where
+    # the first spheres alone are up to 2 x 13.5 mm low. Bug tried: the fine pass bounded
+    # by the first spheres again (every self-pair check here fails by 6-7 mm).
+    joints = SHIPPED[name][0]
+    rng = np.random.default_rng(14)
+    geometry = geometries[name]
+    scene = geometry.scene(PlanningScene())
+    robot_pairs = len(geometry.self_pairs)
+    arm, pairs = checked_pairs(name)
+    near = 0
+    for q in geometry.chain.random_configuration(rng, 150):
+        bounds = np.maximum(scene.kernel.bounds(q), scene.kernel.fine_bounds(
+            q, range(scene.pair_count), np.inf))[:robot_pairs]
+        theirs = arm.self_clearance(joints, q, pairs)
+        if theirs > 0:
+            assert bounds.min() <= theirs + 1e-9
+        if 0 < theirs < 0.1:
+            near += 1
+            assert bounds.min() >= theirs - TIGHT
+    assert near > 10  # the tight side was tried on close pairs (UR5e: 13 of 150)
+
+
+@pytest.mark.parametrize('name', ['panda', 'erd_ur5'])
+def test_a_fine_bound_is_its_smallest_fine_sphere_distance(geometries, name):
+    # The fine twins' spheres placed here by Pinocchio, every pair of them (and every one
+    # against each primitive, coal) measured; fine_bounds must find the same smallest
+    # one, and bounds and below with ``fine`` clear what it clears. Bug tried: the twins'
+    # bounding spheres placed once, not at every configuration (their pruning then skips
+    # near spheres).
+    rng = np.random.default_rng(15)
+    geometry = geometries[name]
+    scene = geometry.scene(random_scene(rng, 10))
+    request = coal.DistanceRequest()
+    every = range(scene.pair_count)
+    for q in geometry.chain.random_configuration(rng, 12):
+        scene._place(q)
+        placed = {}
+        for body, (first, fine) in enumerate(zip(geometry.spheres, geometry.fine)):
+            m, spheres = scene.geometry_data.oMg[body], fine or first
+            placed[body] = (spheres.centres @ m.rotation.T + m.translation, spheres.radii)
+        expected = []
+        for k in every:
+            a, b = int(scene._pair_first[k]), int(scene._pair_second[k])
+            centres, radii = placed[a]
+            if b in placed:
+                gaps = (np.linalg.norm(centres[:, None] - placed[b][0][None], axis=2)
+                        - radii[:, None] - placed[b][1][None])
+            else:
+                where, shape = scene.geometry_data.oMg[b], scene.geometry.geometryObjects[b]
+                gaps = [coal.distance(coal.Sphere(radius), coal.Transform3s(np.eye(3), centre),
+                                      shape.geometry,
+                                      coal.Transform3s(where.rotation, where.translation),
+                                      request, coal.DistanceResult())
+                        for centre, radius in zip(centres, radii)]
+            expected.append(float(np.min(gaps)) - scene._pad[k])
+        expected = np.array(expected)
+        for cap in (0.005, 0.05):
+            found = scene.kernel.fine_bounds(q, every, cap)
+            apart = expected >= 0
+            assert found[apart] == pytest.approx(np.minimum(expected, cap)[apart], abs=1e-9)
+            assert np.all(found[~apart] < 0)
+            # With fine, bounds and below leave a pair under the cap only if both passes do.
+            first = scene.kernel.bounds(q, cap)
+            both = np.where((first < cap) & (found >= cap), cap, first)
+            assert np.array_equal(scene.kernel.bounds(q, cap, fine=True), both)
+            assert scene.kernel.below(q, cap, fine=True) == np.flatnonzero(both < cap).tolist()
+    with pytest.raises(IndexError):
+        scene.kernel.fine_bounds(q, [scene.pair_count], 0.005)
+
+
 @pytest.mark.parametrize('name', MESH_ARMS)
 def test_bounds_never_exceed_coal_on_mesh_robots(geometries, name):
     rng = np.random.default_rng(5)
     scene = geometries[name].scene(random_scene(rng, 10))
     for q in geometries[name].chain.random_configuration(rng, 40):
-        bounds = scene.kernel.bounds(q)
+        bounds = np.maximum(scene.kernel.bounds(q), scene.kernel.fine_bounds(
+            q, range(scene.pair_count), np.inf))  # with the fine pass
         scene._place(q)
         exact = np.array([scene._distance(k).min_distance for k in range(scene.pair_count)])
         separated = exact > 0
