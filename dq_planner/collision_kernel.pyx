@@ -13,10 +13,11 @@ model), and gives each pair the smallest distance between its spheres
 pair whose spheres are all at least ``cap`` apart gets ``cap`` (no root is taken for
 those). Each is never larger than the
 bodies' exact distance: a bound of at least c proves the pair clear by c, and only pairs
-below need an exact query. A body's spheres come in groups of GROUP with a bounding
-sphere each, and a group (or a sphere, against the other body's group) too far to beat
-the closest pair found so far is skipped; a group's spheres are placed only once a pair
-needs them, most are not. :meth:`SphereKernel.below` answers only which bounds are below
+below need an exact query. A body's spheres come in groups of GROUP, its groups in
+clusters of CLUSTER, each with a bounding sphere, and a cluster, a group (or a sphere,
+against the other body's group) too far to beat the closest pair found so far is
+skipped; a cluster's groups and a group's spheres are placed only once a pair needs
+them, most are not. :meth:`SphereKernel.below` answers only which bounds are below
 the cap (the planner's "is it clear" checks), so a pair's loops stop at the first sphere
 distance below it. Along a path (:meth:`SphereKernel.below_path`) a pair's groups of its
 last smallest distance are searched first (its hint): the nearest groups of one sample
@@ -42,6 +43,9 @@ cdef enum:
 
 # Spheres per group: a pair's sphere loops skip groups whose bounding spheres are too far.
 GROUP = 6
+# Groups per cluster: the groups of a body come in clusters with a bounding sphere each,
+# skipped whole the same way (a fine twin has dozens of groups).
+CLUSTER = 6
 # Along a path, how many samples' closing beyond the cap a near pair's spheres are searched
 # for: a pair clear by that margin is not tested for as many samples.
 cdef double LOOKAHEAD = 8.0
@@ -77,8 +81,8 @@ def enclosing_sphere(centres, radii) -> tuple:
     return middle, float((np.linalg.norm(centres - middle, axis=1) + radii).max())
 
 
-def compact_groups(centres) -> list:
-    """Return index arrays cutting the points (k, 3) into groups of at most GROUP.
+def compact_groups(centres, size: int = GROUP) -> list:
+    """Return index arrays cutting the points (k, 3) into groups of at most ``size``.
 
     Halved at the median along the widest extent until each part is small enough: nearby
     spheres share a group, so a group's bounding sphere is small (a sphere fit's order is
@@ -89,7 +93,7 @@ def compact_groups(centres) -> list:
     parts, done = [np.arange(len(centres))], []
     while parts:
         part = parts.pop()
-        if len(part) <= GROUP:
+        if len(part) <= size:
             if len(part):
                 done.append(part)
             continue
@@ -157,6 +161,9 @@ cdef class SphereKernel:
     cdef bint twins_placed
     cdef int[::1] fine, parent, prismatic, about_z, body_kind, body_joint, body_first, body_last
     cdef int[::1] first, second, group_first, placed, group_placed, hint_a, hint_b
+    cdef int[::1] cluster_first, cluster_placed
+    cdef double[:, ::1] cluster_centre, cluster_world
+    cdef double[::1] cluster_radius
     cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
     cdef double[:, ::1] group_centre
     cdef double[::1] bound_radius, sphere_radius, pad, group_radius
@@ -208,33 +215,50 @@ cdef class SphereKernel:
         self.q_one, self.out_one = np.zeros(max(self.dof, 1)), np.zeros(max(self.pairs, 1))
 
     def _group(self) -> None:
-        """Cut each body's spheres into groups of at most GROUP with a bounding sphere each.
+        """Cut each body's spheres into clusters of groups of at most GROUP spheres.
 
-        The groups are compact (see :func:`compact_groups`): a body's spheres are reordered
-        group by group, and bodies' ranges become ranges of groups.
+        Both compact (see :func:`compact_groups`), each with a bounding sphere: a body's
+        spheres are reordered group by group, its groups cluster by cluster, and bodies'
+        ranges become ranges of clusters.
         """
-        first, centres, radii = [], [], []
+        first, centres, radii, clusters, cluster_centres, cluster_radii = [], [], [], [], [], []
         body_first, body_last = np.asarray(self.body_first), np.asarray(self.body_last)
         centre, radius = np.asarray(self.sphere_centre), np.asarray(self.sphere_radius)
         for body in range(self.bodies):
-            start, a, b = len(first), body_first[body], body_last[body]
-            groups = compact_groups(centre[a:b])
-            order = a + np.concatenate([np.zeros(0, dtype=int)] + groups)
+            start, a, b = len(clusters), body_first[body], body_last[body]
+            order, sizes = [np.zeros(0, dtype=int)], []
+            for cluster in compact_groups(centre[a:b], GROUP * CLUSTER):
+                groups = compact_groups(centre[a:b][cluster], GROUP)
+                order += [cluster[group] for group in groups]
+                sizes.append([len(group) for group in groups])
+            order = a + np.concatenate(order)
             centre[a:b], radius[a:b] = centre[order], radius[order]
             at = a
-            for size in map(len, groups):
-                middle, r = enclosing_sphere(centre[at:at + size], radius[at:at + size])
-                first.append(at)
-                centres.append(middle)
-                radii.append(r)
-                at += size
-            body_first[body], body_last[body] = start, len(first)
+            for group_sizes in sizes:
+                middle, r = enclosing_sphere(centre[at:at + sum(group_sizes)],
+                                             radius[at:at + sum(group_sizes)])
+                clusters.append(len(first))
+                cluster_centres.append(middle)
+                cluster_radii.append(r)
+                for size in group_sizes:
+                    middle, r = enclosing_sphere(centre[at:at + size], radius[at:at + size])
+                    first.append(at)
+                    centres.append(middle)
+                    radii.append(r)
+                    at += size
+            body_first[body], body_last[body] = start, len(clusters)
+        clusters.append(len(first))
         first.append(len(radius))
         self.group_first = np.array(first, dtype=np.intc)
         self.group_centre = np.array(centres, dtype=float).reshape(-1, 3)
         self.group_radius = np.array(radii, dtype=float)
         self.group_world = np.zeros((len(radii), 3))
         self.group_placed = np.zeros(len(radii), dtype=np.intc)
+        self.cluster_first = np.array(clusters, dtype=np.intc)
+        self.cluster_centre = np.array(cluster_centres, dtype=float).reshape(-1, 3)
+        self.cluster_radius = np.array(cluster_radii, dtype=float)
+        self.cluster_world = np.zeros((len(cluster_radii), 3))
+        self.cluster_placed = np.zeros(len(cluster_radii), dtype=np.intc)
         self.body_first, self.body_last = (np.ascontiguousarray(body_first, dtype=np.intc),
                                            np.ascontiguousarray(body_last, dtype=np.intc))
 
@@ -300,16 +324,28 @@ cdef class SphereKernel:
             self.placed[b] = 0
 
     cdef inline void _place_spheres(self, int b) noexcept nogil:
-        """Place body b's group centres, once per configuration (the first pair that its
+        """Place body b's cluster centres, once per configuration (the first pair that its
         bounding sphere cannot clear asks; most pairs never do)."""
-        cdef int g
+        cdef int c, g
         cdef double* m = &self.world[self.body_joint[b], 0]
         if self.placed[b]:
             return
         self.placed[b] = 1
-        for g in range(self.body_first[b], self.body_last[b]):
+        for c in range(self.body_first[b], self.body_last[b]):
+            _apply(m, &self.cluster_centre[c, 0], &self.cluster_world[c, 0])
+            self.cluster_placed[c] = 0
+            for g in range(self.cluster_first[c], self.cluster_first[c + 1]):
+                self.group_placed[g] = 0
+
+    cdef inline void _place_cluster(self, int b, int c) noexcept nogil:
+        """Place the group centres of body b's cluster c, once per configuration."""
+        cdef int g
+        cdef double* m = &self.world[self.body_joint[b], 0]
+        if self.cluster_placed[c]:
+            return
+        self.cluster_placed[c] = 1
+        for g in range(self.cluster_first[c], self.cluster_first[c + 1]):
             _apply(m, &self.group_centre[g, 0], &self.group_world[g, 0])
-            self.group_placed[g] = 0
 
     cdef inline void _place_group(self, int b, int g) noexcept nogil:
         """Place the spheres of body b's group g, once per configuration."""
@@ -341,35 +377,45 @@ cdef class SphereKernel:
         groups of the smallest distance found become the pair's hint (:meth:`_hinted`;
         pair -1: no hint kept).
         """
-        cdef int g, h, i, k, near_g = -1, near_h = -1
+        cdef int ca, cb, g, h, i, k, near_g = -1, near_h = -1
         cdef double radii
         self._place_spheres(a)
         self._place_spheres(b)
-        for g in range(self.body_first[a], self.body_last[a]):
-            if _apart(&self.group_world[g, 0], &self.bound_world[b, 0],
-                      best + self.group_radius[g] + self.bound_radius[b]):
-                continue  # the group is too far from the whole of body b
-            for h in range(self.body_first[b], self.body_last[b]):
-                if _apart(&self.group_world[g, 0], &self.group_world[h, 0],
-                          best + self.group_radius[g] + self.group_radius[h]):
+        for ca in range(self.body_first[a], self.body_last[a]):
+            if _apart(&self.cluster_world[ca, 0], &self.bound_world[b, 0],
+                      best + self.cluster_radius[ca] + self.bound_radius[b]):
+                continue  # the cluster is too far from the whole of body b
+            for cb in range(self.body_first[b], self.body_last[b]):
+                if _apart(&self.cluster_world[ca, 0], &self.cluster_world[cb, 0],
+                          best + self.cluster_radius[ca] + self.cluster_radius[cb]):
                     continue
-                self._place_group(a, g)
-                self._place_group(b, h)
-                for i in range(self.group_first[g], self.group_first[g + 1]):
-                    if _apart(&self.sphere_world[i, 0], &self.group_world[h, 0],
-                              best + self.sphere_radius[i] + self.group_radius[h]):
+                self._place_cluster(a, ca)
+                self._place_cluster(b, cb)
+                for g in range(self.cluster_first[ca], self.cluster_first[ca + 1]):
+                    if _apart(&self.group_world[g, 0], &self.cluster_world[cb, 0],
+                              best + self.group_radius[g] + self.cluster_radius[cb]):
                         continue
-                    for k in range(self.group_first[h], self.group_first[h + 1]):
-                        radii = self.sphere_radius[i] + self.sphere_radius[k]
-                        if not _apart(&self.sphere_world[i, 0], &self.sphere_world[k, 0],
-                                      best + radii):
-                            best = sqrt(_square(&self.sphere_world[i, 0],
-                                                &self.sphere_world[k, 0])) - radii
-                            near_g, near_h = g, h
-                            if best < stop:
-                                if pair >= 0:
-                                    self.hint_a[pair], self.hint_b[pair] = g, h
-                                return best
+                    for h in range(self.cluster_first[cb], self.cluster_first[cb + 1]):
+                        if _apart(&self.group_world[g, 0], &self.group_world[h, 0],
+                                  best + self.group_radius[g] + self.group_radius[h]):
+                            continue
+                        self._place_group(a, g)
+                        self._place_group(b, h)
+                        for i in range(self.group_first[g], self.group_first[g + 1]):
+                            if _apart(&self.sphere_world[i, 0], &self.group_world[h, 0],
+                                      best + self.sphere_radius[i] + self.group_radius[h]):
+                                continue
+                            for k in range(self.group_first[h], self.group_first[h + 1]):
+                                radii = self.sphere_radius[i] + self.sphere_radius[k]
+                                if not _apart(&self.sphere_world[i, 0],
+                                              &self.sphere_world[k, 0], best + radii):
+                                    best = sqrt(_square(&self.sphere_world[i, 0],
+                                                        &self.sphere_world[k, 0])) - radii
+                                    near_g, near_h = g, h
+                                    if best < stop:
+                                        if pair >= 0:
+                                            self.hint_a[pair], self.hint_b[pair] = g, h
+                                        return best
         if near_g >= 0 and pair >= 0:
             self.hint_a[pair], self.hint_b[pair] = near_g, near_h
         return best
@@ -425,22 +471,29 @@ cdef class SphereKernel:
         A group whose bounding sphere is at least ``best`` from the primitive itself (not
         from its bounding sphere: a shelf's board has a large one) is skipped.
         """
-        cdef int g, i, near = -1
+        cdef int c, g, i, near = -1
         cdef double d
         self._place_spheres(a)
-        for g in range(self.body_first[a], self.body_last[a]):
-            if self._to_primitive(b, &self.group_world[g, 0]) - self.group_radius[g] >= best:
+        for c in range(self.body_first[a], self.body_last[a]):
+            if (self._to_primitive(b, &self.cluster_world[c, 0]) - self.cluster_radius[c]
+                    >= best):
                 continue
-            self._place_group(a, g)
-            for i in range(self.group_first[g], self.group_first[g + 1]):
-                d = self._to_primitive(b, &self.sphere_world[i, 0]) - self.sphere_radius[i]
-                if d < best:
-                    best = d
-                    near = g
-                    if best < stop:
-                        if pair >= 0:
-                            self.hint_a[pair] = g
-                        return best
+            self._place_cluster(a, c)
+            for g in range(self.cluster_first[c], self.cluster_first[c + 1]):
+                if (self._to_primitive(b, &self.group_world[g, 0]) - self.group_radius[g]
+                        >= best):
+                    continue
+                self._place_group(a, g)
+                for i in range(self.group_first[g], self.group_first[g + 1]):
+                    d = (self._to_primitive(b, &self.sphere_world[i, 0])
+                         - self.sphere_radius[i])
+                    if d < best:
+                        best = d
+                        near = g
+                        if best < stop:
+                            if pair >= 0:
+                                self.hint_a[pair] = g
+                            return best
         if near >= 0 and pair >= 0:
             self.hint_a[pair] = near
         return best
