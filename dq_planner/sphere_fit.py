@@ -54,6 +54,8 @@ SUBDIVISIONS = 5
 # body gets larger voxels.
 MAX_VOXELS = 4_000_000
 MAX_MARKS = 2_000_000
+# Spheres nearest a piece of a triangle, tried before all the others for holding it.
+NEAREST_SPHERES = 4
 # Pieces of triangles at most, when triangles no single sphere holds are cut (memory).
 MAX_PIECES = 400_000
 # Sides of the polygon that stands in for a cylinder's rims (circumscribed).
@@ -339,23 +341,33 @@ def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
     sphere that holds it with the least growth. Distances are taken in chunks, so memory
     stays bounded whatever the mesh.
     """
+    from scipy.spatial import cKDTree
     from scipy.spatial.distance import cdist
     radii = radii.copy()
     pending = triangles
-    chunk = max(1, 4_000_000 // (3 * len(centres)))
+    nearest = min(NEAREST_SPHERES, len(centres))
+    chunk = max(1, 4_000_000 // (3 * max(len(centres), 3 * nearest)))
+    tree = cKDTree(centres)
     for level in range(SUBDIVISIONS + 1):
         unheld, least, growth = [], [], []
         for start in range(0, len(pending), chunk):
             part = pending[start:start + chunk]
+            # Most pieces lie in one of the spheres nearest their centroid: only the others
+            # are compared with every sphere (the same distances as cdist's, bit for bit).
+            near = tree.query(part.mean(axis=1), nearest)[1].reshape(len(part), -1)
+            reach = np.sqrt(((part[:, :, None] - centres[near][:, None]) ** 2).sum(axis=3))
+            part = part[((reach - radii[near][:, None]).max(axis=1) > 0).all(axis=1)]
+            if not len(part):
+                continue
             worst = (cdist(part.reshape(-1, 3), centres).reshape(len(part), 3, -1)
                      - radii).max(axis=1)  # (pieces, spheres): the farthest corner's excess
             out = (worst > 0).all(axis=1)
             unheld.append(part[out])
             least.append(worst[out].argmin(axis=1))
             growth.append(worst[out].min(axis=1))
-        pending = np.concatenate(unheld)
-        if not len(pending):
+        if not unheld or not sum(map(len, unheld)):
             break
+        pending = np.concatenate(unheld)
         if level == SUBDIVISIONS or 4 * len(pending) > MAX_PIECES:
             least, growth = np.concatenate(least), np.concatenate(growth)
             np.maximum.at(radii, least, radii[least] + growth + 1e-9)
