@@ -43,8 +43,9 @@ cdef enum:
 
 # Spheres per group: a pair's sphere loops skip groups whose bounding spheres are too far.
 GROUP = 6
-# Groups per cluster: the groups of a body come in clusters with a bounding sphere each,
-# skipped whole the same way (a fine twin has dozens of groups).
+# A body's groups come in clusters of at most GROUP * CLUSTER spheres (about CLUSTER
+# groups) with a bounding sphere each, skipped whole the same way (a fine twin has dozens
+# of groups).
 CLUSTER = 6
 # Along a path, how many samples' closing beyond the cap a near pair's spheres are searched
 # for: a pair clear by that margin is not tested for as many samples.
