@@ -54,8 +54,6 @@ SUBDIVISIONS = 5
 # body gets larger voxels.
 MAX_VOXELS = 4_000_000
 MAX_MARKS = 2_000_000
-# Spheres nearest a piece of a triangle, tried before all the others for holding it.
-NEAREST_SPHERES = 4
 # Pieces of triangles at most, when triangles no single sphere holds are cut (memory).
 MAX_PIECES = 400_000
 # Sides of the polygon that stands in for a cylinder's rims (circumscribed).
@@ -67,6 +65,9 @@ SEED = 0
 CACHE_VERSION = 1
 # Fits kept in memory, the least recently asked for dropped first.
 MEMORY_FITS = 256
+# Spheres nearest a piece of a triangle, tried before all the others for holding it (the
+# fits do not depend on it: not in the digest).
+NEAREST_SPHERES = 4
 _memory: OrderedDict[str, Spheres] = OrderedDict()
 _memory_lock = threading.Lock()
 
