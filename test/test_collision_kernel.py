@@ -241,6 +241,31 @@ def test_a_fine_bound_is_its_smallest_fine_sphere_distance(geometries, name):
         scene.kernel.fine_bounds(q, [scene.pair_count], 0.005)
 
 
+@pytest.mark.parametrize('name', ['panda', 'erd_ur5'])
+def test_is_clear_asks_coal_only_about_pairs_the_fine_pass_cannot_clear(geometries, name):
+    # The fine pass is there to spare exact queries: a pair the first pass flags and the
+    # fine twins clear must not reach coal, and the answer stays the exact one. Bug
+    # tried: is_clear without the fine pass (the first check fails; 81 and 137 such pairs
+    # here).
+    rng = np.random.default_rng(16)
+    geometry = geometries[name]
+    scene = geometry.scene(random_scene(rng, 10))
+    asked, spared, within = [], 0, 0.005
+    exact_clear_by = scene._clear_by
+    scene._clear_by = lambda k, threshold: asked.append(k) or exact_clear_by(k, threshold)
+    for q in geometry.chain.random_configuration(rng, 300):
+        asked.clear()
+        kept = scene.kernel.below(q, within, fine=True)
+        spared += len(set(scene.kernel.below(q, within)) - set(kept))
+        clear = scene.is_clear(q, within)
+        assert set(asked) <= set(kept)
+        scene._place(q)
+        exact = min(scene._distance(k).min_distance - scene._pad[k]
+                    for k in range(scene.pair_count))
+        assert clear == (exact >= within)
+    assert spared > 20  # the first pass flagged pairs the fine one cleared
+
+
 @pytest.mark.parametrize('name', MESH_ARMS)
 def test_bounds_never_exceed_coal_on_mesh_robots(geometries, name):
     rng = np.random.default_rng(5)
