@@ -65,9 +65,6 @@ SEED = 0
 CACHE_VERSION = 1
 # Fits kept in memory, the least recently asked for dropped first.
 MEMORY_FITS = 256
-# Spheres nearest a piece of a triangle, tried before all the others for holding it (the
-# fits do not depend on it: not in the digest).
-NEAREST_SPHERES = 4
 _memory: OrderedDict[str, Spheres] = OrderedDict()
 _memory_lock = threading.Lock()
 
@@ -332,6 +329,26 @@ def _quarters(triangles: np.ndarray) -> np.ndarray:
                            ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
 
 
+def _held(pieces: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Return whether each triangle (p, 3, 3) lies in one sphere: its three corners in it.
+
+    A sphere that holds a triangle holds its centroid (a sphere is convex), so only the
+    spheres whose ball holds a centroid (a k-d tree over the centroids) are tried; the
+    corners' distances are cdist's bit for bit.
+    """
+    from scipy.spatial import cKDTree
+    near = cKDTree(pieces.mean(axis=1)).query_ball_point(centres, radii * (1 + 1e-9) + 1e-12)
+    counts = np.fromiter(map(len, near), dtype=int, count=len(near))
+    held = np.zeros(len(pieces), dtype=bool)
+    if not counts.sum():
+        return held
+    piece = np.concatenate([np.asarray(found, dtype=int) for found in near])
+    sphere = np.repeat(np.arange(len(centres)), counts)
+    reach = np.sqrt(((pieces[piece] - centres[sphere][:, None]) ** 2).sum(axis=2))
+    held[piece[(reach - radii[sphere][:, None]).max(axis=1) <= 0]] = True
+    return held
+
+
 def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
                        triangles: np.ndarray) -> np.ndarray:
     """Return radii grown so that the spheres' union contains every triangle (m, 3, 3).
@@ -342,34 +359,24 @@ def _contain_triangles(centres: np.ndarray, radii: np.ndarray,
     sphere that holds it with the least growth. Distances are taken in chunks, so memory
     stays bounded whatever the mesh.
     """
-    from scipy.spatial import cKDTree
     from scipy.spatial.distance import cdist
     radii = radii.copy()
     pending = triangles
-    nearest = min(NEAREST_SPHERES, len(centres))
-    chunk = max(1, 4_000_000 // (3 * max(len(centres), 3 * nearest)))
-    tree = cKDTree(centres)
+    chunk = max(1, 4_000_000 // (3 * len(centres)))
     for level in range(SUBDIVISIONS + 1):
-        unheld, least, growth = [], [], []
-        for start in range(0, len(pending), chunk):
-            part = pending[start:start + chunk]
-            # Most pieces lie in one of the spheres nearest their centroid: only the others
-            # are compared with every sphere (the same distances as cdist's, bit for bit).
-            near = tree.query(part.mean(axis=1), nearest)[1].reshape(len(part), -1)
-            reach = np.sqrt(((part[:, :, None] - centres[near][:, None]) ** 2).sum(axis=3))
-            part = part[((reach - radii[near][:, None]).max(axis=1) > 0).all(axis=1)]
-            if not len(part):
-                continue
-            worst = (cdist(part.reshape(-1, 3), centres).reshape(len(part), 3, -1)
-                     - radii).max(axis=1)  # (pieces, spheres): the farthest corner's excess
-            out = (worst > 0).all(axis=1)
-            unheld.append(part[out])
-            least.append(worst[out].argmin(axis=1))
-            growth.append(worst[out].min(axis=1))
-        if not unheld or not sum(map(len, unheld)):
+        parts = [pending[start:start + chunk] for start in range(0, len(pending), chunk)]
+        pending = np.concatenate([triangles[:0]] + [part[~_held(part, centres, radii)]
+                                                    for part in parts])
+        if not len(pending):
             break
-        pending = np.concatenate(unheld)
         if level == SUBDIVISIONS or 4 * len(pending) > MAX_PIECES:
+            least, growth = [], []
+            for start in range(0, len(pending), chunk):
+                part = pending[start:start + chunk]
+                worst = (cdist(part.reshape(-1, 3), centres).reshape(len(part), 3, -1)
+                         - radii).max(axis=1)  # (pieces, spheres): the farthest corner's excess
+                least.append(worst.argmin(axis=1))
+                growth.append(worst.min(axis=1))
             least, growth = np.concatenate(least), np.concatenate(growth)
             np.maximum.at(radii, least, radii[least] + growth + 1e-9)
             break
