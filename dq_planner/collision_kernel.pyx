@@ -358,16 +358,27 @@ cdef class SphereKernel:
         for s in range(self.group_first[g], self.group_first[g + 1]):
             _apply(m, &self.sphere_centre[s, 0], &self.sphere_world[s, 0])
 
-    cdef inline double _group_pair(self, int g, int h, double best) noexcept nogil:
-        """Return min(best, the smallest distance between the spheres of groups g and h)."""
+    cdef inline double _group_pair(self, int g, int h, double best,
+                                   double stop) noexcept nogil:
+        """Return min(best, the smallest distance between the spheres of groups g and h).
+
+        The first distance found below ``stop`` is returned at once (-inf: never). Group
+        h's centre must be placed (a sphere of g too far from it to beat ``best`` is
+        skipped).
+        """
         cdef int i, k
         cdef double radii
         for i in range(self.group_first[g], self.group_first[g + 1]):
+            if _apart(&self.sphere_world[i, 0], &self.group_world[h, 0],
+                      best + self.sphere_radius[i] + self.group_radius[h]):
+                continue
             for k in range(self.group_first[h], self.group_first[h + 1]):
                 radii = self.sphere_radius[i] + self.sphere_radius[k]
                 if not _apart(&self.sphere_world[i, 0], &self.sphere_world[k, 0], best + radii):
                     best = sqrt(_square(&self.sphere_world[i, 0],
                                         &self.sphere_world[k, 0])) - radii
+                    if best < stop:
+                        return best
         return best
 
     cdef double _spheres_to_spheres(self, int pair, int a, int b, double best,
@@ -378,8 +389,8 @@ cdef class SphereKernel:
         groups of the smallest distance found become the pair's hint (:meth:`_hinted`;
         pair -1: no hint kept).
         """
-        cdef int ca, cb, g, h, i, k, near_g = -1, near_h = -1
-        cdef double radii
+        cdef int ca, cb, g, h, near_g = -1, near_h = -1
+        cdef double found
         self._place_spheres(a)
         self._place_spheres(b)
         for ca in range(self.body_first[a], self.body_last[a]):
@@ -402,21 +413,13 @@ cdef class SphereKernel:
                             continue
                         self._place_group(a, g)
                         self._place_group(b, h)
-                        for i in range(self.group_first[g], self.group_first[g + 1]):
-                            if _apart(&self.sphere_world[i, 0], &self.group_world[h, 0],
-                                      best + self.sphere_radius[i] + self.group_radius[h]):
-                                continue
-                            for k in range(self.group_first[h], self.group_first[h + 1]):
-                                radii = self.sphere_radius[i] + self.sphere_radius[k]
-                                if not _apart(&self.sphere_world[i, 0],
-                                              &self.sphere_world[k, 0], best + radii):
-                                    best = sqrt(_square(&self.sphere_world[i, 0],
-                                                        &self.sphere_world[k, 0])) - radii
-                                    near_g, near_h = g, h
-                                    if best < stop:
-                                        if pair >= 0:
-                                            self.hint_a[pair], self.hint_b[pair] = g, h
-                                        return best
+                        found = self._group_pair(g, h, best, stop)
+                        if found < best:
+                            best, near_g, near_h = found, g, h
+                            if best < stop:
+                                if pair >= 0:
+                                    self.hint_a[pair], self.hint_b[pair] = g, h
+                                return best
         if near_g >= 0 and pair >= 0:
             self.hint_a[pair], self.hint_b[pair] = near_g, near_h
         return best
@@ -443,7 +446,9 @@ cdef class SphereKernel:
         h = self.hint_b[pair]
         self._place_spheres(b)
         self._place_group(b, h)
-        return self._group_pair(g, h, best)
+        _apply(&self.world[self.body_joint[b], 0], &self.group_centre[h, 0],
+               &self.group_world[h, 0])  # its cluster may not be placed yet
+        return self._group_pair(g, h, best, -INFINITY)
 
     cdef inline double _to_primitive(self, int b, const double* p) noexcept nogil:
         """Return the distance of the world point p to primitive b (<= 0 inside)."""

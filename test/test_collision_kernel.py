@@ -193,6 +193,35 @@ def test_with_the_fine_pass_self_bounds_are_within_15_mm_of_the_independent_dist
     assert near > 10  # the tight side was tried on close pairs (UR5e: 13 of 150)
 
 
+def smallest_sphere_distances(scene, sets, pairs) -> np.ndarray:
+    """Return each pair's smallest distance between its bodies' spheres, less its padding.
+
+    ``sets``: each robot body's spheres (its own frame), placed here by Pinocchio at the
+    scene's last ``_place``; every pair of spheres measured, a primitive against each
+    sphere by coal.
+    """
+    placed, request = {}, coal.DistanceRequest()
+    for body, spheres in enumerate(sets):
+        m = scene.geometry_data.oMg[body]
+        placed[body] = (spheres.centres @ m.rotation.T + m.translation, spheres.radii)
+    found = []
+    for k in pairs:
+        a, b = int(scene._pair_first[k]), int(scene._pair_second[k])
+        centres, radii = placed[a]
+        if b in placed:
+            gaps = (np.linalg.norm(centres[:, None] - placed[b][0][None], axis=2)
+                    - radii[:, None] - placed[b][1][None])
+        else:
+            where, shape = scene.geometry_data.oMg[b], scene.geometry.geometryObjects[b]
+            gaps = [coal.distance(coal.Sphere(radius), coal.Transform3s(np.eye(3), centre),
+                                  shape.geometry,
+                                  coal.Transform3s(where.rotation, where.translation),
+                                  request, coal.DistanceResult())
+                    for centre, radius in zip(centres, radii)]
+        found.append(float(np.min(gaps)) - scene._pad[k])
+    return np.array(found)
+
+
 @pytest.mark.parametrize('name', ['panda', 'erd_ur5'])
 def test_a_fine_bound_is_its_smallest_fine_sphere_distance(geometries, name):
     # The fine twins' spheres placed here by Pinocchio, every pair of them (and every one
@@ -203,30 +232,11 @@ def test_a_fine_bound_is_its_smallest_fine_sphere_distance(geometries, name):
     rng = np.random.default_rng(15)
     geometry = geometries[name]
     scene = geometry.scene(random_scene(rng, 10))
-    request = coal.DistanceRequest()
     every = range(scene.pair_count)
+    twins = [fine or first for first, fine in zip(geometry.spheres, geometry.fine)]
     for q in geometry.chain.random_configuration(rng, 12):
         scene._place(q)
-        placed = {}
-        for body, (first, fine) in enumerate(zip(geometry.spheres, geometry.fine)):
-            m, spheres = scene.geometry_data.oMg[body], fine or first
-            placed[body] = (spheres.centres @ m.rotation.T + m.translation, spheres.radii)
-        expected = []
-        for k in every:
-            a, b = int(scene._pair_first[k]), int(scene._pair_second[k])
-            centres, radii = placed[a]
-            if b in placed:
-                gaps = (np.linalg.norm(centres[:, None] - placed[b][0][None], axis=2)
-                        - radii[:, None] - placed[b][1][None])
-            else:
-                where, shape = scene.geometry_data.oMg[b], scene.geometry.geometryObjects[b]
-                gaps = [coal.distance(coal.Sphere(radius), coal.Transform3s(np.eye(3), centre),
-                                      shape.geometry,
-                                      coal.Transform3s(where.rotation, where.translation),
-                                      request, coal.DistanceResult())
-                        for centre, radius in zip(centres, radii)]
-            expected.append(float(np.min(gaps)) - scene._pad[k])
-        expected = np.array(expected)
+        expected = smallest_sphere_distances(scene, twins, every)
         for cap in (0.005, 0.05):
             found = scene.kernel.fine_bounds(q, every, cap)
             apart = expected >= 0
@@ -352,33 +362,13 @@ def test_a_bound_is_its_smallest_sphere_distance_found_without_pruning(geometrie
     rng = np.random.default_rng(8)
     geometry = geometries[name]
     scene = geometry.scene(random_scene(rng, 10))
-    cap, request = 0.05, coal.DistanceRequest()
+    cap = 0.05
     for n, q in enumerate(geometry.chain.random_configuration(rng, 300)):
         scene._place(q)
-        placed = {}
-        for body, spheres in enumerate(geometry.spheres):
-            m = scene.geometry_data.oMg[body]
-            placed[body] = (spheres.centres @ m.rotation.T + m.translation, spheres.radii)
-        expected = []
         pairs = scene.pair_count if n < 8 else len(geometry.self_pairs)  # coal: 8 only
-        for k in range(pairs):
-            a, b = int(scene._pair_first[k]), int(scene._pair_second[k])
-            centres, radii = placed[a]
-            if b in placed:
-                gaps = (np.linalg.norm(centres[:, None] - placed[b][0][None], axis=2)
-                        - radii[:, None] - placed[b][1][None])
-            else:
-                where, shape = scene.geometry_data.oMg[b], scene.geometry.geometryObjects[b]
-                gaps = []
-                for centre, radius in zip(centres, radii):
-                    result = coal.DistanceResult()
-                    coal.distance(coal.Sphere(radius), coal.Transform3s(np.eye(3), centre),
-                                  shape.geometry, coal.Transform3s(where.rotation,
-                                                                   where.translation),
-                                  request, result)
-                    gaps.append(result.min_distance)
-            expected.append(min(float(np.min(gaps)) - scene._pad[k], cap))
-        bounds, expected = scene.kernel.bounds(q, cap)[:pairs], np.array(expected)
+        expected = np.minimum(smallest_sphere_distances(scene, geometry.spheres, range(pairs)),
+                              cap)
+        bounds = scene.kernel.bounds(q, cap)[:pairs]
         apart = expected >= 0  # a penetration's depth is not searched for (closest's note)
         assert bounds[apart] == pytest.approx(expected[apart], abs=1e-9)
         assert np.all(bounds[~apart] < 0) and np.all(bounds[~apart] >= expected[~apart] - 1e-9)
