@@ -16,8 +16,9 @@ bodies' exact distance: a bound of at least c proves the pair clear by c, and on
 below need an exact query. A body's spheres come in groups of GROUP, its groups in
 clusters of CLUSTER, each with a bounding sphere, and a cluster, a group (or a sphere,
 against the other body's group) too far to beat the closest pair found so far is
-skipped; a cluster's groups and a group's spheres are placed only once a pair needs
-them, most are not. :meth:`SphereKernel.below` answers only which bounds are below
+skipped; a cluster's groups and a group's spheres are placed only once a pair of
+spheres needs them, most are not (against a primitive, body a's centres go to the
+primitive's frame instead). :meth:`SphereKernel.below` answers only which bounds are below
 the cap (the planner's "is it clear" checks), so a pair's loops stop at the first sphere
 distance below it. Along a path (:meth:`SphereKernel.below_path`) a pair's groups of its
 last smallest distance are searched first (its hint): the nearest groups of one sample
@@ -162,7 +163,7 @@ cdef class SphereKernel:
     cdef bint twins_placed
     cdef int[::1] fine, parent, prismatic, about_z, body_kind, body_joint, body_first, body_last
     cdef int[::1] first, second, group_first, placed, group_placed, hint_a, hint_b
-    cdef int[::1] cluster_first, cluster_placed
+    cdef int[::1] cluster_first, cluster_placed, group_body
     cdef double[:, ::1] cluster_centre, cluster_world
     cdef double[::1] cluster_radius
     cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
@@ -201,8 +202,8 @@ cdef class SphereKernel:
         self.bodies = len(self.body_kind)
         self.fine = as_int(np.arange(self.bodies) if fine is None else fine)
         self.coarse = len(self.fine)
-        self.sphere_centre = as_float(sphere_centre, 3)
-        self.sphere_radius = np.ascontiguousarray(sphere_radius, dtype=float)
+        self.sphere_centre = as_float(sphere_centre, 3).copy()
+        self.sphere_radius = np.array(sphere_radius, dtype=float)
         self.first, self.second = as_int(first), as_int(second)
         self.pad = np.ascontiguousarray(pad, dtype=float)
         self._group()
@@ -225,6 +226,7 @@ cdef class SphereKernel:
         first, centres, radii, clusters, cluster_centres, cluster_radii = [], [], [], [], [], []
         body_first, body_last = np.asarray(self.body_first), np.asarray(self.body_last)
         centre, radius = np.asarray(self.sphere_centre), np.asarray(self.sphere_radius)
+        owner = []
         for body in range(self.bodies):
             start, a, b = len(clusters), body_first[body], body_last[body]
             order, sizes = [np.zeros(0, dtype=int)], []
@@ -244,6 +246,7 @@ cdef class SphereKernel:
                 for size in group_sizes:
                     middle, r = enclosing_sphere(centre[at:at + size], radius[at:at + size])
                     first.append(at)
+                    owner.append(body)
                     centres.append(middle)
                     radii.append(r)
                     at += size
@@ -251,6 +254,7 @@ cdef class SphereKernel:
         clusters.append(len(first))
         first.append(len(radius))
         self.group_first = np.array(first, dtype=np.intc)
+        self.group_body = np.array(owner + [0], dtype=np.intc)
         self.group_centre = np.array(centres, dtype=float).reshape(-1, 3)
         self.group_radius = np.array(radii, dtype=float)
         self.group_world = np.zeros((len(radii), 3))
@@ -363,8 +367,8 @@ cdef class SphereKernel:
         """Return min(best, the smallest distance between the spheres of groups g and h).
 
         The first distance found below ``stop`` is returned at once (-inf: never). Group
-        h's centre must be placed (a sphere of g too far from it to beat ``best`` is
-        skipped).
+        g's spheres and group h's centre must be placed (a sphere of g too far from it to
+        beat ``best`` is skipped); h's spheres are placed once one of g needs them.
         """
         cdef int i, k
         cdef double radii
@@ -372,6 +376,7 @@ cdef class SphereKernel:
             if _apart(&self.sphere_world[i, 0], &self.group_world[h, 0],
                       best + self.sphere_radius[i] + self.group_radius[h]):
                 continue
+            self._place_group(self.group_body[h], h)
             for k in range(self.group_first[h], self.group_first[h + 1]):
                 radii = self.sphere_radius[i] + self.sphere_radius[k]
                 if not _apart(&self.sphere_world[i, 0], &self.sphere_world[k, 0], best + radii):
@@ -412,7 +417,6 @@ cdef class SphereKernel:
                                   best + self.group_radius[g] + self.group_radius[h]):
                             continue
                         self._place_group(a, g)
-                        self._place_group(b, h)
                         found = self._group_pair(g, h, best, stop)
                         if found < best:
                             best, near_g, near_h = found, g, h
@@ -433,39 +437,63 @@ cdef class SphereKernel:
         """
         cdef int g = self.hint_a[pair], h, i
         cdef double d
+        cdef double m[12]
         if g < 0:
             return best
-        self._place_spheres(a)
-        self._place_group(a, g)
         if self.body_kind[b] != _SPHERES:
+            self._to_frame_of(b, a, m)
             for i in range(self.group_first[g], self.group_first[g + 1]):
-                d = self._to_primitive(b, &self.sphere_world[i, 0]) - self.sphere_radius[i]
+                d = (self._in_primitive(b, m, &self.sphere_centre[i, 0])
+                     - self.sphere_radius[i])
                 if d < best:
                     best = d
             return best
+        self._place_spheres(a)
+        self._place_group(a, g)
         h = self.hint_b[pair]
         self._place_spheres(b)
-        self._place_group(b, h)
         _apply(&self.world[self.body_joint[b], 0], &self.group_centre[h, 0],
                &self.group_world[h, 0])  # its cluster may not be placed yet
         return self._group_pair(g, h, best, -INFINITY)
+
+    cdef inline double _local_primitive(self, int b, const double* p) noexcept nogil:
+        """Return the distance of the point p (primitive b's frame) to it (<= 0 inside)."""
+        cdef double* dims = &self.body_dims[b, 0]
+        if self.body_kind[b] == _BOX:
+            return _point_box(p, dims)
+        if self.body_kind[b] == _BALL:
+            return sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) - dims[0]
+        return _point_cylinder(p, dims)
 
     cdef inline double _to_primitive(self, int b, const double* p) noexcept nogil:
         """Return the distance of the world point p to primitive b (<= 0 inside)."""
         cdef double x, y, z
         cdef double local[3]
         cdef double* f = &self.body_frame[b, 0]
-        cdef double* dims = &self.body_dims[b, 0]
         x, y, z = p[0] - f[9], p[1] - f[10], p[2] - f[11]
         local[0] = f[0] * x + f[3] * y + f[6] * z  # R^T (p - t)
         local[1] = f[1] * x + f[4] * y + f[7] * z
         local[2] = f[2] * x + f[5] * y + f[8] * z
-        if self.body_kind[b] == _BOX:
-            return _point_box(local, dims)
-        if self.body_kind[b] == _BALL:
-            return sqrt(local[0] * local[0] + local[1] * local[1]
-                        + local[2] * local[2]) - dims[0]
-        return _point_cylinder(local, dims)
+        return self._local_primitive(b, local)
+
+    cdef inline void _to_frame_of(self, int b, int a, double* m) noexcept nogil:
+        """m = the placement of body a's joint in primitive b's frame."""
+        cdef double inverse[12]
+        cdef double* f = &self.body_frame[b, 0]
+        inverse[0], inverse[1], inverse[2] = f[0], f[3], f[6]  # R^T, -R^T t
+        inverse[3], inverse[4], inverse[5] = f[1], f[4], f[7]
+        inverse[6], inverse[7], inverse[8] = f[2], f[5], f[8]
+        inverse[9] = -(f[0] * f[9] + f[3] * f[10] + f[6] * f[11])
+        inverse[10] = -(f[1] * f[9] + f[4] * f[10] + f[7] * f[11])
+        inverse[11] = -(f[2] * f[9] + f[5] * f[10] + f[8] * f[11])
+        _compose(inverse, &self.world[self.body_joint[a], 0], m)
+
+    cdef inline double _in_primitive(self, int b, const double* m,
+                                     const double* x) noexcept nogil:
+        """Return the distance of the point x to primitive b, m taking x to its frame."""
+        cdef double local[3]
+        _apply(m, x, local)
+        return self._local_primitive(b, local)
 
     cdef double _spheres_to_primitive(self, int pair, int a, int b, double best,
                                       double stop) noexcept nogil:
@@ -475,23 +503,24 @@ cdef class SphereKernel:
         group of the smallest distance found becomes the pair's hint (pair -1: none kept).
 
         A group whose bounding sphere is at least ``best`` from the primitive itself (not
-        from its bounding sphere: a shelf's board has a large one) is skipped.
+        from its bounding sphere: a shelf's board has a large one) is skipped. Centres
+        are taken from body a's joint frame to the primitive's at once (none is placed
+        in the world).
         """
         cdef int c, g, i, near = -1
         cdef double d
-        self._place_spheres(a)
+        cdef double m[12]
+        self._to_frame_of(b, a, m)
         for c in range(self.body_first[a], self.body_last[a]):
-            if (self._to_primitive(b, &self.cluster_world[c, 0]) - self.cluster_radius[c]
+            if (self._in_primitive(b, m, &self.cluster_centre[c, 0]) - self.cluster_radius[c]
                     >= best):
                 continue
-            self._place_cluster(a, c)
             for g in range(self.cluster_first[c], self.cluster_first[c + 1]):
-                if (self._to_primitive(b, &self.group_world[g, 0]) - self.group_radius[g]
+                if (self._in_primitive(b, m, &self.group_centre[g, 0]) - self.group_radius[g]
                         >= best):
                     continue
-                self._place_group(a, g)
                 for i in range(self.group_first[g], self.group_first[g + 1]):
-                    d = (self._to_primitive(b, &self.sphere_world[i, 0])
+                    d = (self._in_primitive(b, m, &self.sphere_centre[i, 0])
                          - self.sphere_radius[i])
                     if d < best:
                         best = d

@@ -13,7 +13,7 @@ from collections import OrderedDict
 
 import coal
 from conftest import ARMS, ERD, URDF_DIR
-from dq_planner import sphere_fit
+from dq_planner import collision_kernel, sphere_fit
 from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
@@ -296,6 +296,37 @@ def test_a_batch_is_the_configurations_one_by_one(geometries):
     for cap in (np.inf, 0.005):
         batch = scene.kernel.bounds_batch(qs, cap)
         assert batch == pytest.approx(np.array([scene.kernel.bounds(q, cap) for q in qs]))
+
+
+def test_a_kernel_leaves_the_arrays_it_is_given_as_they_were():
+    # The kernel reorders its spheres group by group; done in the caller's arrays, a
+    # second kernel built from them regroups the first one's spheres under it. Bug tried:
+    # the sphere centres taken without a copy (the arrays change; the first kernel's
+    # bounds then miss the closest spheres).
+    rng = np.random.default_rng(21)
+    offsets = np.repeat([[0.0, 0.0, 0.0], [0.0, 0.0, 0.5]], 20, axis=0)
+    centres = rng.uniform(-0.1, 0.1, (40, 3)) + offsets
+    radii = rng.uniform(0.01, 0.04, 40)
+    given = centres.copy(), radii.copy()
+    bound = [collision_kernel.enclosing_sphere(centres[i:i + 20], radii[i:i + 20])
+             for i in (0, 20)]
+    eye = np.concatenate([np.eye(3).ravel(), np.zeros(3)])
+
+    def kernel():
+        return collision_kernel.SphereKernel(
+            [0, 0], [eye, eye], [[0, 0, 1], [0, 1, 0]], [0, 0], [collision_kernel.SPHERES] * 2,
+            [0, 1], [0, 20], [20, 40], [eye, eye], np.zeros((2, 3)),
+            [c for c, _ in bound], [r for _, r in bound], centres, radii, [0], [1], [0.0])
+
+    first = kernel()
+    assert np.array_equal(centres, given[0]) and np.array_equal(radii, given[1])
+    kernel()
+    for q in rng.uniform(-np.pi, np.pi, (20, 1)):
+        c, s = np.cos(q[0]), np.sin(q[0])
+        moved = centres[20:] @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]).T  # about y
+        gaps = (np.linalg.norm(centres[:20, None] - moved[None], axis=2)
+                - radii[:20, None] - radii[None, 20:])
+        assert first.bounds(q)[0] == pytest.approx(gaps.min(), abs=1e-12)
 
 
 @pytest.mark.parametrize('name', list(SHIPPED) + list(MESH_ARMS))
