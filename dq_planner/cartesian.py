@@ -197,10 +197,10 @@ def _track_segment(chain: RobotChain, start: DualQuaternion, goal: DualQuaternio
                 f'{between[0] * 1e3:.3g} mm / {between[1] * 1e3:.3g} mrad (tolerances '
                 f'{tolerance[0] * 1e3:.3g} mm / {tolerance[1] * 1e3:.3g} mrad) even at '
                 f'{MIN_STEP_FRACTION:g} of the step')
-        if avoidance is not None:
-            contact = avoidance.scene.closest(q_next, within=avoidance.keep)
-            if contact is not None:
-                return StopReason.COLLISION, f'a collision ahead: {contact.describe()}'
+        if avoidance is not None and not avoidance.scene.is_clear(q_next, avoidance.keep):
+            contact = avoidance.scene.closest(q_next, within=avoidance.keep)  # its names
+            return StopReason.COLLISION, 'a collision ahead' + (
+                f': {contact.describe()}' if contact is not None else '')
         tracked.deviations.append(np.maximum(errors, between))
         tracked.path.append(q_next)
         tracked.gammas.append(gamma)

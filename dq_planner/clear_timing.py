@@ -56,24 +56,24 @@ def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
     for _ in range(MAX_PASSES):
         times, positions, velocities = (trajectory.times, trajectory.positions,
                                         trajectory.velocities)
-        closer = [(a + segment, at, contact) for a, b in _runs(changed)
-                  for segment, at, contact in closer_segments(
+        closer = [(a + segment, at, q) for a, b in _runs(changed)
+                  for segment, at, q in closer_segments(
                       times[a:b + 1], positions[a:b + 1], velocities[a:b + 1], scene,
                       clearance)]
         if not closer:
             return trajectory
         at_rest = ~np.abs(velocities).any(axis=1)
-        for segment, at, contact in closer:
+        for segment, at, q in closer:
             if at_rest[segment] and at_rest[segment + 1]:
                 raise UnsafeTrajectoryError(
                     f'in collision at t = {at:.4g} s even along the straight segment between '
-                    f'points {segment} and {segment + 1}: {contact.describe()} '
-                    f'({closer_than(clearance)})')
+                    f'points {segment} and {segment + 1}: '
+                    f'{scene.closest(q, clearance).describe()} ({closer_than(clearance)})')
         if should_stop() or time.monotonic() > deadline:
             raise UnsafeTrajectoryError(
                 f'the cubic comes {closer_than(clearance)} at {len(closer)} segments '
-                f'({closer[0][2].describe()} at t = {closer[0][1]:.4g} s) and the timing '
-                f'that stops there was '
+                f'({scene.closest(closer[0][2], clearance).describe()} at '
+                f't = {closer[0][1]:.4g} s) and the timing that stops there was '
                 f'{"cancelled" if should_stop() else f"out of time ({MAX_SECONDS:g} s)"}')
         rests = set(np.flatnonzero(at_rest)) | {i for s, _, _ in closer for i in (s, s + 1)}
         try:

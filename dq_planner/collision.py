@@ -426,6 +426,15 @@ class CollisionScene:
                       within: float = 0.0) -> tuple[int, Contact] | None:
         """Return (index, pair) of the first sample closer than ``within`` [m], or None.
 
+        :meth:`first_closer`, and the closest pair at that sample (:meth:`closest`).
+        """
+        i = self.first_closer(samples, joint_steps, within)
+        return None if i is None else (i, self.closest(samples[i], within))
+
+    def first_closer(self, samples: np.ndarray, joint_steps: np.ndarray,
+                     within: float = 0.0) -> int | None:
+        """Return the index of the first sample closer than ``within`` [m], or None.
+
         ``joint_steps`` (dof,) bounds how far each joint moves from one sample to the next
         [rad or m]: a pair's bodies then close in by at most ``s_k`` per sample (its rates
         of the joints between them times the steps), so a clearance c_k, bounded by the
@@ -458,7 +467,7 @@ class CollisionScene:
                             exact = True
                         d = self._at_least(k, within, hope)
                     if d < within:
-                        return i, self.closest(samples[i], within)
+                        return i
                     # Clear for this many samples after i: the later rows skip it too.
                     ahead = int(min((d - within) / closing[k], len(samples)))
                     below[row + 1:row + 1 + ahead, k] = False

@@ -118,10 +118,10 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         attempts += 1
         q, converged, used, error = _attempt(chain, q0, goal_step, config, deadline)
         iterations += used
-        if converged and avoidance is not None:
-            collides = avoidance.scene.closest(q, within=avoidance.keep)
-            if collides is not None:
-                converged, contact = False, contact or collides  # the seed's branch first
+        if converged and avoidance is not None and not avoidance.scene.is_clear(
+                q, avoidance.keep):
+            converged = False  # the first one (the seed's branch) names the pair
+            contact = contact or avoidance.scene.closest(q, within=avoidance.keep)
         since_new += 1
         if converged:
             q = chain.turned_towards(q, start)

@@ -46,7 +46,7 @@ def segment_is_clear(avoidance: Avoidance, a: np.ndarray, b: np.ndarray) -> bool
     """Return whether the straight segment a -> b keeps every pair beyond Avoidance.keep.
 
     Checked at points so close that no link point moves more than CHECK_MOTION between them
-    (by conservative advancement: :meth:`CollisionScene.first_contact`).
+    (by conservative advancement: :meth:`CollisionScene.first_closer`).
     """
     return path_is_clear(avoidance, np.array([a, b]))
 
@@ -59,7 +59,7 @@ def path_is_clear(avoidance: Avoidance, path: np.ndarray, within: float | None =
     """
     safety = avoidance.keep if within is None else within
     if len(path) < 2:
-        return avoidance.scene.first_contact(path, np.zeros(path.shape[1]), safety) is None
+        return avoidance.scene.first_closer(path, np.zeros(path.shape[1]), safety) is None
     steps = np.diff(path, axis=0)
     counts = np.maximum(1, np.ceil(np.abs(steps) @ avoidance.scene.motion_rates
                                    / CHECK_MOTION)).astype(int)
@@ -67,7 +67,7 @@ def path_is_clear(avoidance: Avoidance, path: np.ndarray, within: float | None =
     fraction = np.concatenate([np.arange(n) for n in counts]) / counts[index]
     samples = np.vstack((path[index] + fraction[:, None] * steps[index], path[-1:]))
     joint_steps = (np.abs(steps) / counts[:, None]).max(axis=0)
-    return avoidance.scene.first_contact(samples, joint_steps, safety) is None
+    return avoidance.scene.first_closer(samples, joint_steps, safety) is None
 
 
 def shortcut(avoidance: Avoidance, path: np.ndarray,

@@ -328,23 +328,25 @@ def _first_contact(times: np.ndarray, positions: np.ndarray, velocities: np.ndar
 
 
 def closer_segments(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
-                    scene: CollisionScene, clearance: float) -> list[tuple[int, float, Contact]]:
-    """Return (segment, time [s], pair) of each segment closer than ``clearance`` [m].
+                    scene: CollisionScene, clearance: float
+                    ) -> list[tuple[int, float, np.ndarray]]:
+    """Return (segment, time [s], configuration) of each segment closer than ``clearance``.
 
-    A segment is closer when its cubic is at one of its samples; the first such sample of
-    each segment is given. One pass over the samples of :func:`collision_samples`: after
-    a segment's first contact the search goes on from the next segment.
+    A segment is closer [m] when its cubic is at one of its samples; the first such
+    sample of each segment is given (its pair: ``scene.closest(configuration,
+    clearance)``). One pass over the samples of :func:`collision_samples`: after a
+    segment's first contact the search goes on from the next segment.
     """
     sample_times, samples, steps = collision_samples(times, positions, velocities,
                                                      scene.motion_rates)
     found, start = [], 0
     while start < len(samples):
-        contact = scene.first_contact(samples[start:], steps, clearance)
-        if contact is None:
+        closer = scene.first_closer(samples[start:], steps, clearance)
+        if closer is None:
             break
-        at = float(sample_times[start + contact[0]])
+        at = float(sample_times[start + closer])
         segment = min(int(np.searchsorted(times, at, side='right')) - 1, len(times) - 2)
-        found.append((segment, at, contact[1]))
+        found.append((segment, at, samples[start + closer]))
         if segment == len(times) - 2:
             break
         start = int(np.searchsorted(sample_times, times[segment + 1], side='left'))

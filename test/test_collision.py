@@ -241,6 +241,30 @@ def test_first_contact_finds_the_first_sample_touching_a_box(geometries):
     assert found >= 3
 
 
+def test_yes_or_no_checks_leave_naming_the_pair_to_what_reports_it(geometries, monkeypatch):
+    # Naming the pair (closest: an exact query of every pair the bounds cannot clear) is
+    # for a message: the joint-space planner's segment checks never need it, and IK
+    # names only its first colliding solution's. Bugs tried: path_is_clear through
+    # first_contact (closest at every colliding segment); IK asking closest of every
+    # solution (the counts below fail).
+    geometry = geometries['panda']
+    chain = geometry.chain
+    tcp = chain.tip_pose(PANDA_READY).to_matrix()
+    scene = geometry.scene(PlanningScene((SceneObject(
+        'ball', Pose(tuple(tcp[:3, 3]), (1.0, 0.0, 0.0, 0.0)), (Primitive('sphere', (0.03,)),)),)))
+    asked = []
+    closest = scene.closest
+    monkeypatch.setattr(scene, 'closest', lambda q, within=np.inf: asked.append(q) or closest(
+        q, within))
+    avoidance = Avoidance(scene, CollisionConfig())
+    assert not path_is_clear(avoidance, np.array([chain.center, PANDA_READY]))
+    assert not asked
+    result = solve_ik(chain, tcp, PANDA_READY, timeout=0.3, mode='distance',
+                      avoidance=avoidance)
+    assert not result.success and "'ball'" in result.message, result.message
+    assert result.attempts > 1 and len(asked) == 1
+
+
 def test_padding_takes_from_every_clearance(geometries):
     chain = geometries['panda'].chain
     srdf = (URDF_DIR / 'panda.srdf').read_text()
