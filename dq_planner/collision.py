@@ -366,6 +366,26 @@ class CollisionScene:
                 return hoped
         return self._distance(k).min_distance - self._pad[k]
 
+    def _clear_ahead(self, k: int, within: float, hoped: float) -> float:
+        """Return a lower bound of pair k's clearance [m] for a path's check, or -inf.
+
+        At least ``within`` when the pair is clear by that (``hoped`` when by that), -inf
+        when it is closer. For a concave mesh its hull answers first, then coal's margin
+        queries: at ``within`` (a pair closer than that is the path's contact), then at
+        ``hoped``. Its triangles' distance (0.2-1 ms, several margin queries' time) is never
+        computed: a pair clear by ``within`` but not by ``hoped`` skips no sample. Other
+        pairs: as :meth:`_at_least`.
+        """
+        if k not in self._hulled or not 0.0 < within + self._pad[k] < np.inf:
+            return self._at_least(k, within, hoped)
+        hull = self._hull_distance(k).min_distance - self._pad[k]
+        if hull >= within:
+            return hull
+        if self._within(k, within + self._pad[k]):
+            return -np.inf
+        hoped = max(hoped, within)
+        return hoped if not self._within(k, hoped + self._pad[k]) else within
+
     def self_collisions(self, q: np.ndarray) -> np.ndarray:
         """Return whether each self-collision pair is in collision (clearance below 0) at q.
 
@@ -465,7 +485,7 @@ class CollisionScene:
                         if not exact:
                             self._place(samples[i])
                             exact = True
-                        d = self._at_least(k, within, hope)
+                        d = self._clear_ahead(k, within, hope)
                     if d < within:
                         return i
                     # Clear for this many samples after i: the later rows skip it too.

@@ -530,7 +530,10 @@ def test_concave_meshes_first_contact_is_the_first_sample_closer(chains):
     # answers of the tests' own coal model at every sample, and what the check learns of a
     # pair must be a lower bound of its clearance. Bugs tried: the margin query's answer
     # taken as 1 cm more than it asked (a bound 3.3 mm above the clearance), and is_clear's
-    # margin halved (configurations 3-5 mm from a box called clear).
+    # margin halved (configurations 3-5 mm from a box called clear). A pair the hoped-for
+    # margin cannot clear is decided by a margin query at the threshold, not by the
+    # triangles' distance (0.2-1 ms). Bugs tried: that query's "closer" taken as clear
+    # (contacts missed), the distance asked instead (the search asks it).
     name = 'erd_ur5'
     chain = chains[name]
     geometry = RobotGeometry(chain, CollisionConfig(self_collision=False),
@@ -554,20 +557,31 @@ def test_concave_meshes_first_contact_is_the_first_sample_closer(chains):
                           for q in samples])
         for within in (0.005, 0.03):
             expected = next((i for i, c in enumerate(exact) if c < within), None)
-            got = scene.first_contact(samples, np.abs(np.diff(samples, axis=0)).max(axis=0),
-                                      within)
+            steps = np.abs(np.diff(samples, axis=0)).max(axis=0)
+            got = scene.first_contact(samples, steps, within)
             assert (None if got is None else got[0]) == expected, within
             found += got is not None
+            # The search itself decides by margin queries: no triangles' distance.
+            asked, distance = [], scene._distance
+            scene._distance = lambda k: asked.append(k) or distance(k)
+            assert scene.first_closer(samples, steps, within) == expected
+            del scene._distance
+            assert not asked, asked
             for q, c in zip(samples, exact):
                 if abs(c - within) > 1e-6:
                     assert scene.is_clear(q, within) == (c >= within), (within, c)
                 near += 0 < c - within < 0.01 or 0 < within - c < 0.01
-                # What a path's check learns of each pair is a lower bound of its clearance.
+                # What a path's check learns of each pair is a lower bound of its clearance,
+                # below the threshold exactly when the clearance is.
                 learnt = scene.kernel.bounds(q)
+                ahead = learnt.copy()
                 scene._place(q)
                 for k in np.flatnonzero(learnt < within + 0.02):
                     learnt[k] = scene._at_least(k, within, within + 0.02)
-                assert learnt.min() <= c + 1e-9, (within, c)
+                    ahead[k] = scene._clear_ahead(k, within, within + 0.02)
+                assert learnt.min() <= c + 1e-9 and ahead.min() <= c + 1e-9, (within, c)
+                if abs(c - within) > 1e-6:
+                    assert (ahead.min() >= within) == (c >= within), (within, c)
     assert found >= 4 and near >= 20  # contacts met, and clearances near each threshold
 
 
