@@ -198,9 +198,8 @@ def _track_segment(chain: RobotChain, start: DualQuaternion, goal: DualQuaternio
                 f'{tolerance[0] * 1e3:.3g} mm / {tolerance[1] * 1e3:.3g} mrad) even at '
                 f'{MIN_STEP_FRACTION:g} of the step')
         if avoidance is not None and not avoidance.scene.is_clear(q_next, avoidance.keep):
-            contact = avoidance.scene.closest(q_next, within=avoidance.keep)  # its names
-            return StopReason.COLLISION, 'a collision ahead' + (
-                f': {contact.describe()}' if contact is not None else '')
+            contact = avoidance.scene.contact_at(q_next, avoidance.keep)
+            return StopReason.COLLISION, f'a collision ahead: {contact.describe()}'
         tracked.deviations.append(np.maximum(errors, between))
         tracked.path.append(q_next)
         tracked.gammas.append(gamma)

@@ -68,11 +68,11 @@ def time_clear_of(path: np.ndarray, velocity_limits: np.ndarray,
                 raise UnsafeTrajectoryError(
                     f'in collision at t = {at:.4g} s even along the straight segment between '
                     f'points {segment} and {segment + 1}: '
-                    f'{scene.closest(q, clearance).describe()} ({closer_than(clearance)})')
+                    f'{scene.contact_at(q, clearance).describe()} ({closer_than(clearance)})')
         if should_stop() or time.monotonic() > deadline:
             raise UnsafeTrajectoryError(
                 f'the cubic comes {closer_than(clearance)} at {len(closer)} segments '
-                f'({scene.closest(closer[0][2], clearance).describe()} at '
+                f'({scene.contact_at(closer[0][2], clearance).describe()} at '
                 f't = {closer[0][1]:.4g} s) and the timing that stops there was '
                 f'{"cancelled" if should_stop() else f"out of time ({MAX_SECONDS:g} s)"}')
         rests = set(np.flatnonzero(at_rest)) | {i for s, _, _ in closer for i in (s, s + 1)}

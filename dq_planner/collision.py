@@ -449,7 +449,15 @@ class CollisionScene:
         :meth:`first_closer`, and the closest pair at that sample (:meth:`closest`).
         """
         i = self.first_closer(samples, joint_steps, within)
-        return None if i is None else (i, self.closest(samples[i], within))
+        return None if i is None else (i, self.contact_at(samples[i], within))
+
+    def contact_at(self, q: np.ndarray, within: float) -> Contact:
+        """Return the pair that a check found closer than ``within`` [m] at q, for its message.
+
+        The closest pair within ``within``; at a clearance equal to it to within coal's
+        tolerance (a margin query and a distance may disagree there), the closest pair.
+        """
+        return self.closest(q, within) or self.closest(q)
 
     def first_closer(self, samples: np.ndarray, joint_steps: np.ndarray,
                      within: float = 0.0) -> int | None:

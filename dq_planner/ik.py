@@ -121,7 +121,7 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
         if converged and avoidance is not None and not avoidance.scene.is_clear(
                 q, avoidance.keep):
             converged = False  # the first one (the seed's branch) names the pair
-            contact = contact or avoidance.scene.closest(q, within=avoidance.keep)
+            contact = contact or avoidance.scene.contact_at(q, avoidance.keep)
         since_new += 1
         if converged:
             q = chain.turned_towards(q, start)

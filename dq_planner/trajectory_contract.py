@@ -333,7 +333,7 @@ def closer_segments(times: np.ndarray, positions: np.ndarray, velocities: np.nda
     """Return (segment, time [s], configuration) of each segment closer than ``clearance``.
 
     A segment is closer [m] when its cubic is at one of its samples; the first such
-    sample of each segment is given (its pair: ``scene.closest(configuration,
+    sample of each segment is given (its pair: ``scene.contact_at(configuration,
     clearance)``). One pass over the samples of :func:`collision_samples`: after a
     segment's first contact the search goes on from the next segment.
     """

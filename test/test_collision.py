@@ -265,6 +265,36 @@ def test_yes_or_no_checks_leave_naming_the_pair_to_what_reports_it(geometries, m
     assert result.attempts > 1 and len(asked) == 1
 
 
+def test_a_contact_at_the_threshold_is_still_named(geometries, monkeypatch):
+    # A check decides "closer" by coal's margin query, its message names the pair by
+    # coal's distance: at the threshold, to coal's tolerance, they may disagree, and the
+    # message must still name a pair. The tie is forced here (closest finds none within).
+    # Bug tried: contact_at as closest(q, within) alone (AttributeError on None, in the
+    # contract's message and in the Cartesian path's stop).
+    geometry = geometries['panda']
+    chain = geometry.chain
+    tcp = chain.tip_pose(PANDA_READY).to_matrix()
+
+    def ball_at(z):
+        scene = geometry.scene(PlanningScene((SceneObject('ball', Pose(
+            (tcp[0, 3], tcp[1, 3], z), (1.0, 0.0, 0.0, 0.0)), (Primitive('sphere', (0.03,)),)),)))
+        closest = scene.closest
+        monkeypatch.setattr(scene, 'closest', lambda q, within=np.inf: None if within < np.inf
+                            else closest(q))
+        return scene
+
+    limits = Limits(chain.lower, chain.upper, chain.velocity_limits, np.full(7, 5.0))
+    at_rest = np.array([PANDA_READY, PANDA_READY])
+    with pytest.raises(UnsafeTrajectoryError, match="in collision .*'ball'"):
+        check_trajectory(chain.joint_names, np.array([0.0, 1.0]), at_rest, np.zeros((2, 7)),
+                         np.zeros((0,)), limits, ball_at(tcp[2, 3]), 0.005)
+    below = tcp.copy()
+    below[2, 3] -= 0.15
+    path = plan_cartesian_path(chain, PANDA_READY, [below],
+                               avoidance=Avoidance(ball_at(tcp[2, 3] - 0.1), CollisionConfig()))
+    assert "'ball'" in path.message, path.message
+
+
 def test_padding_takes_from_every_clearance(geometries):
     chain = geometries['panda'].chain
     srdf = (URDF_DIR / 'panda.srdf').read_text()
