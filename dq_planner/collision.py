@@ -446,7 +446,7 @@ class CollisionScene:
                       within: float = 0.0) -> tuple[int, Contact] | None:
         """Return (index, pair) of the first sample closer than ``within`` [m], or None.
 
-        :meth:`first_closer`, and the closest pair at that sample (:meth:`closest`).
+        :meth:`first_closer`, and the pair at that sample (:meth:`contact_at`).
         """
         i = self.first_closer(samples, joint_steps, within)
         return None if i is None else (i, self.contact_at(samples[i], within))

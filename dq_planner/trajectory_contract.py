@@ -330,12 +330,12 @@ def _first_contact(times: np.ndarray, positions: np.ndarray, velocities: np.ndar
 def closer_segments(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
                     scene: CollisionScene, clearance: float
                     ) -> list[tuple[int, float, np.ndarray]]:
-    """Return (segment, time [s], configuration) of each segment closer than ``clearance``.
+    """Return (segment, time [s], configuration) of each segment closer than ``clearance`` [m].
 
-    A segment is closer [m] when its cubic is at one of its samples; the first such
-    sample of each segment is given (its pair: ``scene.contact_at(configuration,
-    clearance)``). One pass over the samples of :func:`collision_samples`: after a
-    segment's first contact the search goes on from the next segment.
+    A segment is closer when its cubic is at one of its samples; the first such sample of
+    each segment is given (its pair: ``scene.contact_at(configuration, clearance)``). One
+    pass over the samples of :func:`collision_samples`: after a segment's first contact
+    the search goes on from the next segment.
     """
     sample_times, samples, steps = collision_samples(times, positions, velocities,
                                                      scene.motion_rates)
