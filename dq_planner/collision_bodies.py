@@ -130,21 +130,26 @@ def sphere_kernel(model: pin.Model, geometry: pin.GeometryModel, spheres: dict[i
     kind, joint, frame, dims, centre, radius, ranges = [], [], [], [], [], [], []
     centres, radii = [np.zeros((0, 3))], [np.zeros(0)]
     count = 0
+
+    def add_spheres(body: Spheres) -> None:
+        """Add a sphere set as the body whose joint and frame were added last."""
+        nonlocal count
+        middle, reach = collision_kernel.enclosing_sphere(body.centres, body.radii)
+        kind.append(collision_kernel.SPHERES)
+        dims.append(np.zeros(3))
+        centre.append(middle)
+        radius.append(reach)
+        ranges.append((count, count + len(body.radii)))
+        centres.append(body.centres)
+        radii.append(body.radii)
+        count += len(body.radii)
+
     for i, obj in enumerate(geometry.geometryObjects):
         m = obj.placement
         frame.append(np.concatenate([m.rotation.ravel(), m.translation]))
         joint.append(obj.parentJoint)
         if i in spheres:
-            c, r = spheres[i].centres, spheres[i].radii
-            middle, reach = collision_kernel.enclosing_sphere(c, r)
-            kind.append(collision_kernel.SPHERES)
-            dims.append(np.zeros(3))
-            centre.append(middle)
-            radius.append(reach)
-            ranges.append((count, count + len(r)))
-            centres.append(c)
-            radii.append(r)
-            count += len(r)
+            add_spheres(spheres[i])
             continue
         shape = obj.geometry
         if obj.parentJoint != 0:
@@ -165,18 +170,10 @@ def sphere_kernel(model: pin.Model, geometry: pin.GeometryModel, spheres: dict[i
         ranges.append((count, count))
     twins = list(range(len(kind)))
     for i, twin in sorted((fine or {}).items()):
-        middle, reach = collision_kernel.enclosing_sphere(twin.centres, twin.radii)
         twins[i] = len(kind)
-        kind.append(collision_kernel.SPHERES)
         joint.append(joint[i])
         frame.append(frame[i])
-        dims.append(np.zeros(3))
-        centre.append(middle)
-        radius.append(reach)
-        ranges.append((count, count + len(twin.radii)))
-        centres.append(twin.centres)
-        radii.append(twin.radii)
-        count += len(twin.radii)
+        add_spheres(twin)
     return collision_kernel.SphereKernel(
         list(model.parents), placement, axis, prismatic, kind, joint,
         [a for a, _ in ranges], [b for _, b in ranges], frame, dims, centre, radius,

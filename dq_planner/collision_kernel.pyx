@@ -352,13 +352,14 @@ cdef class SphereKernel:
         for g in range(self.cluster_first[c], self.cluster_first[c + 1]):
             _apply(m, &self.group_centre[g, 0], &self.group_world[g, 0])
 
-    cdef inline void _place_group(self, int b, int g) noexcept nogil:
-        """Place the spheres of body b's group g, once per configuration."""
+    cdef inline void _place_group(self, int g) noexcept nogil:
+        """Place the spheres of group g (of body group_body[g]), once per configuration."""
         cdef int s
-        cdef double* m = &self.world[self.body_joint[b], 0]
+        cdef double* m
         if self.group_placed[g]:
             return
         self.group_placed[g] = 1
+        m = &self.world[self.body_joint[self.group_body[g]], 0]
         for s in range(self.group_first[g], self.group_first[g + 1]):
             _apply(m, &self.sphere_centre[s, 0], &self.sphere_world[s, 0])
 
@@ -376,7 +377,7 @@ cdef class SphereKernel:
             if _apart(&self.sphere_world[i, 0], &self.group_world[h, 0],
                       best + self.sphere_radius[i] + self.group_radius[h]):
                 continue
-            self._place_group(self.group_body[h], h)
+            self._place_group(h)
             for k in range(self.group_first[h], self.group_first[h + 1]):
                 radii = self.sphere_radius[i] + self.sphere_radius[k]
                 if not _apart(&self.sphere_world[i, 0], &self.sphere_world[k, 0], best + radii):
@@ -416,7 +417,7 @@ cdef class SphereKernel:
                         if _apart(&self.group_world[g, 0], &self.group_world[h, 0],
                                   best + self.group_radius[g] + self.group_radius[h]):
                             continue
-                        self._place_group(a, g)
+                        self._place_group(g)
                         found = self._group_pair(g, h, best, stop)
                         if found < best:
                             best, near_g, near_h = found, g, h
@@ -449,7 +450,7 @@ cdef class SphereKernel:
                     best = d
             return best
         self._place_spheres(a)
-        self._place_group(a, g)
+        self._place_group(g)
         h = self.hint_b[pair]
         self._place_spheres(b)
         _apply(&self.world[self.body_joint[b], 0], &self.group_centre[h, 0],
