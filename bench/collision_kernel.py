@@ -5,7 +5,8 @@
 For each robot (the shipped capsule robots and example-robot-data's mesh robots), with no
 obstacles and with 10 random boxes, balls and cylinders, over random configurations
 within the limits: the kernel's bounds of every pair for one configuration and for a
-batch of 64, which bounds of a batch of 64 are below 5 mm (``below_batch``), the same for
+batch of 64, which bounds of a batch of 64 are below 5 mm (``below_batch``; also without
+the joint-space tables of self pairs two joints apart, interleaved with it), the same for
 64 consecutive samples of a straight joint motion from each configuration, spaced as the
 planner's motion and path checks space them (no link point moving more than 1 cm from one
 to the next), by ``below_batch`` and by ``below_path`` (the planner's call: it skips
@@ -50,6 +51,10 @@ ROBOTS = (
            'base_link', 'tool0'), None),
 )
 SAFETY = 0.005
+
+
+# Interleaved measurements of below_batch with and without the tables.
+TABLE_REPEATS = 5
 
 
 def random_scene(rng: np.random.Generator, count: int) -> PlanningScene:
@@ -113,6 +118,12 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
     clear = per_call_us(lambda q: scene.is_clear(q, SAFETY), qs)
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
+    untabled = geometry.scene(scene_spec).kernel  # the same kernel, without the tables
+    untabled.use_tables([], [], [], [], [], [], [], [], [], 1.0)
+    with_tables, without = [], []
+    for _ in range(TABLE_REPEATS):  # interleaved: the machine's speed moves between them
+        with_tables.append(per_call_us(lambda b: kernel.below_batch(b, SAFETY), batches))
+        without.append(per_call_us(lambda b: untabled.below_batch(b, SAFETY), batches))
     below, fine_below, to_obstacles, above, enclosed = [], [], [], 0, 0
     obstacle_pair = np.arange(kernel.pair_count) >= len(geometry.self_pairs)
     solids = {i: np.asarray(o.geometry.vertices()).reshape(-1, 3)[mesh_triangles(o.geometry)]
@@ -135,7 +146,9 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
         to_obstacles.append((distances - bounds)[near & obstacle_pair])
     below, to_obstacles = np.concatenate(below) * 1e3, np.concatenate(to_obstacles) * 1e3
     fine_below = np.concatenate(fine_below) * 1e3
-    return [kernel.pair_count, one, batch, flags, motion_flags, motion_path, closest, clear,
+    return [kernel.pair_count, len(geometry.pair_tables(kernel)), one, batch, flags,
+            min(without), np.median(np.array(with_tables) / np.array(without)),
+            motion_flags, motion_path, closest, clear,
             clearance, coal_all,
             coal_all / closest, np.median(below), below.max(),
             to_obstacles.max() if len(to_obstacles) else np.nan,
@@ -196,8 +209,9 @@ def main() -> None:
         'collision_kernel', 'Collision checks: the compiled kernel against coal',
         ['robot', 'bodies', 'spheres', 'largest overshoot [mm]', 'fine spheres',
          'fine, largest overshoot [mm]', 'geometry built [s]',
-         'obstacles', 'pairs', 'kernel, 1 config [us]', 'kernel, batch of 64 [us]',
-         'below 5 mm, batch of 64 [us]', 'below 5 mm, 64 along a motion [us]',
+         'obstacles', 'pairs', 'tables', 'kernel, 1 config [us]', 'kernel, batch of 64 [us]',
+         'below 5 mm, batch of 64 [us]', 'the same without tables [us]',
+         'with / without tables', 'below 5 mm, 64 along a motion [us]',
          'below_path, 64 along a motion [us]',
          'closest(q, 5 mm) [us]', 'is_clear(q, 5 mm) [us]', 'clearance(q) [us]',
          'coal, every pair [us]',
@@ -218,7 +232,11 @@ def main() -> None:
         'separated (its mesh distance is between surfaces) though one body lies inside the '
         "other's closed mesh (the witness point's winding number): in collision, left "
         'out of the bound columns. "Geometry built": reading the URDF, '
-        'fitting the spheres and choosing the pairs (the node does this once at start-up).')
+        'fitting the spheres, choosing the pairs and making the tables (the node does this '
+        'once at start-up). "Tables": self pairs two joints apart bounded by a joint-space '
+        'table first (dq_planner/pair_tables.py); "without tables": the same scene\'s '
+        f'kernel with none, measured interleaved with it ({TABLE_REPEATS} times each, the '
+        'fastest; the ratio is the median of the paired ones); both give the same flags.')
 
 
 if __name__ == '__main__':

@@ -22,7 +22,9 @@ Every query starts from the compiled kernel (:mod:`dq_planner.collision_kernel`)
 bodies as spheres that contain them, all pairs bounded from below in one call per
 configuration (or per batch); the pairs those bounds cannot clear are bounded again by
 finer spheres (each body's fine twin, FINE_OVERSHOOT). Only the pairs neither clears get
-coal's exact distance, so every answer is the exact one.
+coal's exact distance, so every answer is the exact one. Self pairs two joints apart are
+looked up in joint-space tables first (:mod:`dq_planner.pair_tables`, made once per robot:
+:meth:`RobotGeometry.pair_tables`).
 
 Distances are signed clearances [m] after padding: negative in penetration. Everything is
 in Pinocchio's world frame (the reduced model's root); the damper rows are frame-free.
@@ -36,9 +38,11 @@ import itertools
 import coal
 from dq_planner.collision_bodies import (body_rates, bounding_sphere, convex_polytope,
                                          mesh_hull, placed, shape_of, sphere_kernel)
+from dq_planner.collision_kernel import SphereKernel
 from dq_planner.config import CollisionConfig
 from dq_planner.errors import UrdfError
 from dq_planner.mesh_files import check_meshes, package_directories, with_own_meshes
+from dq_planner.pair_tables import pair_tables, PairTable, use_tables
 from dq_planner.robot import RobotChain
 from dq_planner.scene import PlanningScene
 from dq_planner.sphere_fit import body_spheres, fine_spheres, Spheres
@@ -92,13 +96,15 @@ class RobotGeometry:
                  disabled: set[frozenset[str]] | None = None,
                  spheres: list[Spheres] | None = None,
                  hulls: list[tuple[np.ndarray, bool] | None] | None = None,
-                 fine: list[Spheres | None] | None = None) -> None:
+                 fine: list[Spheres | None] | None = None,
+                 tables: list[PairTable] | None = None) -> None:
         """Build the geometry; raises UrdfError for a mesh that cannot be found.
 
         ``disabled`` (body-name pairs) replaces the SRDF and sampling, ``spheres`` (per
         body, in its own frame) and ``fine`` (the finer sets, None for none) the fitting,
         and ``hulls`` (per body, :func:`mesh_hull`'s
-        answer) the hulls and the convexity test, for unpickling.
+        answer) the hulls and the convexity test, ``tables`` the self pairs' joint-space
+        tables (:mod:`dq_planner.pair_tables`), for unpickling.
         """
         self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
         self.package_dirs = package_directories() if package_dirs is None else package_dirs
@@ -112,6 +118,12 @@ class RobotGeometry:
             raise UrdfError(f'cannot build the collision geometry: {error}') from error
         self._full = full
         self.model, self.geometry = chain.reduce_geometry(full)
+        outside = {j.name for j in chain.outside_joints}
+        moved = {o.name for o in full.geometryObjects
+                 if _below_any(chain.full_model, o.parentJoint, outside)}
+        # Whether each body sits in its joint's frame the same way in every robot state.
+        self.fixed = [o.name not in moved for o in self.geometry.geometryObjects]
+        self._tables: list[PairTable] | None = []  # none while the pairs are chosen
         self._placements: tuple[tuple[tuple[str, float], ...],
                                 tuple[pin.Model, list[pin.SE3]]] | None = None
         self.links = [self.model.frames[o.parentFrame].name
@@ -143,11 +155,15 @@ class RobotGeometry:
             if frozenset((self.names[a], self.names[b])) not in self.disabled]
         if sample:
             self._disable_sampled(config.sampled_pairs)
+        self._tables = tables
+        if tables is None and self.self_pairs:
+            CollisionScene(self, PlanningScene())  # its kernel makes the tables
 
     def __reduce__(self) -> tuple:
         """Rebuild from the URDF in the receiving process, with the same pairs."""
         return (RobotGeometry, (self.chain, self.config, self.srdf_xml, self.package_dirs,
-                                self.disabled, self.spheres, self.hulls, self.fine))
+                                self.disabled, self.spheres, self.hulls, self.fine,
+                                self._tables))
 
     def placed_at(self, joint_positions: tuple[tuple[str, float], ...]
                   ) -> tuple[pin.Model, list[pin.SE3]]:
@@ -163,6 +179,21 @@ class RobotGeometry:
             self._placements = (joint_positions, (model, [o.placement.copy()
                                                           for o in geometry.geometryObjects]))
         return self._placements[1]
+
+    def pair_tables(self, kernel: SphereKernel) -> list[PairTable]:
+        """Return the joint-space tables of the self pairs two joints apart, made once.
+
+        ``kernel`` (a scene's: its first pairs are the self pairs) computes them.
+        """
+        if self._tables is None:
+            objects = self.geometry.geometryObjects
+            sets = {i: [placed(s, o.placement) for s in (self.spheres[i], self.fine[i])
+                        if s is not None] for i, o in enumerate(objects)}
+            self._tables = pair_tables(
+                kernel, self.model, self.chain, self.self_pairs,
+                [o.parentJoint for o in objects], self.fixed, sets,
+                self.config.planning_distance + 2 * self.config.padding)
+        return self._tables
 
     def _candidate_pairs(self) -> list[tuple[int, int]]:
         """Return the body pairs on different, non-adjacent joints."""
@@ -188,6 +219,15 @@ class RobotGeometry:
     def scene(self, scene: PlanningScene) -> CollisionScene:
         """Return the collision queries of the robot in ``scene``."""
         return CollisionScene(self, scene)
+
+
+def _below_any(model: pin.Model, joint: int, names: set[str]) -> bool:
+    """Return whether ``joint`` or a joint it hangs from is one of ``names``."""
+    while joint > 0:
+        if model.names[joint] in names:
+            return True
+        joint = model.parents[joint]
+    return False
 
 
 # Samples of a path the kernel flags in its first call (first_contact); each next call
@@ -269,6 +309,7 @@ class CollisionScene:
                 for i in robot_bodies if robot.fine[i] is not None}
         self.kernel = sphere_kernel(self.model, geometry, spheres, self._pair_first,
                                     self._pair_second, self._pad, fine)
+        use_tables(self.kernel, robot.pair_tables(self.kernel))
         self._self_count = len(robot.self_pairs)
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)

@@ -26,7 +26,9 @@ are mostly the nearest of the next, and a small distance from the start skips th
 A body may also have a finer set of spheres (its fine twin, about 3x as many): the pairs a
 first pass cannot clear are bounded again with the twins (:meth:`SphereKernel.fine_bounds`, or
 ``fine`` in :meth:`SphereKernel.bounds` and :meth:`SphereKernel.below`) before any exact
-query.
+query. A pair whose bodies only two joints move relative to each other may have a table
+over those joints (:meth:`SphereKernel.use_tables`, :mod:`dq_planner.pair_tables`) that
+clears it before either search.
 
 Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centres in
 their joint's frame, primitives in the world [m].
@@ -171,6 +173,13 @@ cdef class SphereKernel:
     cdef double[::1] bound_radius, sphere_radius, pad, group_radius
     cdef double[:, ::1] world, sphere_world, bound_world, group_world
     cdef double[::1] q_one, out_one
+    # Joint-space tables (use_tables): per pair its table or -1; per table its two joints,
+    # their grids (first cell's start, cell width, cells) and where its cells start.
+    cdef int[::1] table_of, table_joint_a, table_joint_b, table_cells_a, table_cells_b
+    cdef int[::1] table_start
+    cdef double[::1] table_low_a, table_step_a, table_low_b, table_step_b
+    cdef unsigned char[::1] table_data
+    cdef double table_unit
 
     def __init__(self, parent, placement, axis, prismatic, body_kind, body_joint,
                  body_first, body_last, body_frame, body_dims, bound_centre, bound_radius,
@@ -215,6 +224,7 @@ cdef class SphereKernel:
         self.hint_a = np.full(max(self.pairs, 1), -1, dtype=np.intc)
         self.hint_b = np.full(max(self.pairs, 1), -1, dtype=np.intc)
         self.q_one, self.out_one = np.zeros(max(self.dof, 1)), np.zeros(max(self.pairs, 1))
+        self.table_of = np.full(max(self.pairs, 1), -1, dtype=np.intc)
 
     def _group(self) -> None:
         """Cut each body's spheres into clusters of groups of at most GROUP spheres.
@@ -564,6 +574,13 @@ cdef class SphereKernel:
                            - self.bound_radius[a] - self.bound_radius[b] - reach)
                     due[k] = sample + 1 + _skipped(gap, closing[k])
                 continue
+            if self.table_of[k] >= 0:  # a joint-space table's bound, before any sphere
+                gap = self._table(self.table_of[k], q, False) - reach
+                if gap >= 0.0:
+                    out[k] = cap
+                    if due != NULL:
+                        due[k] = sample + 1 + _skipped(gap, closing[k])
+                    continue
             if self.body_kind[b] != _SPHERES:
                 gap = (self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a]
                        - reach)
@@ -583,28 +600,38 @@ cdef class SphereKernel:
                 found = self._spheres_to_spheres(k, a, b, search, stop)
             else:
                 found = self._spheres_to_primitive(k, a, b, search, stop)
-            out[k] = (found - self.pad[k] if due == NULL
-                      else self._ahead(k, reach, found, sample, due, closing))
-            if fine and out[k] < cap and self._fine(k, cap, True) >= cap:
+            if found >= reach:  # clear: the cap itself (reach less the padding may round)
+                out[k] = cap
+                if due != NULL:
+                    due[k] = sample + 1 + _skipped(found - reach, closing[k])
+            else:
+                out[k] = found - self.pad[k]
+            if fine and out[k] < cap and self._fine(k, q, cap, True) >= cap:
                 out[k] = cap
 
-    cdef inline double _ahead(self, int k, double reach, double found, int sample, int* due,
-                              const double* closing) noexcept nogil:
-        """Return pair k's bound from the sphere distance ``found`` (searched up to
-        LOOKAHEAD samples' closing beyond ``reach``); a pair clear by ``reach`` is due
-        again as many samples later as its margin beyond it allows."""
-        if found < reach:
-            return found - self.pad[k]
-        due[k] = sample + 1 + _skipped(found - reach, closing[k])
-        return reach - self.pad[k]
+    cdef inline double _table(self, int t, const double* q, bint fine) noexcept nogil:
+        """Return table t's bound at q (before the pair's padding), of the fine twins'
+        spheres with ``fine``; -inf off its grid."""
+        cdef double x = (q[self.table_joint_a[t] - 1] - self.table_low_a[t]) / self.table_step_a[t]
+        cdef double y = (q[self.table_joint_b[t] - 1] - self.table_low_b[t]) / self.table_step_b[t]
+        cdef int code, cells = self.table_cells_a[t] * self.table_cells_b[t]
+        if not (x >= 0.0 and y >= 0.0 and x < self.table_cells_a[t]
+                and y < self.table_cells_b[t]):
+            return -INFINITY
+        code = self.table_data[self.table_start[t] + fine * cells
+                               + <int>x * self.table_cells_b[t] + <int>y]
+        return code * self.table_unit if code else -INFINITY
 
-    cdef double _fine(self, int k, double cap, bint below) noexcept nogil:
-        """Return pair k's bound by its bodies' fine twins, capped at ``cap``; with
-        ``below``, the first sphere distance found below the cap instead (less the padding).
+    cdef double _fine(self, int k, const double* q, double cap, bint below) noexcept nogil:
+        """Return pair k's bound by its bodies' fine twins at q (placed), capped at ``cap``;
+        with ``below``, the first sphere distance found below the cap instead (less the
+        padding).
         """
         cdef int a = self.fine[self.first[k]], b = self.second[k]
         cdef double reach = cap + self.pad[k], found
         cdef double stop = reach if below else -INFINITY
+        if self.table_of[k] >= 0 and self._table(self.table_of[k], q, True) >= reach:
+            return cap
         if self.body_kind[b] == _SPHERES:
             b = self.fine[b]
         self._place_twins()
@@ -617,7 +644,121 @@ cdef class SphereKernel:
             return cap
         else:
             found = self._spheres_to_primitive(-1, a, b, reach, stop)
-        return found - self.pad[k]
+        return cap if found >= reach else found - self.pad[k]
+
+    def pair_distances(self, int k, int joint_a, int joint_b, values, q, double cap,
+                       bint fine=False, rates=None) -> np.ndarray:
+        """Return (n,) pair k's sphere distance [m] with joints ``joint_a`` and ``joint_b``
+        (1-based, as the model's) at each row of values (n, 2), the others at q (dof,).
+
+        Between the bodies' spheres (``fine``: their fine twins'), before the padding,
+        capped at ``cap``: what :meth:`use_tables` tabulates. ``rates`` (2,), if given: how
+        far any of the spheres moves relative to the other body's per unit of each joint,
+        at most [m/rad or m/m]; a row's search then starts from the last row's distance
+        and how far the spheres moved since (neighbours in order are searched fastest).
+        """
+        cdef double[:, ::1] v = np.ascontiguousarray(values, dtype=float).reshape(-1, 2)
+        cdef double[::1] qv = np.array(q, dtype=float)
+        cdef bint chained = rates is not None
+        cdef double rate_a = rates[0] if chained else 0.0
+        cdef double rate_b = rates[1] if chained else 0.0
+        cdef double start
+        cdef int a, b, i
+        if not 0 <= k < self.pairs or self.body_kind[self.second[k]] != _SPHERES:
+            raise IndexError(f'no pair of spheres {k} of {self.pairs}')
+        if not (1 <= joint_a <= self.dof and 1 <= joint_b <= self.dof):
+            raise IndexError(f'joints {joint_a} and {joint_b}: the model has 1 to {self.dof}')
+        if qv.shape[0] != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
+        if not (rate_a >= 0.0 and rate_b >= 0.0 and rate_a < INFINITY and rate_b < INFINITY):
+            raise ValueError(f'rates must be finite and not negative, got {rates}')
+        out = np.empty(v.shape[0])
+        cdef double[::1] ov = out
+        a, b = self.first[k], self.second[k]
+        if fine:
+            a, b = self.fine[a], self.fine[b]
+        with nogil:
+            for i in range(v.shape[0]):
+                qv[joint_a - 1], qv[joint_b - 1] = v[i, 0], v[i, 1]
+                self._place(&qv[0])
+                self._place_twins()
+                start = cap
+                if chained and i > 0:  # the last row's distance and the motion since
+                    start = _min(cap, ov[i - 1] + 1e-9 + (1.0 + 1e-9) * (
+                        rate_a * fabs(v[i, 0] - v[i - 1, 0])
+                        + rate_b * fabs(v[i, 1] - v[i - 1, 1])))
+                if _apart(&self.bound_world[a, 0], &self.bound_world[b, 0],
+                          start + self.bound_radius[a] + self.bound_radius[b]):
+                    ov[i] = start
+                else:
+                    ov[i] = self._spheres_to_spheres(-1, a, b, start, -INFINITY)
+        return out
+
+    def use_tables(self, pairs, joints_a, low_a, step_a, joints_b, low_b, step_b, tables,
+                   fine_tables, double unit):
+        """Bound the pairs by joint-space tables before their spheres are searched.
+
+        Table t belongs to pair pairs[t], whose bodies' relative placement depends on
+        joints joints_a[t] and joints_b[t] (1-based) alone; tables[t] (cells a, cells b),
+        bytes, holds for the cell of joint a from low_a + i step_a and joint b from
+        low_b + j step_b a lower bound of the smallest distance between the bodies'
+        spheres (before the padding) anywhere in it, as a multiple of ``unit`` [m] (0: no
+        bound); fine_tables[t] of their fine twins'. A pair a table clears by the cap is
+        cleared as its search would have: the bounds and flags are the same, found
+        sooner. Off every cell the pair is searched as before.
+        """
+        count = len(tables)
+        for name, values in (('pairs', pairs), ('joints_a', joints_a), ('low_a', low_a),
+                             ('step_a', step_a), ('joints_b', joints_b), ('low_b', low_b),
+                             ('step_b', step_b), ('fine_tables', fine_tables)):
+            if len(values) != count:
+                raise ValueError(f'{name}: {len(values)} values for {count} tables')
+        if not unit > 0.0:
+            raise ValueError(f'unit must be positive, got {unit}')
+        codes = [np.asarray(t) for pair in zip(tables, fine_tables) for t in pair]
+        for t in range(count):
+            if not 0 <= pairs[t] < self.pairs or self.body_kind[self.second[pairs[t]]] != _SPHERES:
+                raise ValueError(f'table {t}: no pair of spheres {pairs[t]}')
+            coarse, fine = codes[2 * t], codes[2 * t + 1]
+            if (coarse.dtype != np.uint8 or coarse.ndim != 2 or fine.dtype != np.uint8
+                    or fine.shape != coarse.shape):
+                raise ValueError(f'table {t}: not two 2-d byte tables of one shape')
+            if not (1 <= joints_a[t] <= self.dof and 1 <= joints_b[t] <= self.dof):
+                raise ValueError(f'table {t}: joints {joints_a[t]}, {joints_b[t]} not 1 to '
+                                 f'{self.dof}')
+            if not (step_a[t] > 0.0 and step_b[t] > 0.0):
+                raise ValueError(f'table {t}: cells must have a positive width')
+        as_int = lambda a: np.ascontiguousarray(a, dtype=np.intc).reshape(-1)
+        self.table_unit = unit
+        self.table_joint_a, self.table_joint_b = as_int(joints_a), as_int(joints_b)
+        self.table_cells_a = as_int([codes[2 * t].shape[0] for t in range(count)])
+        self.table_cells_b = as_int([codes[2 * t].shape[1] for t in range(count)])
+        self.table_start = as_int(np.cumsum([0] + [2 * codes[2 * t].size
+                                                   for t in range(count)])[:count])
+        self.table_low_a = np.array(low_a, dtype=float).reshape(-1)
+        self.table_step_a = np.array(step_a, dtype=float).reshape(-1)
+        self.table_low_b = np.array(low_b, dtype=float).reshape(-1)
+        self.table_step_b = np.array(step_b, dtype=float).reshape(-1)
+        self.table_data = np.concatenate([c.ravel() for c in codes] or
+                                         [np.zeros(1, dtype=np.uint8)])
+        self.table_of[:] = -1
+        for t in range(count):
+            self.table_of[pairs[t]] = t
+
+    def table_bounds(self, q, bint fine=False) -> np.ndarray:
+        """Return (pairs,) each pair's table bound at q (dof,) before its padding [m].
+
+        -inf for a pair without a table or off its grid (see :meth:`use_tables`).
+        """
+        cdef double[::1] qv = np.ascontiguousarray(q, dtype=float)
+        cdef int k
+        if qv.shape[0] != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
+        out = np.full(self.pairs, -np.inf)
+        for k in range(self.pairs):
+            if self.table_of[k] >= 0:
+                out[k] = self._table(self.table_of[k], &qv[0], fine)
+        return out
 
     def fine_bounds(self, q, pairs, caps) -> np.ndarray:
         """Return (len(pairs),) the pairs' bounds at q by their bodies' fine twins [m].
@@ -642,7 +783,7 @@ cdef class SphereKernel:
         if pairs:
             self._place(&self.q_one[0])
             for i in range(len(pairs)):
-                ov[i] = self._fine(pairs[i], cap[i], False)
+                ov[i] = self._fine(pairs[i], &self.q_one[0], cap[i], False)
         return out
 
     def bounds(self, q, double cap=INFINITY, bint fine=False):

@@ -10,10 +10,11 @@ coal's exact distances on mesh robots: never larger, and on the shipped robots w
 """
 
 from collections import OrderedDict
+import pickle
 
 import coal
 from conftest import ARMS, ERD, URDF_DIR
-from dq_planner import collision_kernel, sphere_fit
+from dq_planner import collision_kernel, pair_tables, sphere_fit
 from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
@@ -403,6 +404,99 @@ def test_a_bound_is_its_smallest_sphere_distance_found_without_pruning(geometrie
         apart = expected >= 0  # a penetration's depth is not searched for (closest's note)
         assert bounds[apart] == pytest.approx(expected[apart], abs=1e-9)
         assert np.all(bounds[~apart] < 0) and np.all(bounds[~apart] >= expected[~apart] - 1e-9)
+
+
+def cell_configurations(geometry, table, rng, count):
+    """Yield (cell, q): q random but for the table's two joints, at a corner or anywhere
+    in a random cell whose bound is neither none nor the top (where a bound is sharp), any
+    cell of a table without such."""
+    sharp = np.argwhere((table.codes > 0) & (table.codes < 255))
+    if not len(sharp):
+        sharp = np.argwhere(table.codes >= 0)
+    for i, j in sharp[rng.integers(len(sharp), size=count)]:
+        q = geometry.chain.random_configuration(rng, 1)[0]
+        at = rng.choice([1e-6, 1.0 - 1e-6, rng.uniform()], size=2)  # corners, within a cell
+        for n, (joint, index) in enumerate(zip(table.joints, (i, j))):
+            q[joint - 1] = table.low[n] + (index + at[n]) * table.step[n]
+        yield (i, j), q
+
+
+@pytest.mark.parametrize('name', ['panda', 'erd_panda', 'erd_ur5'])
+def test_a_table_bounds_its_pair_anywhere_in_its_cells(geometries, name):
+    # Every pair of spheres measured here (placed by Pinocchio), at the corners and inside
+    # cells of every table, other joints random: a cell's bound must not exceed the pair's
+    # smallest sphere distance anywhere in it (the coarse spheres, and the fine twins for
+    # the fine table). Bug tried: the cells' motion not taken off their centre's distance
+    # (then 1.5-3 mm too high at corners).
+    rng = np.random.default_rng(21)
+    geometry = geometries[name]
+    scene = geometry.scene(PlanningScene())
+    tables = geometry.pair_tables(scene.kernel)
+    assert tables, 'the robot has pairs two joints apart'
+    twins = [fine or first for first, fine in zip(geometry.spheres, geometry.fine)]
+    checked = 0
+    for table in tables:
+        assert geometry.fixed[geometry.self_pairs[table.pair][0]]
+        assert geometry.fixed[geometry.self_pairs[table.pair][1]]
+        for (i, j), q in cell_configurations(geometry, table, rng, 120):
+            scene._place(q)
+            pad = scene._pad[table.pair]
+            for sets, codes, fine in ((geometry.spheres, table.codes, False),
+                                      (twins, table.fine_codes, True)):
+                found = scene.kernel.table_bounds(q, fine)[table.pair]
+                assert found == (codes[i, j] * pair_tables.UNIT if codes[i, j] else -np.inf)
+                smallest = smallest_sphere_distances(scene, sets, [table.pair])[0] + pad
+                assert found <= smallest + 1e-12
+                checked += 1
+    assert checked >= 480
+    q = geometry.chain.upper + 0.01  # off every grid: no bound
+    assert np.all(scene.kernel.table_bounds(q) == -np.inf)
+
+
+@pytest.mark.parametrize('name', ['panda', 'erd_panda', 'erd_ur5', 'padded panda'])
+def test_tables_change_no_bound_and_no_flag(geometries, chains, name):
+    # The same scene's kernel with and without its tables (fingers half open, objects
+    # around): every bound, with and without the fine pass, every below, batch and path
+    # flag must be the same; also with 1 cm of padding (tables hold distances before it).
+    # Bugs tried: a table compared with the cap, not the cap and the pair's padding (the
+    # padded Panda's flags then go missing); a table clearing its pair 3 mm early.
+    rng = np.random.default_rng(22)
+    geometry = (geometries[name] if name in geometries else RobotGeometry(
+        chains['panda'], CollisionConfig(padding=0.01),
+        srdf_xml=(URDF_DIR / 'panda.srdf').read_text()))
+    outside = tuple((j.name, (j.lower + j.upper) / 2) for j in geometry.chain.outside_joints)
+    objects = random_scene(rng, 10)
+    tabled = geometry.scene(PlanningScene(objects.objects, outside))
+    plain = geometry.scene(PlanningScene(objects.objects, outside))
+    plain.kernel.use_tables([], [], [], [], [], [], [], [], [], 1.0)
+    assert np.any(tabled.kernel.table_bounds(geometry.chain.random_configuration(rng, 1)[0])
+                  > -np.inf) or name == 'erd_ur5'
+    qs = np.array(geometry.chain.random_configuration(rng, 256))
+    for cap in (0.005, 0.0155, 0.05):
+        for q in qs[:64]:
+            for fine in (False, True):
+                assert np.array_equal(tabled.kernel.bounds(q, cap, fine),
+                                      plain.kernel.bounds(q, cap, fine))
+                assert tabled.kernel.below(q, cap, fine) == plain.kernel.below(q, cap, fine)
+        assert np.array_equal(tabled.kernel.below_batch(qs, cap),
+                              plain.kernel.below_batch(qs, cap))
+        for a, b in zip(qs[:8], qs[8:16]):
+            samples = a + np.linspace(0.0, 1.0, 40)[:, None] * (b - a)
+            closing = tabled._pair_rates @ np.abs((b - a) / 39)
+            flags = [kernel.below_path(samples, closing, cap,
+                                       np.zeros(kernel.pair_count, dtype=np.intc))
+                     for kernel in (tabled.kernel, plain.kernel)]
+            assert np.array_equal(*flags)
+
+
+def test_tables_travel_with_the_geometry(geometries):
+    # A pickled geometry (as the node and the core server get it) brings its tables along.
+    geometry = geometries['panda']
+    copied = pickle.loads(pickle.dumps(geometry))
+    assert [t.pair for t in copied._tables] == [t.pair for t in geometry._tables]
+    for mine, theirs in zip(geometry._tables, copied._tables):
+        assert np.array_equal(mine.codes, theirs.codes)
+        assert np.array_equal(mine.fine_codes, theirs.fine_codes)
 
 
 def even_directions(count: int) -> np.ndarray:
