@@ -20,11 +20,14 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 import hashlib
+import os
+from pathlib import Path
+import tempfile
 import threading
 
 from dq_planner.collision_kernel import SphereKernel
 from dq_planner.robot import RobotChain
-from dq_planner.sphere_fit import Spheres
+from dq_planner.sphere_fit import cache_directory, Spheres
 import numpy as np
 import pinocchio as pin
 
@@ -47,9 +50,11 @@ BLOCK = 8
 # Fewest of a table's cells that must clear the planning distance for it to be kept: a
 # table that seldom clears costs its lookups and its share of the processor's cache.
 USEFUL = 0.25
-# Tables made in this process, by what they are made of (the MEMORY latest): the tests
-# and a node's reloads build the same robot again.
+# Tables made or read in this process, by what they are made of (the MEMORY latest): the
+# tests and a node's reloads build the same robot again. Made ones are also kept on disk
+# (beside the sphere fits), each with a checksum of what it is and holds.
 MEMORY = 64
+FIELDS = ('codes', 'fine', 'joints', 'low', 'step', 'motion')
 _memory: OrderedDict[str, PairTable | None] = OrderedDict()
 _memory_lock = threading.Lock()
 
@@ -105,7 +110,7 @@ def pair_tables(kernel: SphereKernel, model: pin.Model, chain: RobotChain,
 def _remembered(kernel: SphereKernel, model: pin.Model, chain: RobotChain, pair: int,
                 middle: int, far: int, both: list[Spheres], moving: list[Spheres]
                 ) -> PairTable | None:
-    """Return :func:`_table` of the pair, from memory when this process made it already.
+    """Return :func:`_table` of the pair, from memory or the cache when it was made before.
 
     ``both``: the pair's sphere sets (what its distance is made of), ``moving``: the second
     body's, moved by the joints.
@@ -123,13 +128,60 @@ def _remembered(kernel: SphereKernel, model: pin.Model, chain: RobotChain, pair:
             _memory.move_to_end(key)
             kept = _memory[key]
             return None if kept is None else replace(kept, pair=pair)
-    table = _table(kernel, model, chain, pair, middle, far,
-                   np.vstack([s.centres for s in moving]))
+    path = cache_directory() / f'table-{key}.npz'
+    table = _from_file(path, key, pair)
+    if table is None:
+        table = _table(kernel, model, chain, pair, middle, far,
+                       np.vstack([s.centres for s in moving]))
+        if table is not None:
+            _to_file(path, key, table)
     with _memory_lock:
         _memory[key] = table
         if len(_memory) > MEMORY:
             _memory.popitem(last=False)
     return table
+
+
+def _check(key: str, arrays: dict[str, np.ndarray]) -> str:
+    """Return the checksum of a kept table: its key and every array it is made of."""
+    digest = hashlib.sha256(key.encode())
+    for name in sorted(arrays):
+        digest.update(name.encode())
+        digest.update(np.ascontiguousarray(arrays[name]).tobytes())
+        digest.update(repr(np.shape(arrays[name])).encode())
+    return digest.hexdigest()
+
+
+def _from_file(path: Path, key: str, pair: int) -> PairTable | None:
+    """Return the table kept at ``path`` if its checksum holds, else None (made again)."""
+    try:
+        with np.load(path) as kept:
+            arrays = {name: kept[name] for name in FIELDS}
+            check = str(kept['check'])
+        if check != _check(key, arrays) or arrays['codes'].shape != arrays['fine'].shape:
+            return None
+        for codes in (arrays['codes'], arrays['fine']):
+            codes.setflags(write=False)
+        return PairTable(pair, tuple(int(j) for j in arrays['joints']),
+                         tuple(float(v) for v in arrays['low']),
+                         tuple(float(v) for v in arrays['step']), arrays['codes'],
+                         arrays['fine'], float(arrays['motion']))
+    except (OSError, KeyError, ValueError, TypeError):
+        return None
+
+
+def _to_file(path: Path, key: str, table: PairTable) -> None:
+    """Keep a table at ``path`` with its checksum (a cache that cannot be written is skipped)."""
+    arrays = {'codes': table.codes, 'fine': table.fine_codes,
+              'joints': np.array(table.joints), 'low': np.array(table.low),
+              'step': np.array(table.step), 'motion': np.array(table.motion)}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix='.npz', delete=False) as out:
+            np.savez(out, check=_check(key, arrays), **arrays)
+        os.replace(out.name, path)
+    except OSError:
+        pass
 
 
 def _table(kernel: SphereKernel, model: pin.Model, chain: RobotChain, pair: int,

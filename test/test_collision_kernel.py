@@ -747,3 +747,33 @@ def test_a_long_concave_mesh_is_fitted_in_bounded_work():
     outside = points[winding_numbers(points, vertices, faces) < 0.5]
     beyond = distances_to(coal_mesh(vertices, faces), outside).max()
     assert beyond <= fitted.overshoot + 1e-6 and fitted.overshoot <= 0.03
+
+
+def test_a_table_is_kept_and_a_damaged_one_is_made_again(geometries, tmp_path, monkeypatch):
+    # The shipped Panda's tables made into an empty cache, read back as they were made,
+    # and a kept table whose bounds were raised (a damaged or foreign file) made again.
+    # Bug tried: a kept table trusted as read (the raised bounds are then used).
+    def tables():
+        monkeypatch.setattr(pair_tables, '_memory', OrderedDict())  # a new process
+        geometry = RobotGeometry(geometries['panda'].chain,
+                                 srdf_xml=(URDF_DIR / 'panda.srdf').read_text(),
+                                 spheres=geometries['panda'].spheres,
+                                 fine=geometries['panda'].fine)
+        return geometry._tables
+
+    monkeypatch.setenv('DQ_PLANNER_CACHE', str(tmp_path))
+    made = tables()
+    kept = sorted(tmp_path.glob('table-*.npz'))
+    assert len(kept) == len(made) >= 2
+    read = tables()
+    for mine, theirs in zip(made, read):
+        assert np.array_equal(mine.codes, theirs.codes) and mine.joints == theirs.joints
+        assert np.array_equal(mine.fine_codes, theirs.fine_codes) and mine.low == theirs.low
+    for path in kept:
+        with np.load(path) as file:
+            arrays = {name: file[name] for name in file.files}
+        arrays['codes'] = np.full_like(arrays['codes'], 255)
+        np.savez(path, **arrays)
+    again = tables()
+    for mine, theirs in zip(made, again):
+        assert np.array_equal(mine.codes, theirs.codes)
