@@ -12,9 +12,10 @@ planner's motion and path checks space them (no link point moving more than 1 cm
 to the next), by ``below_batch`` and by ``below_path`` (the planner's call: it skips
 pairs for as many samples as their margin allows), ``CollisionScene.closest(q, within=5
 mm)`` (the kernel, then coal only for the pairs it cannot clear), ``is_clear(q, 5 mm)``
-(the sampling planner's yes or no: for concave meshes coal's collision query with a
-margin, no distance), ``clearance(q)`` (the exact smallest distance), and, as the
-baseline in the same run, coal's exact distance of every pair
+(the sampling planner's yes or no: a mesh vertex close enough to an obstacle proves
+a contact first; for concave meshes coal's collision query with a margin, no distance;
+also without the vertex proofs, interleaved with it), ``clearance(q)`` (the exact
+smallest distance), and, as the baseline in the same run, coal's exact distance of every pair
 (``pinocchio.computeDistances``). The bounds' quality against coal on the
 same configurations: how much lower than the exact distance they are for pairs closer
 than 0.1 m, and how often they are higher (never, if the spheres contain the bodies); for
@@ -116,6 +117,13 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
         m[0], m[1], SAFETY, np.zeros(kernel.pair_count, dtype=np.intc)), along)
     closest = per_call_us(lambda q: scene.closest(q, within=SAFETY), qs)
     clear = per_call_us(lambda q: scene.is_clear(q, SAFETY), qs)
+    unproven = geometry.scene(scene_spec)  # the same queries, no vertex proves a contact
+    unproven.kernel.use_witnesses(np.zeros(len(unproven.geometry.geometryObjects) + 1),
+                                  np.zeros((0, 3)))
+    proving, not_proving = [], []
+    for _ in range(TABLE_REPEATS):
+        proving.append(per_call_us(lambda q: scene.is_clear(q, SAFETY), qs))
+        not_proving.append(per_call_us(lambda q: unproven.is_clear(q, SAFETY), qs))
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
     untabled = geometry.scene(scene_spec).kernel  # the same kernel, without the tables
@@ -148,8 +156,8 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
     fine_below = np.concatenate(fine_below) * 1e3
     return [kernel.pair_count, len(geometry.pair_tables(kernel)), one, batch, flags,
             min(without), np.median(np.array(with_tables) / np.array(without)),
-            motion_flags, motion_path, closest, clear,
-            clearance, coal_all,
+            motion_flags, motion_path, closest, clear, min(not_proving),
+            np.median(np.array(proving) / np.array(not_proving)), clearance, coal_all,
             coal_all / closest, np.median(below), below.max(),
             to_obstacles.max() if len(to_obstacles) else np.nan,
             np.median(fine_below), fine_below.max(), above, enclosed]
@@ -213,7 +221,9 @@ def main() -> None:
          'below 5 mm, batch of 64 [us]', 'the same without tables [us]',
          'with / without tables', 'below 5 mm, 64 along a motion [us]',
          'below_path, 64 along a motion [us]',
-         'closest(q, 5 mm) [us]', 'is_clear(q, 5 mm) [us]', 'clearance(q) [us]',
+         'closest(q, 5 mm) [us]', 'is_clear(q, 5 mm) [us]',
+         'is_clear without vertex proofs [us]', 'with / without vertex proofs',
+         'clearance(q) [us]',
          'coal, every pair [us]',
          'coal / closest', 'bound below exact, p50 [mm]', 'bound below exact, max [mm]',
          'to obstacles, max [mm]', 'self, fine pass, below exact, p50 [mm]',
@@ -236,7 +246,10 @@ def main() -> None:
         'once at start-up). "Tables": self pairs two joints apart bounded by a joint-space '
         'table first (dq_planner/pair_tables.py); "without tables": the same scene\'s '
         f'kernel with none, measured interleaved with it ({TABLE_REPEATS} times each, the '
-        'fastest; the ratio is the median of the paired ones); both give the same flags.')
+        'fastest; the ratio is the median of the paired ones); both give the same flags. '
+        '"Without vertex proofs": is_clear of the same scene with no mesh vertex to prove a '
+        'pair closer than the threshold before coal is asked, measured the same way; both '
+        'give the same answers.')
 
 
 if __name__ == '__main__':

@@ -37,7 +37,8 @@ import itertools
 
 import coal
 from dq_planner.collision_bodies import (body_rates, bounding_sphere, convex_polytope,
-                                         mesh_hull, placed, shape_of, sphere_kernel)
+                                         mesh_hull, placed, shape_of, sphere_kernel,
+                                         surface_points)
 from dq_planner.collision_kernel import SphereKernel
 from dq_planner.config import CollisionConfig
 from dq_planner.errors import UrdfError
@@ -134,6 +135,8 @@ class RobotGeometry:
                       for i, link in enumerate(self.links)]
         self.hulls = hulls if hulls is not None else [
             mesh_hull(o.geometry) for o in self.geometry.geometryObjects]
+        # Points on each mesh (its vertices, its own frame), to prove a contact before coal.
+        self.surfaces = [surface_points(o.geometry) for o in self.geometry.geometryObjects]
         self.spheres = spheres if spheres is not None else [
             body_spheres(o.geometry, concave=hull is not None and not hull[1])
             for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
@@ -230,6 +233,21 @@ def _below_any(model: pin.Model, joint: int, names: set[str]) -> bool:
     return False
 
 
+def _witnesses(surfaces: list[np.ndarray | None], geometry: pin.GeometryModel
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Return (offsets, points in their joint's frame) of the bodies' surface points.
+
+    ``surfaces``: the robot's bodies' points (own frame, None for none), the first bodies
+    of ``geometry``; the scene's objects after them get none.
+    """
+    points = [s @ o.placement.rotation.T + o.placement.translation
+              for s, o in zip(surfaces, geometry.geometryObjects) if s is not None]
+    counts = [0 if s is None else len(s) for s in surfaces]
+    counts += [0] * (len(geometry.geometryObjects) - len(surfaces))
+    return (np.concatenate([[0], np.cumsum(counts)]).astype(np.intc),
+            np.concatenate(points) if points else np.zeros((0, 3)))
+
+
 # Samples of a path the kernel flags in its first call (first_contact); each next call
 # takes twice as many: a path into a contact stops early, a clear one costs few calls.
 FIRST_PIECE = 16
@@ -310,6 +328,7 @@ class CollisionScene:
         self.kernel = sphere_kernel(self.model, geometry, spheres, self._pair_first,
                                     self._pair_second, self._pad, fine)
         use_tables(self.kernel, robot.pair_tables(self.kernel))
+        self.kernel.use_witnesses(*_witnesses(robot.surfaces, geometry))
         self._self_count = len(robot.self_pairs)
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
@@ -375,6 +394,16 @@ class CollisionScene:
         result = coal.CollisionResult()
         coal.collide(*shapes, self._margin_request, result)
         return result.isCollision()
+
+    def _proven_closer(self, k: int, q: np.ndarray, threshold: float) -> bool:
+        """Return whether a vertex of pair k's mesh proves its clearance below ``threshold``.
+
+        At q (dof,); the kernel's test of the mesh's vertices against the other body, a
+        primitive (:meth:`SphereKernel.closer_than`): microseconds, where coal's queries of
+        a mesh take 0.1-0.3 ms. False proves nothing.
+        """
+        margin = threshold + self._pad[k]
+        return 0.0 < margin < np.inf and self.kernel.closer_than(k, q, margin)
 
     def _clear_by(self, k: int, threshold: float) -> bool:
         """Return whether pair k's clearance is at least ``threshold`` [m].
@@ -469,15 +498,19 @@ class CollisionScene:
         """Return whether no pair at q is closer than ``within`` [m]: closest's None, sooner.
 
         For a yes or no (a sampling planner's validity check): pairs the kernel cannot
-        clear get exact queries, and the first one closer ends it. ``q`` may be any
-        sequence of floats (dof,).
+        clear are tried by their meshes' vertices first (:meth:`_proven_closer`), then get
+        exact queries, and the first one closer ends it. ``q`` may be any sequence of
+        floats (dof,).
         """
         if not self.pair_count:
             return True
         due = self.kernel.below(q, max(within, 0.0), fine=True)
         if not due:
             return True
-        self._place(np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        if any(self._proven_closer(k, q, within) for k in due):
+            return False
+        self._place(q)
         for k in due:
             if not self._clear_by(k, within):
                 return False
@@ -530,6 +563,8 @@ class CollisionScene:
                 fine = self.kernel.fine_bounds(samples[i], pairs, np.maximum(hoped, clear))
                 exact = False  # coal's placements are at sample i
                 for k, d, hope in zip(pairs, fine, hoped):
+                    if d < clear and self._proven_closer(k, samples[i], within):
+                        return i
                     if d < clear:
                         if not exact:
                             self._place(samples[i])

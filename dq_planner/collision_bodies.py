@@ -21,6 +21,8 @@ import pinocchio as pin
 
 # A mesh whose convex hull's volume exceeds its own by at most this fraction is its hull.
 CONVEX_VOLUME_EXCESS = 0.01
+# The order a mesh's vertices are tried in as points on it (shuffled, seeded).
+SURFACE_SEED = 0
 
 
 def bounding_sphere(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, float]:
@@ -59,6 +61,19 @@ def mesh_hull(geometry: coal.CollisionGeometry) -> tuple[np.ndarray, bool] | Non
     except QhullError:
         return None
     return points[hull.vertices], 0 < volume and hull.volume <= volume * (1 + CONVEX_VOLUME_EXCESS)
+
+
+def surface_points(geometry: coal.CollisionGeometry) -> np.ndarray | None:
+    """Return the vertices (n, 3) [m, mesh frame] of a mesh, shuffled; None for a primitive.
+
+    Every one lies on the body, so each bounds its distance to anything from above. Shuffled
+    (seeded): a check that stops at the first one close enough meets a region of the mesh
+    sooner than in the file's order, where neighbours follow each other.
+    """
+    if not isinstance(geometry, coal.BVHModelBase) or geometry.num_vertices == 0:
+        return None
+    points = np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
+    return points[np.random.default_rng(SURFACE_SEED).permutation(len(points))]
 
 
 def convex_polytope(vertices: np.ndarray) -> coal.ConvexBase:

@@ -28,7 +28,9 @@ first pass cannot clear are bounded again with the twins (:meth:`SphereKernel.fi
 ``fine`` in :meth:`SphereKernel.bounds` and :meth:`SphereKernel.below`) before any exact
 query. A pair whose bodies only two joints move relative to each other may have a table
 over those joints (:meth:`SphereKernel.use_tables`, :mod:`dq_planner.pair_tables`) that
-clears it before either search.
+clears it before either search. The other way round, points on a body (a mesh's vertices,
+:meth:`SphereKernel.use_witnesses`) can prove a pair against a primitive closer than a
+margin (:meth:`SphereKernel.closer_than`) before any exact query: a bound from above.
 
 Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centres in
 their joint's frame, primitives in the world [m].
@@ -180,6 +182,10 @@ cdef class SphereKernel:
     cdef double[::1] table_low_a, table_step_a, table_low_b, table_step_b
     cdef unsigned char[::1] table_data
     cdef double table_unit
+    # Points on each body (its joint's frame): body b's are rows witness_first[b] to
+    # witness_first[b + 1] of witness_point.
+    cdef int[::1] witness_first
+    cdef double[:, ::1] witness_point
 
     def __init__(self, parent, placement, axis, prismatic, body_kind, body_joint,
                  body_first, body_last, body_frame, body_dims, bound_centre, bound_radius,
@@ -225,6 +231,8 @@ cdef class SphereKernel:
         self.hint_b = np.full(max(self.pairs, 1), -1, dtype=np.intc)
         self.q_one, self.out_one = np.zeros(max(self.dof, 1)), np.zeros(max(self.pairs, 1))
         self.table_of = np.full(max(self.pairs, 1), -1, dtype=np.intc)
+        self.witness_first = np.zeros(self.coarse + 1, dtype=np.intc)
+        self.witness_point = np.zeros((1, 3))
 
     def _group(self) -> None:
         """Cut each body's spheres into clusters of groups of at most GROUP spheres.
@@ -744,6 +752,52 @@ cdef class SphereKernel:
         self.table_of[:] = -1
         for t in range(count):
             self.table_of[pairs[t]] = t
+
+    def use_witnesses(self, first, points) -> None:
+        """Give the bodies points that lie on them, for :meth:`closer_than`.
+
+        Body b's points are rows first[b] to first[b + 1] of points (n, 3), in its joint's
+        frame [m]; first (bodies + 1,) ascending from 0 to n, one entry per body pairs
+        name and one more (a body with none has two equal entries). Each point must lie
+        on its body (a mesh's vertex): a point close to another body then proves the
+        bodies at least that close.
+        """
+        offsets = np.ascontiguousarray(first, dtype=np.intc).reshape(-1)
+        rows = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+        if (len(offsets) != self.coarse + 1 or offsets[0] != 0
+                or offsets[self.coarse] != len(rows) or (np.diff(offsets) < 0).any()):
+            raise ValueError(f'first: expected {self.coarse + 1} ascending offsets from 0 to '
+                             f'{len(rows)}')
+        self.witness_first = offsets
+        self.witness_point = rows if len(rows) else np.zeros((1, 3))
+
+    def closer_than(self, int k, q, double margin) -> bool:
+        """Return whether pair k's bodies are proven closer than ``margin`` [m] at q (dof,).
+
+        Before the pair's padding. True when one of its first body's points
+        (:meth:`use_witnesses`) is closer than the margin to the second, a primitive (or
+        inside it): the bodies are then that close at least, whatever the rest of them.
+        False proves nothing: no points, a second body of spheres, or none that close.
+        """
+        cdef double[::1] qv = np.ascontiguousarray(q, dtype=float)
+        cdef int a, b, i
+        cdef bint found = False
+        cdef double m[12]
+        if qv.shape[0] != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
+        if not 0 <= k < self.pairs:
+            raise IndexError(f'no pair {k} of {self.pairs}')
+        a, b = self.first[k], self.second[k]
+        if self.body_kind[b] == _SPHERES or self.witness_first[a] == self.witness_first[a + 1]:
+            return False
+        with nogil:
+            self._place(&qv[0])
+            self._to_frame_of(b, a, m)
+            for i in range(self.witness_first[a], self.witness_first[a + 1]):
+                if self._in_primitive(b, m, &self.witness_point[i, 0]) < margin:
+                    found = True
+                    break
+        return found
 
     def table_bounds(self, q, bint fine=False) -> np.ndarray:
         """Return (pairs,) each pair's table bound at q (dof,) before its padding [m].

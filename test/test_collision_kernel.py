@@ -679,6 +679,75 @@ def test_concave_meshes_first_contact_is_the_first_sample_closer(chains):
     assert found >= 4 and near >= 20  # contacts met, and clearances near each threshold
 
 
+@pytest.mark.parametrize('name', ['erd_ur5', 'panda'])
+def test_a_vertex_proves_a_contact_only_where_the_mesh_is_that_close(chains, name):
+    # A mesh's vertices lie on it: one closer than a margin to an obstacle proves the pair
+    # that close, and is_clear and a path's check refuse on that proof before any coal
+    # query. Judged pair by pair against the tests' own coal model (the URDF's meshes,
+    # yourdfpy's FK) on example-robot-data's UR5 (concave meshes, whose coal queries cost
+    # 0.1-0.3 ms) and on the shipped Panda (its hand and fingers away from their joint's
+    # frame, the fingers half open), with padding, so the margin is the threshold plus the
+    # padding. Bugs tried: the vertices left in the mesh's frame, not its joint's (on the
+    # Panda a pair 69 mm from a box proven within 15 mm; the UR5's meshes sit in their
+    # joints' frames: not caught there), the
+    # padding added twice (proofs of pairs clear by up to 1 cm); and the proofs dropped
+    # (no query saved).
+    chain = chains[name]
+    config = CollisionConfig(self_collision=False, padding=0.01)
+    geometry = RobotGeometry(chain, config, package_dirs=[str(ERD.parent)])
+    rng = np.random.default_rng(41)
+    fingers = (('panda_finger_joint1', 0.02),) if name == 'panda' else ()
+    spec = PlanningScene(random_scene(rng, 10).objects, fingers)
+    scene = geometry.scene(spec)
+    arm = ArmGeometry(ARMS[name][0], ARMS[name][1], dict(fingers),
+                      package_dirs=[str(ERD.parent)])
+    obstacles = dict(zip((f"'{o.name}'" for o in spec.objects), scene_obstacles(spec)))
+    request, proven, contacts, pairs = coal.DistanceRequest(), 0, 0, 0
+    for q in chain.random_configuration(rng, 80):
+        shapes = arm.placed(chain.joint_names, q)
+        for k in range(scene.pair_count):
+            link = geometry.links[scene._pair_first[k]]
+            if scene.robot.surfaces[scene._pair_first[k]] is None:
+                continue
+            obstacle, where = obstacles[scene.names[scene._pair_second[k]]]
+            exact = np.inf
+            for shape_link, shape, pose in shapes:
+                if shape_link == link:
+                    result = coal.DistanceResult()
+                    coal.distance(shape, coal.Transform3s(pose[:3, :3], pose[:3, 3]),
+                                  obstacle, coal.Transform3s(where[:3, :3], where[:3, 3]),
+                                  request, result)
+                    exact = min(exact, result.min_distance)
+            pairs += 1
+            for within in (0.005, 0.03):
+                if scene._proven_closer(k, q, within):
+                    assert exact - config.padding < within, (k, exact, within)
+                    proven += exact < 0
+            contacts += exact < 0
+    assert pairs > 2000 and contacts >= 10
+    assert proven >= 0.8 * 2 * contacts  # most penetrations are proven at both margins
+
+    def queries(scene):
+        asked = []
+        for method in ('_within', '_hull_distance', '_distance'):
+            original = getattr(scene, method)
+            setattr(scene, method, lambda *a, original=original: asked.append(a) or original(*a))
+        return asked
+
+    bare = geometry.scene(spec)
+    bare.kernel.use_witnesses(np.zeros(len(bare.geometry.geometryObjects) + 1), np.zeros((0, 3)))
+    with_vertices, without = queries(scene), queries(bare)
+    for q in chain.random_configuration(rng, 100):
+        assert scene.is_clear(q, 0.005) == bare.is_clear(q, 0.005)
+    for _ in range(10):
+        a, b = chain.random_configuration(rng, 2)
+        samples = a + (b - a) * np.linspace(0.0, 1.0, 64)[:, None]
+        steps = np.abs(np.diff(samples, axis=0)).max(axis=0)
+        expected = bare.first_closer(samples, steps, 0.005)
+        assert scene.first_closer(samples, steps, 0.005) == expected
+    assert len(with_vertices) < 0.5 * len(without), (len(with_vertices), len(without))
+
+
 def test_a_fit_is_kept_and_a_damaged_one_is_fitted_again(tmp_path, monkeypatch):
     # Bug tried: a cached fit trusted as read (the halved radii are then used: the
     # containment assertion fails). Each "process" starts with an empty in-memory cache.
