@@ -254,6 +254,10 @@ FIRST_PIECE = 16
 # How many samples' closing beyond the clearance a path's check asks a concave pair to be
 # clear by (coal's margin query, before any distance): so many samples it then skips.
 EXACT_LOOKAHEAD = 4
+# At most this much beyond the threshold [m]: a margin query's cost grows fast with its
+# margin (on example-robot-data's xArm7, 1-22 ms at 3-4 cm against 0.05-0.8 ms at 5 mm),
+# and at a few samples' closing it mostly finds the pair inside it anyway.
+EXACT_HOPE = 0.005
 
 
 class CollisionScene:
@@ -559,7 +563,7 @@ class CollisionScene:
                 if not len(pairs):
                     continue
                 i = start + int(row)
-                hoped = within + EXACT_LOOKAHEAD * closing[pairs]
+                hoped = within + np.minimum(EXACT_LOOKAHEAD * closing[pairs], EXACT_HOPE)
                 fine = self.kernel.fine_bounds(samples[i], pairs, np.maximum(hoped, clear))
                 exact = False  # coal's placements are at sample i
                 for k, d, hope in zip(pairs, fine, hoped):

@@ -15,7 +15,7 @@ import pickle
 import coal
 from conftest import ARMS, ERD, URDF_DIR
 from dq_planner import collision_kernel, pair_tables, sphere_fit
-from dq_planner.collision import RobotGeometry
+from dq_planner.collision import EXACT_HOPE, RobotGeometry
 from dq_planner.config import CollisionConfig
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 from dq_planner.sphere_fit import body_spheres, OVERSHOOT
@@ -627,7 +627,8 @@ def test_concave_meshes_first_contact_is_the_first_sample_closer(chains):
     # margin halved (configurations 3-5 mm from a box called clear). A pair the hoped-for
     # margin cannot clear is decided by a margin query at the threshold, not by the
     # triangles' distance (0.2-1 ms). Bugs tried: that query's "closer" taken as clear
-    # (contacts missed), the distance asked instead (the search asks it).
+    # (contacts missed), the distance asked instead (the search asks it), the hoped-for
+    # margin unbounded (a 0.22 m margin asked).
     name = 'erd_ur5'
     chain = chains[name]
     geometry = RobotGeometry(chain, CollisionConfig(self_collision=False),
@@ -655,12 +656,16 @@ def test_concave_meshes_first_contact_is_the_first_sample_closer(chains):
             got = scene.first_contact(samples, steps, within)
             assert (None if got is None else got[0]) == expected, within
             found += got is not None
-            # The search itself decides by margin queries: no triangles' distance.
-            asked, distance = [], scene._distance
+            # The search itself decides by margin queries: no triangles' distance, and no
+            # margin beyond EXACT_HOPE past the threshold (wider ones cost milliseconds).
+            asked, margins = [], []
+            distance, margin_query = scene._distance, scene._within
             scene._distance = lambda k: asked.append(k) or distance(k)
+            scene._within = lambda k, m: margins.append(m) or margin_query(k, m)
             assert scene.first_closer(samples, steps, within) == expected
-            del scene._distance
+            del scene._distance, scene._within
             assert not asked, asked
+            assert max(margins, default=0.0) <= within + EXACT_HOPE + 1e-12, max(margins)
             for q, c in zip(samples, exact):
                 if abs(c - within) > 1e-6:
                     assert scene.is_clear(q, within) == (c >= within), (within, c)
