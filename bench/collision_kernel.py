@@ -12,15 +12,16 @@ planner's motion and path checks space them (no link point moving more than 1 cm
 to the next), by ``below_batch`` and by ``below_path`` (the planner's call: it skips
 pairs for as many samples as their margin allows), ``CollisionScene.closest(q, within=5
 mm)`` (the kernel, then coal only for the pairs it cannot clear), ``is_clear(q, 5 mm)``
-(the sampling planner's yes or no: a mesh vertex close enough to an obstacle proves
-a contact first; for concave meshes coal's collision query with a margin, no distance;
-also without the vertex proofs, interleaved with it), ``clearance(q)`` (the exact
-smallest distance), and, as the baseline in the same run, coal's exact distance of every pair
-(``pinocchio.computeDistances``). The bounds' quality against coal on the
-same configurations: how much lower than the exact distance they are for pairs closer
-than 0.1 m, and how often they are higher (never, if the spheres contain the bodies); for
-self pairs also with the fine pass (each body's finer spheres, ``fine_bounds``, the larger
-of the two bounds), which closest and is_clear take before coal.
+(the sampling planner's yes or no: a mesh vertex close enough to an obstacle, or inside a
+ball inside another link, proves a contact first; for concave meshes coal's collision
+query with a margin, no distance; also without the vertex proofs, interleaved with it),
+``clearance(q)`` (the exact smallest distance), and, as the baseline in the same run,
+coal's exact distance of every pair (``pinocchio.computeDistances``). The bounds' quality
+against coal on the same configurations: how much lower than the exact distance they are
+for pairs closer than 0.1 m, and how often they are higher (never, if the spheres contain
+the bodies); for self pairs also with the fine pass (each body's finer spheres,
+``fine_bounds``, the larger of the two bounds), which closest and is_clear take before
+coal.
 Usage: python bench/collision_kernel.py [--configurations N]
 """
 
@@ -248,8 +249,8 @@ def main() -> None:
         f'kernel with none, measured interleaved with it ({TABLE_REPEATS} times each, the '
         'fastest; the ratio is the median of the paired ones); both give the same flags. '
         '"Without vertex proofs": is_clear of the same scene with no mesh vertex to prove a '
-        'pair closer than the threshold before coal is asked, measured the same way; both '
-        'give the same answers.')
+        'pair closer than the threshold before coal is asked (near an obstacle, or inside a '
+        'ball inside another link), measured the same way; both give the same answers.')
 
 
 if __name__ == '__main__':

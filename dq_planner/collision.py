@@ -42,6 +42,7 @@ from dq_planner.collision_bodies import (body_rates, bounding_sphere, convex_pol
 from dq_planner.collision_kernel import SphereKernel
 from dq_planner.config import CollisionConfig
 from dq_planner.errors import UrdfError
+from dq_planner.inner_balls import inner_balls
 from dq_planner.mesh_files import check_meshes, package_directories, with_own_meshes
 from dq_planner.pair_tables import pair_tables, PairTable, use_tables
 from dq_planner.robot import RobotChain
@@ -98,14 +99,16 @@ class RobotGeometry:
                  spheres: list[Spheres] | None = None,
                  hulls: list[tuple[np.ndarray, bool] | None] | None = None,
                  fine: list[Spheres | None] | None = None,
-                 tables: list[PairTable] | None = None) -> None:
+                 tables: list[PairTable] | None = None,
+                 inner: list[Spheres | None] | None = None) -> None:
         """Build the geometry; raises UrdfError for a mesh that cannot be found.
 
         ``disabled`` (body-name pairs) replaces the SRDF and sampling, ``spheres`` (per
         body, in its own frame) and ``fine`` (the finer sets, None for none) the fitting,
         and ``hulls`` (per body, :func:`mesh_hull`'s
         answer) the hulls and the convexity test, ``tables`` the self pairs' joint-space
-        tables (:mod:`dq_planner.pair_tables`), for unpickling.
+        tables (:mod:`dq_planner.pair_tables`) and ``inner`` the balls inside concave
+        meshes (:mod:`dq_planner.inner_balls`), for unpickling.
         """
         self.chain, self.config, self.srdf_xml = chain, config, srdf_xml
         self.package_dirs = package_directories() if package_dirs is None else package_dirs
@@ -135,8 +138,12 @@ class RobotGeometry:
                       for i, link in enumerate(self.links)]
         self.hulls = hulls if hulls is not None else [
             mesh_hull(o.geometry) for o in self.geometry.geometryObjects]
-        # Points on each mesh (its vertices, its own frame), to prove a contact before coal.
+        # Points on each mesh (its vertices, its own frame) and balls inside each concave
+        # one, to prove a contact before coal.
         self.surfaces = [surface_points(o.geometry) for o in self.geometry.geometryObjects]
+        self.inner = inner if inner is not None else [
+            inner_balls(o.geometry) if hull is not None and not hull[1] else None
+            for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
         self.spheres = spheres if spheres is not None else [
             body_spheres(o.geometry, concave=hull is not None and not hull[1])
             for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
@@ -166,7 +173,7 @@ class RobotGeometry:
         """Rebuild from the URDF in the receiving process, with the same pairs."""
         return (RobotGeometry, (self.chain, self.config, self.srdf_xml, self.package_dirs,
                                 self.disabled, self.spheres, self.hulls, self.fine,
-                                self._tables))
+                                self._tables, self.inner))
 
     def placed_at(self, joint_positions: tuple[tuple[str, float], ...]
                   ) -> tuple[pin.Model, list[pin.SE3]]:
@@ -246,6 +253,22 @@ def _witnesses(surfaces: list[np.ndarray | None], geometry: pin.GeometryModel
     counts += [0] * (len(geometry.geometryObjects) - len(surfaces))
     return (np.concatenate([[0], np.cumsum(counts)]).astype(np.intc),
             np.concatenate(points) if points else np.zeros((0, 3)))
+
+
+def _inner(balls: list[Spheres | None], geometry: pin.GeometryModel
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (offsets, centres in their joint's frame, radii) of the balls inside bodies.
+
+    ``balls``: the robot's bodies' (own frame, None for none), the first bodies of
+    ``geometry``; the scene's objects after them get none.
+    """
+    placed_balls = [placed(b, o.placement) for b, o in zip(balls, geometry.geometryObjects)
+                    if b is not None]
+    counts = [0 if b is None else len(b.radii) for b in balls]
+    counts += [0] * (len(geometry.geometryObjects) - len(balls))
+    return (np.concatenate([[0], np.cumsum(counts)]).astype(np.intc),
+            np.concatenate([b.centres for b in placed_balls] or [np.zeros((0, 3))]),
+            np.concatenate([b.radii for b in placed_balls] or [np.zeros(0)]))
 
 
 # Samples of a path the kernel flags in its first call (first_contact); each next call
@@ -333,6 +356,7 @@ class CollisionScene:
                                     self._pair_second, self._pad, fine)
         use_tables(self.kernel, robot.pair_tables(self.kernel))
         self.kernel.use_witnesses(*_witnesses(robot.surfaces, geometry))
+        self.kernel.use_inner(*_inner(robot.inner, geometry))
         self._self_count = len(robot.self_pairs)
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
@@ -403,8 +427,9 @@ class CollisionScene:
         """Return whether a vertex of pair k's mesh proves its clearance below ``threshold``.
 
         At q (dof,); the kernel's test of the mesh's vertices against the other body, a
-        primitive (:meth:`SphereKernel.closer_than`): microseconds, where coal's queries of
-        a mesh take 0.1-0.3 ms. False proves nothing.
+        primitive, or against the balls inside the other link's concave mesh
+        (:meth:`SphereKernel.closer_than`): microseconds, where coal's queries of a mesh
+        take 0.1-0.3 ms. False proves nothing.
         """
         margin = threshold + self._pad[k]
         return 0.0 < margin < np.inf and self.kernel.closer_than(k, q, margin)

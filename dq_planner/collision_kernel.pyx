@@ -29,8 +29,10 @@ first pass cannot clear are bounded again with the twins (:meth:`SphereKernel.fi
 query. A pair whose bodies only two joints move relative to each other may have a table
 over those joints (:meth:`SphereKernel.use_tables`, :mod:`dq_planner.pair_tables`) that
 clears it before either search. The other way round, points on a body (a mesh's vertices,
-:meth:`SphereKernel.use_witnesses`) can prove a pair against a primitive closer than a
-margin (:meth:`SphereKernel.closer_than`) before any exact query: a bound from above.
+:meth:`SphereKernel.use_witnesses`) can prove a pair closer than a margin
+(:meth:`SphereKernel.closer_than`) before any exact query: one near a primitive, or one
+inside a ball that lies inside the other body (:meth:`SphereKernel.use_inner`,
+:mod:`dq_planner.inner_balls`).
 
 Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centres in
 their joint's frame, primitives in the world [m].
@@ -55,6 +57,9 @@ CLUSTER = 6
 # Along a path, how many samples' closing beyond the cap a near pair's spheres are searched
 # for: a pair clear by that margin is not tested for as many samples.
 cdef double LOOKAHEAD = 8.0
+# Points of a body tried against the balls inside another (closer_than): its vertices
+# come shuffled, so these are spread over it.
+cdef int SELF_POINTS = 256
 # Body kinds, for the builder.
 SPHERES, BOX, BALL, CYLINDER = _SPHERES, _BOX, _BALL, _CYLINDER
 
@@ -186,6 +191,11 @@ cdef class SphereKernel:
     # witness_first[b + 1] of witness_point.
     cdef int[::1] witness_first
     cdef double[:, ::1] witness_point
+    # Balls inside each body (its joint's frame): body b's are rows inner_first[b] to
+    # inner_first[b + 1].
+    cdef int[::1] inner_first
+    cdef double[:, ::1] inner_centre
+    cdef double[::1] inner_radius
 
     def __init__(self, parent, placement, axis, prismatic, body_kind, body_joint,
                  body_first, body_last, body_frame, body_dims, bound_centre, bound_radius,
@@ -233,6 +243,8 @@ cdef class SphereKernel:
         self.table_of = np.full(max(self.pairs, 1), -1, dtype=np.intc)
         self.witness_first = np.zeros(self.coarse + 1, dtype=np.intc)
         self.witness_point = np.zeros((1, 3))
+        self.inner_first = np.zeros(self.coarse + 1, dtype=np.intc)
+        self.inner_centre, self.inner_radius = np.zeros((1, 3)), np.zeros(1)
 
     def _group(self) -> None:
         """Cut each body's spheres into clusters of groups of at most GROUP spheres.
@@ -771,13 +783,33 @@ cdef class SphereKernel:
         self.witness_first = offsets
         self.witness_point = rows if len(rows) else np.zeros((1, 3))
 
+    def use_inner(self, first, centres, radii) -> None:
+        """Give the bodies balls that lie inside them, for :meth:`closer_than`.
+
+        Body b's balls are rows first[b] to first[b + 1] of centres (n, 3) (its joint's
+        frame) and radii (n,) [m]; first as for :meth:`use_witnesses`. Each ball must lie
+        inside its body: a point of another body in it is then inside this one.
+        """
+        offsets = np.ascontiguousarray(first, dtype=np.intc).reshape(-1)
+        rows = np.ascontiguousarray(centres, dtype=float).reshape(-1, 3)
+        reach = np.ascontiguousarray(radii, dtype=float).reshape(-1)
+        if (len(offsets) != self.coarse + 1 or offsets[0] != 0 or len(reach) != len(rows)
+                or offsets[self.coarse] != len(rows) or (np.diff(offsets) < 0).any()):
+            raise ValueError(f'first: expected {self.coarse + 1} ascending offsets from 0 to '
+                             f'{len(rows)}, one radius per centre')
+        self.inner_first = offsets
+        self.inner_centre = rows if len(rows) else np.zeros((1, 3))
+        self.inner_radius = reach if len(reach) else np.zeros(1)
+
     def closer_than(self, int k, q, double margin) -> bool:
         """Return whether pair k's bodies are proven closer than ``margin`` [m] at q (dof,).
 
-        Before the pair's padding. True when one of its first body's points
-        (:meth:`use_witnesses`) is closer than the margin to the second, a primitive (or
-        inside it): the bodies are then that close at least, whatever the rest of them.
-        False proves nothing: no points, a second body of spheres, or none that close.
+        Before the pair's padding; ``margin`` positive. True when one of its first body's
+        points (:meth:`use_witnesses`) is closer than the margin to the second, a
+        primitive (or inside it), or when, the second a body of spheres, a point of one
+        body lies in a ball inside the other (:meth:`use_inner`: the first SELF_POINTS
+        points of each): the bodies are then that close at least (overlapping, for a
+        ball), whatever the rest of them. False proves nothing.
         """
         cdef double[::1] qv = np.ascontiguousarray(q, dtype=float)
         cdef int a, b, i
@@ -787,8 +819,17 @@ cdef class SphereKernel:
             raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
         if not 0 <= k < self.pairs:
             raise IndexError(f'no pair {k} of {self.pairs}')
+        if not margin > 0.0:
+            return False
         a, b = self.first[k], self.second[k]
-        if self.body_kind[b] == _SPHERES or self.witness_first[a] == self.witness_first[a + 1]:
+        if self.body_kind[b] == _SPHERES:
+            if not (self._has_points_and_balls(a, b) or self._has_points_and_balls(b, a)):
+                return False
+            with nogil:
+                self._place(&qv[0])
+                found = self._point_in_balls(a, b) or self._point_in_balls(b, a)
+            return found
+        if self.witness_first[a] == self.witness_first[a + 1]:
             return False
         with nogil:
             self._place(&qv[0])
@@ -798,6 +839,46 @@ cdef class SphereKernel:
                     found = True
                     break
         return found
+
+    cdef inline bint _has_points_and_balls(self, int x, int y) noexcept:
+        """Return whether body x has points and body y balls (coarse bodies only)."""
+        return (x < self.coarse and y < self.coarse
+                and self.witness_first[x] < self.witness_first[x + 1]
+                and self.inner_first[y] < self.inner_first[y + 1])
+
+    cdef bint _point_in_balls(self, int x, int y) noexcept nogil:
+        """Return whether one of body x's first SELF_POINTS points lies in a ball of body
+        y (placed: world)."""
+        cdef int i, j, last
+        cdef double inverse[12]
+        cdef double m[12]
+        cdef double p[3]
+        cdef double* w
+        cdef double* c
+        if not (x < self.coarse and y < self.coarse):
+            return False
+        if self.inner_first[y] == self.inner_first[y + 1]:
+            return False
+        w = &self.world[self.body_joint[y], 0]
+        inverse[0], inverse[1], inverse[2] = w[0], w[3], w[6]  # R^T, -R^T t
+        inverse[3], inverse[4], inverse[5] = w[1], w[4], w[7]
+        inverse[6], inverse[7], inverse[8] = w[2], w[5], w[8]
+        inverse[9] = -(w[0] * w[9] + w[3] * w[10] + w[6] * w[11])
+        inverse[10] = -(w[1] * w[9] + w[4] * w[10] + w[7] * w[11])
+        inverse[11] = -(w[2] * w[9] + w[5] * w[10] + w[8] * w[11])
+        _compose(inverse, &self.world[self.body_joint[x], 0], m)  # x's joint in y's
+        last = self.witness_first[x] + SELF_POINTS
+        if last > self.witness_first[x + 1]:
+            last = self.witness_first[x + 1]
+        c = &self.bound_centre[y, 0]
+        for i in range(self.witness_first[x], last):
+            _apply(m, &self.witness_point[i, 0], p)
+            if _apart(p, c, self.bound_radius[y]):
+                continue  # outside the whole of body y
+            for j in range(self.inner_first[y], self.inner_first[y + 1]):
+                if not _apart(p, &self.inner_centre[j, 0], self.inner_radius[j]):
+                    return True
+        return False
 
     def table_bounds(self, q, bint fine=False) -> np.ndarray:
         """Return (pairs,) each pair's table bound at q (dof,) before its padding [m].

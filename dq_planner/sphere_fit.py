@@ -215,31 +215,12 @@ def mesh_spheres(mesh: coal.BVHModelBase, overshoot: float = HULL_OVERSHOOT,
     opening is narrower than about two voxels count as solid. Last, every triangle is made
     to lie in one sphere, as for hulls.
     """
-    from scipy import ndimage
     points = np.asarray(mesh.vertices(), dtype=float).reshape(-1, 3)
     triangles = points[mesh_triangles(mesh)]
-    area = float(_doubled_areas(triangles).sum()) / 2
-    # A large body (a robot's pedestal) gets larger voxels: the grid and its marks (about
-    # the area over (voxel / 4)^2, _surface_grid) stay within MAX_VOXELS and MAX_MARKS.
-    extent = np.ptp(points, axis=0) + 4 * pitch
-    voxel = max(pitch / 2, float(np.prod(extent) / MAX_VOXELS) ** (1 / 3),
-                4 * float(np.sqrt(area / MAX_MARKS)))
-    origin = points.min(axis=0) - 2 * voxel
-    shape = np.ceil((points.max(axis=0) + 2 * voxel - origin) / voxel).astype(int)
-    marks = _surface_grid(triangles, voxel / 2)
-    occupied = np.zeros(shape, dtype=bool)
-    occupied[tuple(np.floor((marks - origin) / voxel).astype(int).T)] = True
-    shell = ndimage.binary_dilation(occupied, np.ones((3, 3, 3), dtype=bool))
-    solid = ndimage.binary_fill_holes(shell) & ~shell
-    probe, request = coal.Sphere(1e-12), coal.DistanceRequest()
+    origin, voxel, solid = mesh_solid(mesh, pitch)
 
     def depth(x: np.ndarray) -> np.ndarray:  # to the surface, for points in the solid
-        found = np.empty(len(x))
-        for i, centre in enumerate(x):
-            found[i] = coal.distance(mesh, coal.Transform3s(), probe,
-                                     coal.Transform3s(np.eye(3), centre), request,
-                                     coal.DistanceResult())
-        return np.maximum(found, 0.0)
+        return np.maximum(surface_distances(mesh, x), 0.0)
 
     def centres_every(stride: int) -> np.ndarray:
         index = np.argwhere(solid[::stride, ::stride, ::stride]) * stride
@@ -260,6 +241,43 @@ def mesh_spheres(mesh: coal.BVHModelBase, overshoot: float = HULL_OVERSHOOT,
     centres, radii = _greedy_cover(candidates, samples, samples, depth, overshoot)
     radii = _contain_triangles(centres, radii, triangles)
     return Spheres(centres, radii, float((radii - depth(centres)).max()))
+
+
+def mesh_solid(mesh: coal.BVHModelBase, pitch: float = PITCH
+               ) -> tuple[np.ndarray, float, np.ndarray]:
+    """Return (origin (3,), voxel [m], solid (i, j, k) bool) of a mesh's voxel grid.
+
+    Voxel (i, j, k) spans origin + [i, i + 1) * voxel (and so on); ``solid`` marks the
+    voxels the surface's shell (the voxels within one voxel of it) encloses, less the
+    shell (see :func:`mesh_spheres`). Voxels of half the pitch, coarser for a large body.
+    """
+    from scipy import ndimage
+    points = np.asarray(mesh.vertices(), dtype=float).reshape(-1, 3)
+    triangles = points[mesh_triangles(mesh)]
+    area = float(_doubled_areas(triangles).sum()) / 2
+    # A large body (a robot's pedestal) gets larger voxels: the grid and its marks (about
+    # the area over (voxel / 4)^2, _surface_grid) stay within MAX_VOXELS and MAX_MARKS.
+    extent = np.ptp(points, axis=0) + 4 * pitch
+    voxel = max(pitch / 2, float(np.prod(extent) / MAX_VOXELS) ** (1 / 3),
+                4 * float(np.sqrt(area / MAX_MARKS)))
+    origin = points.min(axis=0) - 2 * voxel
+    shape = np.ceil((points.max(axis=0) + 2 * voxel - origin) / voxel).astype(int)
+    marks = _surface_grid(triangles, voxel / 2)
+    occupied = np.zeros(shape, dtype=bool)
+    occupied[tuple(np.floor((marks - origin) / voxel).astype(int).T)] = True
+    shell = ndimage.binary_dilation(occupied, np.ones((3, 3, 3), dtype=bool))
+    return origin, voxel, ndimage.binary_fill_holes(shell) & ~shell
+
+
+def surface_distances(mesh: coal.BVHModelBase, points: np.ndarray) -> np.ndarray:
+    """Return each point's (n, 3) distance to the mesh's triangles [m], coal's (>= 0)."""
+    probe, request = coal.Sphere(1e-12), coal.DistanceRequest()
+    found = np.empty(len(points))
+    for i, centre in enumerate(points):
+        found[i] = coal.distance(mesh, coal.Transform3s(), probe,
+                                 coal.Transform3s(np.eye(3), centre), request,
+                                 coal.DistanceResult())
+    return found
 
 
 def _surface_grid(triangles: np.ndarray, spacing: float) -> np.ndarray:
@@ -403,12 +421,14 @@ def _digest(kind: str, arrays: tuple[np.ndarray, ...]) -> str:
     return digest.hexdigest()
 
 
-def _cached(kind: str, arrays: tuple[np.ndarray, ...], triangles: np.ndarray,
-            fit: Callable[[], Spheres]) -> Spheres:
+def cached_fit(kind: str, arrays: tuple[np.ndarray, ...],
+               holds: Callable[[Spheres], bool] | None, fit: Callable[[], Spheres]) -> Spheres:
     """Return fit(), from the cache when it holds a fit of the same ``kind`` and arrays.
 
-    A cached fit is used only if it still contains every triangle (m, 3, 3) (the same
-    check the fit ends with): a damaged or foreign file is fitted again, never trusted. A
+    A cached fit is used only if ``holds`` it (a cover: it still contains every triangle,
+    the check the fit ends with, :func:`_covers`), or, with ``holds`` None (a check that
+    would cost what the fit does), if its checksum (sha256 of its file's name and arrays)
+    is that of its arrays: a damaged or foreign file is fitted again, never trusted. A
     cache that cannot be written is skipped. Fits made or checked in this process are
     kept in memory too (the MEMORY_FITS latest): a held object's is asked for at every
     scene built with it, and the file's check costs 1-60 ms.
@@ -419,10 +439,10 @@ def _cached(kind: str, arrays: tuple[np.ndarray, ...], triangles: np.ndarray,
             _memory.move_to_end(digest)
             return _memory[digest]
     path = cache_directory() / f'{digest}.npz'
-    fitted = _from_file(path, triangles)
+    fitted = _from_file(path, holds, digest)
     if fitted is None:
         fitted = fit()
-        _to_file(path, fitted)
+        _to_file(path, fitted, digest)
     for array in (fitted.centres, fitted.radii):  # shared from now on
         array.setflags(write=False)
     with _memory_lock:
@@ -432,26 +452,41 @@ def _cached(kind: str, arrays: tuple[np.ndarray, ...], triangles: np.ndarray,
     return fitted
 
 
-def _from_file(path: Path, triangles: np.ndarray) -> Spheres | None:
-    """Return the fit kept at ``path`` if it contains every triangle (m, 3, 3), else None."""
+def _checksum(digest: str, fitted: Spheres) -> str:
+    """Return the sha256 of a fit's file name (``digest``) and arrays."""
+    check = hashlib.sha256(digest.encode())
+    for array in (fitted.centres, fitted.radii, np.array([fitted.overshoot])):
+        check.update(np.ascontiguousarray(array, dtype=float).tobytes())
+    return check.hexdigest()
+
+
+def _from_file(path: Path, holds: Callable[[Spheres], bool] | None,
+               digest: str) -> Spheres | None:
+    """Return the fit kept at ``path`` if ``holds`` it (None: if its checksum is right)."""
     try:
         with np.load(path) as kept:
             fitted = Spheres(kept['centres'], kept['radii'], float(kept['overshoot']))
-        if np.array_equal(_contain_triangles(fitted.centres, fitted.radii, triangles),
-                          fitted.radii):
+            check = str(kept['check']) if 'check' in kept else ''
+        if holds(fitted) if holds is not None else check == _checksum(digest, fitted):
             return fitted
     except (OSError, KeyError, ValueError):
         pass
     return None
 
 
-def _to_file(path: Path, fitted: Spheres) -> None:
-    """Write a fit to ``path`` (a cache that cannot be written is skipped)."""
+def _covers(triangles: np.ndarray) -> Callable[[Spheres], bool]:
+    """Return whether a fit contains every triangle (m, 3, 3), as a fit's check."""
+    return lambda fitted: np.array_equal(
+        _contain_triangles(fitted.centres, fitted.radii, triangles), fitted.radii)
+
+
+def _to_file(path: Path, fitted: Spheres, digest: str) -> None:
+    """Write a fit and its checksum to ``path`` (a cache that cannot be written is skipped)."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix='.npz', delete=False) as out:
             np.savez(out, centres=fitted.centres, radii=fitted.radii,
-                     overshoot=fitted.overshoot)
+                     overshoot=fitted.overshoot, check=_checksum(digest, fitted))
         os.replace(out.name, path)
     except OSError:
         pass
@@ -486,11 +521,11 @@ def _fitted(geometry: coal.CollisionGeometry, concave: bool, overshoot: float) -
     points = shape_points(geometry)
     tag = '' if overshoot == HULL_OVERSHOOT else f'@{overshoot}'
     if isinstance(geometry, coal.Box | coal.Cylinder | coal.ConvexBase):
-        return _cached('hull' + tag, (points,), _hull(points)[2],
-                       lambda: hull_spheres(points, overshoot))
+        return cached_fit('hull' + tag, (points,), _covers(_hull(points)[2]),
+                          lambda: hull_spheres(points, overshoot))
     triangles = points[mesh_triangles(geometry)]
     if concave:
-        return _cached('mesh' + tag, (triangles,), triangles,
-                       lambda: mesh_spheres(geometry, overshoot))
-    return _cached('hull' + tag, (points, triangles), triangles,
-                   lambda: hull_spheres(points, overshoot, body=triangles))
+        return cached_fit('mesh' + tag, (triangles,), _covers(triangles),
+                          lambda: mesh_spheres(geometry, overshoot))
+    return cached_fit('hull' + tag, (points, triangles), _covers(triangles),
+                      lambda: hull_spheres(points, overshoot, body=triangles))

@@ -17,6 +17,7 @@ from conftest import ARMS, ERD, URDF_DIR
 from dq_planner import collision_kernel, pair_tables, sphere_fit
 from dq_planner.collision import EXACT_HOPE, RobotGeometry
 from dq_planner.config import CollisionConfig
+from dq_planner.inner_balls import INNER_BALLS, inner_balls
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 from dq_planner.sphere_fit import body_spheres, OVERSHOOT
 import numpy as np
@@ -583,6 +584,60 @@ def test_concave_meshes_spheres_reach_at_most_their_overshoot_beyond_the_mesh(ge
     assert near > 20
 
 
+def test_balls_inside_a_concave_mesh_lie_inside_it(geometries):
+    # The balls that prove a contact must lie inside their mesh, judged independently:
+    # the mesh file by trimesh, points over each ball's surface inside by their winding
+    # number and at least their depth from a coal mesh the test builds; on
+    # example-robot-data's UR5 and on a hollow box, whose closed cavity the voxel grid
+    # fills as solid. Bugs tried: the centres' winding number not checked (the box's
+    # cavity gets balls; the UR5's balls stay inside), radii a voxel larger than the
+    # centre's distance (points outside the UR5's base).
+    robot = geometries['erd_ur5']  # every link a concave mesh
+    bodies = []  # (name, vertices, faces, balls)
+    for obj, inner, hull in zip(robot.geometry.geometryObjects, robot.inner, robot.hulls):
+        if hull is None or hull[1]:
+            assert inner is None, obj.name  # a convex body is its hull: asked by GJK
+            continue
+        mesh = trimesh.load(obj.meshPath, force='mesh')
+        bodies.append((obj.name, np.asarray(mesh.vertices) * np.asarray(obj.meshScale),
+                       np.asarray(mesh.faces), inner))
+    outer, cavity = trimesh.creation.box((0.1, 0.1, 0.1)), trimesh.creation.box((0.06,) * 3)
+    vertices = np.vstack([outer.vertices, cavity.vertices])
+    faces = np.vstack([outer.faces, cavity.faces[:, ::-1] + len(outer.vertices)])
+    hollow = inner_balls(coal_mesh(vertices, faces))
+    bodies.append(('hollow box', vertices, faces, hollow))
+    directions = even_directions(48)
+    balls = 0
+    for name, vertices, faces, inner in bodies:
+        assert 0 < len(inner.radii) <= INNER_BALLS and np.all(np.diff(inner.radii) <= 0), name
+        points = (inner.centres[:, None] + inner.radii[:, None, None] * directions * 0.999
+                  ).reshape(-1, 3)
+        assert np.all(winding_numbers(points, vertices, faces) > 0.5), name
+        assert np.all(winding_numbers(inner.centres, vertices, faces) > 0.5), name
+        depth = distances_to(coal_mesh(vertices, faces), inner.centres)
+        assert np.all(depth >= inner.radii - 1e-9), name
+        balls += len(inner.radii)
+    assert balls >= 100
+
+
+def test_kept_inner_balls_are_made_again_once_damaged(tmp_path, monkeypatch):
+    # Balls read back from the cache are checked inside their mesh first: a ball grown
+    # in the file would prove contacts that are not. Bug tried: the file trusted as read.
+    monkeypatch.setenv('DQ_PLANNER_CACHE', str(tmp_path))
+    monkeypatch.setattr(sphere_fit, '_memory', OrderedDict())
+    outer, cavity = trimesh.creation.box((0.1, 0.1, 0.1)), trimesh.creation.box((0.06,) * 3)
+    vertices = np.vstack([outer.vertices, cavity.vertices])
+    faces = np.vstack([outer.faces, cavity.faces[:, ::-1] + len(outer.vertices)])
+    mesh = coal_mesh(vertices, faces)
+    made = inner_balls(mesh)
+    (kept,) = tmp_path.glob('*.npz')
+    np.savez(kept, centres=made.centres, radii=made.radii * 2, overshoot=0.0)
+    monkeypatch.setattr(sphere_fit, '_memory', OrderedDict())  # a new process
+    again = inner_balls(mesh)
+    assert np.array_equal(again.radii, made.radii)
+    assert np.all(distances_to(coal_mesh(vertices, faces), again.centres) >= again.radii - 1e-9)
+
+
 def test_concave_meshes_answer_exactly_though_their_hulls_answer_first(chains):
     # example-robot-data's UR5: its links concave meshes, whose hulls answer first and
     # only clears a pair by a threshold; every answer must be that of the triangles, by the
@@ -751,6 +806,77 @@ def test_a_vertex_proves_a_contact_only_where_the_mesh_is_that_close(chains, nam
         expected = bare.first_closer(samples, steps, 0.005)
         assert scene.first_closer(samples, steps, 0.005) == expected
     assert len(with_vertices) < 0.5 * len(without), (len(with_vertices), len(without))
+
+
+def overlapping(shape_a, pose_a, shape_b, pose_b, meshes) -> bool:
+    """Return whether two placed shapes (4x4 poses) overlap.
+
+    Their surfaces meet (coal), or a vertex of one lies inside the other's closed mesh (the
+    winding number; ``meshes``: mesh shape -> (vertices, faces) in its frame).
+    """
+    result = coal.DistanceResult()
+    coal.distance(shape_a, coal.Transform3s(pose_a[:3, :3], pose_a[:3, 3]), shape_b,
+                  coal.Transform3s(pose_b[:3, :3], pose_b[:3, 3]), coal.DistanceRequest(),
+                  result)
+    if result.min_distance <= 1e-9:
+        return True
+    for (x, pose_x), (y, pose_y) in (((shape_a, pose_a), (shape_b, pose_b)),
+                                     ((shape_b, pose_b), (shape_a, pose_a))):
+        if x not in meshes or y not in meshes:
+            continue
+        vertices = meshes[x][0] @ pose_x[:3, :3].T + pose_x[:3, 3]
+        local = (vertices - pose_y[:3, 3]) @ pose_y[:3, :3]
+        if np.any(winding_numbers(local, *meshes[y]) > 0.5):
+            return True
+    return False
+
+
+def test_a_vertex_inside_a_ball_of_another_link_proves_them_in_contact(chains):
+    # Self pairs of concave meshes (example-robot-data's UR5, its SRDF): a vertex of one
+    # link in a ball inside the other proves the two overlapping, before coal's two-mesh
+    # queries.
+    # Every proof judged by the tests' own model (the URDF's meshes by trimesh, placed by
+    # yourdfpy's FK: surfaces meeting by coal, or one link's vertex inside the other by
+    # the winding number); most pairs is_clear refuses are proven, its answers are the
+    # same with and without the balls, and coal is asked far less. Bugs tried: the
+    # vertices taken in the ball's frame without the links' relative placement (a proof
+    # of links apart), the balls left out (no query saved).
+    name = 'erd_ur5'
+    chain = chains[name]
+    geometry = RobotGeometry(chain, CollisionConfig(sampled_pairs=0),
+                             srdf_xml=(ERD / 'robots/ur_description/srdf/ur5.srdf').read_text(),
+                             package_dirs=[str(ERD.parent)])
+    scene = geometry.scene(PlanningScene())
+    arm = ArmGeometry(ARMS[name][0], ARMS[name][1], package_dirs=[str(ERD.parent)])
+    meshes = {shape: (np.asarray(shape.vertices(), dtype=float).reshape(-1, 3),
+                      sphere_fit.mesh_triangles(shape))
+              for _, shape, _ in arm.shapes if isinstance(shape, coal.BVHModelBase)}
+    rng = np.random.default_rng(43)
+    proven, refused = 0, 0
+    for q in chain.random_configuration(rng, 200):
+        placed = {link: (shape, pose) for link, shape, pose in arm.placed(chain.joint_names, q)}
+        for k, (a, b) in enumerate(geometry.self_pairs):
+            if scene.kernel.closer_than(k, q, 0.005):
+                proven += 1
+                assert overlapping(*placed[geometry.links[a]], *placed[geometry.links[b]],
+                                   meshes), (geometry.names[a], geometry.names[b])
+        refused += not scene.is_clear(q, 0.005)
+    assert proven >= 30 and refused >= 15, (proven, refused)
+
+    def queries(scene):
+        asked = []
+        for method in ('_within', '_hull_distance', '_distance'):
+            original = getattr(scene, method)
+            setattr(scene, method, lambda *a, original=original: asked.append(a) or original(*a))
+        return asked
+
+    bare = geometry.scene(PlanningScene())
+    bare.kernel.use_inner(np.zeros(len(bare.geometry.geometryObjects) + 1), np.zeros((0, 3)),
+                          np.zeros(0))
+    with_balls, without = queries(scene), queries(bare)
+    for q in chain.random_configuration(rng, 100):
+        assert scene.is_clear(q, 0.005) == bare.is_clear(q, 0.005)
+    assert len(with_balls) < 0.5 * len(without), (len(with_balls), len(without))
 
 
 def test_a_fit_is_kept_and_a_damaged_one_is_fitted_again(tmp_path, monkeypatch):
