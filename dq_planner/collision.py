@@ -136,20 +136,19 @@ class RobotGeometry:
         self.names = [link if self.links.count(link) == 1
                       else f'{link}[{self.links[:i].count(link)}]'
                       for i, link in enumerate(self.links)]
-        self.hulls = hulls if hulls is not None else [
-            mesh_hull(o.geometry) for o in self.geometry.geometryObjects]
+        # One Python object per shape: a mesh's triangles are read once for all below.
+        shapes = [o.geometry for o in self.geometry.geometryObjects]
+        self.hulls = hulls if hulls is not None else [mesh_hull(shape) for shape in shapes]
+        concave = [hull is not None and not hull[1] for hull in self.hulls]
         # Points on each mesh (its vertices, its own frame) and balls inside each concave
         # one, to prove a contact before coal.
-        self.surfaces = [surface_points(o.geometry) for o in self.geometry.geometryObjects]
+        self.surfaces = [surface_points(shape) for shape in shapes]
         self.inner = inner if inner is not None else [
-            inner_balls(o.geometry) if hull is not None and not hull[1] else None
-            for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
+            inner_balls(shape) if bent else None for shape, bent in zip(shapes, concave)]
         self.spheres = spheres if spheres is not None else [
-            body_spheres(o.geometry, concave=hull is not None and not hull[1])
-            for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
+            body_spheres(shape, concave=bent) for shape, bent in zip(shapes, concave)]
         self.fine = fine if fine is not None else [
-            fine_spheres(o.geometry, concave=hull is not None and not hull[1])
-            for o, hull in zip(self.geometry.geometryObjects, self.hulls)]
+            fine_spheres(shape, concave=bent) for shape, bent in zip(shapes, concave)]
         for obj, hull in zip(self.geometry.geometryObjects, self.hulls):
             if hull is not None and hull[1]:  # fitted on the mesh, queried as its hull
                 obj.geometry = convex_polytope(hull[0])

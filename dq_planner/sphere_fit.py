@@ -66,6 +66,7 @@ CACHE_VERSION = 1
 # Fits kept in memory, the least recently asked for dropped first.
 MEMORY_FITS = 256
 _memory: OrderedDict[str, Spheres] = OrderedDict()
+_triangles: OrderedDict[int, tuple[coal.BVHModelBase, np.ndarray]] = OrderedDict()
 _memory_lock = threading.Lock()
 
 
@@ -116,9 +117,27 @@ def shape_points(geometry: coal.CollisionGeometry) -> np.ndarray:
 
 
 def mesh_triangles(geometry: coal.BVHModelBase) -> np.ndarray:
-    """Return a mesh's triangles as vertex indices (m, 3)."""
-    return np.array([[geometry.tri_indices(i)[k] for k in range(3)]
-                     for i in range(geometry.num_tris)], dtype=int).reshape(-1, 3)
+    """Return a mesh's triangles as vertex indices (m, 3), read-only.
+
+    coal's bindings give one index at a time (30 ms for 5000 triangles in a slow hour), and
+    a body's hull, covers and inner balls each ask: the answers for the MEMORY_FITS
+    objects last asked about are kept, each with its object (so no other takes its id).
+    A new Python object for the same mesh (each access to a GeometryObject's geometry
+    makes one) is read again.
+    """
+    with _memory_lock:
+        held = _triangles.get(id(geometry))
+        if held is not None and held[0] is geometry:
+            _triangles.move_to_end(id(geometry))
+            return held[1]
+    found = np.array([[geometry.tri_indices(i)[k] for k in range(3)]
+                      for i in range(geometry.num_tris)], dtype=int).reshape(-1, 3)
+    found.setflags(write=False)
+    with _memory_lock:
+        _triangles[id(geometry)] = (geometry, found)
+        if len(_triangles) > MEMORY_FITS:
+            _triangles.popitem(last=False)
+    return found
 
 
 def _hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
