@@ -81,6 +81,16 @@ cdef inline void _compose(const double* a, const double* b, double* out) noexcep
     _apply(a, b + 9, out + 9)
 
 
+cdef inline void _invert(const double* f, double* out) noexcept nogil:
+    """out = the inverse of the rigid placement f (R row-major, t): (R^T, -R^T t)."""
+    out[0], out[1], out[2] = f[0], f[3], f[6]
+    out[3], out[4], out[5] = f[1], f[4], f[7]
+    out[6], out[7], out[8] = f[2], f[5], f[8]
+    out[9] = -(f[0] * f[9] + f[3] * f[10] + f[6] * f[11])
+    out[10] = -(f[1] * f[9] + f[4] * f[10] + f[7] * f[11])
+    out[11] = -(f[2] * f[9] + f[5] * f[10] + f[8] * f[11])
+
+
 def enclosing_sphere(centres, radii) -> tuple:
     """Return (centre (3,), radius) of a sphere holding the spheres (k, 3), (k,) [m].
 
@@ -510,13 +520,7 @@ cdef class SphereKernel:
     cdef inline void _to_frame_of(self, int b, int a, double* m) noexcept nogil:
         """m = the placement of body a's joint in primitive b's frame."""
         cdef double inverse[12]
-        cdef double* f = &self.body_frame[b, 0]
-        inverse[0], inverse[1], inverse[2] = f[0], f[3], f[6]  # R^T, -R^T t
-        inverse[3], inverse[4], inverse[5] = f[1], f[4], f[7]
-        inverse[6], inverse[7], inverse[8] = f[2], f[5], f[8]
-        inverse[9] = -(f[0] * f[9] + f[3] * f[10] + f[6] * f[11])
-        inverse[10] = -(f[1] * f[9] + f[4] * f[10] + f[7] * f[11])
-        inverse[11] = -(f[2] * f[9] + f[5] * f[10] + f[8] * f[11])
+        _invert(&self.body_frame[b, 0], inverse)
         _compose(inverse, &self.world[self.body_joint[a], 0], m)
 
     cdef inline double _in_primitive(self, int b, const double* m,
@@ -853,19 +857,12 @@ cdef class SphereKernel:
         cdef double inverse[12]
         cdef double m[12]
         cdef double p[3]
-        cdef double* w
         cdef double* c
         if not (x < self.coarse and y < self.coarse):
             return False
         if self.inner_first[y] == self.inner_first[y + 1]:
             return False
-        w = &self.world[self.body_joint[y], 0]
-        inverse[0], inverse[1], inverse[2] = w[0], w[3], w[6]  # R^T, -R^T t
-        inverse[3], inverse[4], inverse[5] = w[1], w[4], w[7]
-        inverse[6], inverse[7], inverse[8] = w[2], w[5], w[8]
-        inverse[9] = -(w[0] * w[9] + w[3] * w[10] + w[6] * w[11])
-        inverse[10] = -(w[1] * w[9] + w[4] * w[10] + w[7] * w[11])
-        inverse[11] = -(w[2] * w[9] + w[5] * w[10] + w[8] * w[11])
+        _invert(&self.world[self.body_joint[y], 0], inverse)
         _compose(inverse, &self.world[self.body_joint[x], 0], m)  # x's joint in y's
         last = self.witness_first[x] + SELF_POINTS
         if last > self.witness_first[x + 1]:
