@@ -739,6 +739,15 @@ def test_concave_meshes_first_contact_is_the_first_sample_closer(chains):
     assert found >= 4 and near >= 20  # contacts met, and clearances near each threshold
 
 
+def coal_queries(scene) -> list:
+    """Return the list into which every coal query of ``scene`` appends its arguments."""
+    asked = []
+    for method in ('_within', '_hull_distance', '_distance'):
+        original = getattr(scene, method)
+        setattr(scene, method, lambda *a, original=original: asked.append(a) or original(*a))
+    return asked
+
+
 @pytest.mark.parametrize('name', ['erd_ur5', 'panda'])
 def test_a_vertex_proves_a_contact_only_where_the_mesh_is_that_close(chains, name):
     # A mesh's vertices lie on it: one closer than a margin to an obstacle proves the pair
@@ -787,16 +796,9 @@ def test_a_vertex_proves_a_contact_only_where_the_mesh_is_that_close(chains, nam
     assert pairs > 2000 and contacts >= 10
     assert proven >= 0.8 * 2 * contacts  # most penetrations are proven at both margins
 
-    def queries(scene):
-        asked = []
-        for method in ('_within', '_hull_distance', '_distance'):
-            original = getattr(scene, method)
-            setattr(scene, method, lambda *a, original=original: asked.append(a) or original(*a))
-        return asked
-
     bare = geometry.scene(spec)
     bare.kernel.use_witnesses(np.zeros(len(bare.geometry.geometryObjects) + 1), np.zeros((0, 3)))
-    with_vertices, without = queries(scene), queries(bare)
+    with_vertices, without = coal_queries(scene), coal_queries(bare)
     for q in chain.random_configuration(rng, 100):
         assert scene.is_clear(q, 0.005) == bare.is_clear(q, 0.005)
     for _ in range(10):
@@ -863,17 +865,10 @@ def test_a_vertex_inside_a_ball_of_another_link_proves_them_in_contact(chains):
         refused += not scene.is_clear(q, 0.005)
     assert proven >= 30 and refused >= 15, (proven, refused)
 
-    def queries(scene):
-        asked = []
-        for method in ('_within', '_hull_distance', '_distance'):
-            original = getattr(scene, method)
-            setattr(scene, method, lambda *a, original=original: asked.append(a) or original(*a))
-        return asked
-
     bare = geometry.scene(PlanningScene())
     bare.kernel.use_inner(np.zeros(len(bare.geometry.geometryObjects) + 1), np.zeros((0, 3)),
                           np.zeros(0))
-    with_balls, without = queries(scene), queries(bare)
+    with_balls, without = coal_queries(scene), coal_queries(bare)
     for q in chain.random_configuration(rng, 100):
         assert scene.is_clear(q, 0.005) == bare.is_clear(q, 0.005)
     assert len(with_balls) < 0.5 * len(without), (len(with_balls), len(without))
