@@ -20,14 +20,12 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 import hashlib
-import os
 from pathlib import Path
-import tempfile
 import threading
 
 from dq_planner.collision_kernel import SphereKernel
 from dq_planner.robot import RobotChain
-from dq_planner.sphere_fit import cache_directory, Spheres
+from dq_planner.sphere_fit import cache_directory, keep_arrays, kept_arrays, Spheres
 import numpy as np
 import pinocchio as pin
 
@@ -142,46 +140,27 @@ def _remembered(kernel: SphereKernel, model: pin.Model, chain: RobotChain, pair:
     return table
 
 
-def _check(key: str, arrays: dict[str, np.ndarray]) -> str:
-    """Return the checksum of a kept table: its key and every array it is made of."""
-    digest = hashlib.sha256(key.encode())
-    for name in sorted(arrays):
-        digest.update(name.encode())
-        digest.update(np.ascontiguousarray(arrays[name]).tobytes())
-        digest.update(repr(np.shape(arrays[name])).encode())
-    return digest.hexdigest()
-
-
 def _from_file(path: Path, key: str, pair: int) -> PairTable | None:
     """Return the table kept at ``path`` if its checksum holds, else None (made again)."""
+    arrays = kept_arrays(path, key, FIELDS)
+    if arrays is None or arrays['codes'].shape != arrays['fine'].shape:
+        return None
     try:
-        with np.load(path) as kept:
-            arrays = {name: kept[name] for name in FIELDS}
-            check = str(kept['check'])
-        if check != _check(key, arrays) or arrays['codes'].shape != arrays['fine'].shape:
-            return None
         for codes in (arrays['codes'], arrays['fine']):
             codes.setflags(write=False)
         return PairTable(pair, tuple(int(j) for j in arrays['joints']),
                          tuple(float(v) for v in arrays['low']),
                          tuple(float(v) for v in arrays['step']), arrays['codes'],
                          arrays['fine'], float(arrays['motion']))
-    except (OSError, KeyError, ValueError, TypeError):
+    except (ValueError, TypeError):
         return None
 
 
 def _to_file(path: Path, key: str, table: PairTable) -> None:
-    """Keep a table at ``path`` with its checksum (a cache that cannot be written is skipped)."""
-    arrays = {'codes': table.codes, 'fine': table.fine_codes,
-              'joints': np.array(table.joints), 'low': np.array(table.low),
-              'step': np.array(table.step), 'motion': np.array(table.motion)}
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix='.npz', delete=False) as out:
-            np.savez(out, check=_check(key, arrays), **arrays)
-        os.replace(out.name, path)
-    except OSError:
-        pass
+    """Keep a table at ``path`` with its checksum (see :func:`keep_arrays`)."""
+    keep_arrays(path, key, {'codes': table.codes, 'fine': table.fine_codes,
+                            'joints': np.array(table.joints), 'low': np.array(table.low),
+                            'step': np.array(table.step), 'motion': np.array(table.motion)})
 
 
 def _table(kernel: SphereKernel, model: pin.Model, chain: RobotChain, pair: int,

@@ -65,6 +65,8 @@ SEED = 0
 CACHE_VERSION = 1
 # Fits kept in memory, the least recently asked for dropped first.
 MEMORY_FITS = 256
+# What a fit's file holds (and its checksum).
+FIT_FIELDS = ('centres', 'radii', 'overshoot')
 _memory: OrderedDict[str, Spheres] = OrderedDict()
 _triangles: OrderedDict[int, tuple[coal.BVHModelBase, np.ndarray]] = OrderedDict()
 _memory_lock = threading.Lock()
@@ -471,26 +473,14 @@ def cached_fit(kind: str, arrays: tuple[np.ndarray, ...],
     return fitted
 
 
-def _checksum(digest: str, fitted: Spheres) -> str:
-    """Return the sha256 of a fit's file name (``digest``) and arrays."""
-    check = hashlib.sha256(digest.encode())
-    for array in (fitted.centres, fitted.radii, np.array([fitted.overshoot])):
-        check.update(np.ascontiguousarray(array, dtype=float).tobytes())
-    return check.hexdigest()
-
-
 def _from_file(path: Path, holds: Callable[[Spheres], bool] | None,
                digest: str) -> Spheres | None:
     """Return the fit kept at ``path`` if ``holds`` it (None: if its checksum is right)."""
-    try:
-        with np.load(path) as kept:
-            fitted = Spheres(kept['centres'], kept['radii'], float(kept['overshoot']))
-            check = str(kept['check']) if 'check' in kept else ''
-        if holds(fitted) if holds is not None else check == _checksum(digest, fitted):
-            return fitted
-    except (OSError, KeyError, ValueError):
-        pass
-    return None
+    arrays = kept_arrays(path, digest, FIT_FIELDS, checked=holds is None)
+    if arrays is None:
+        return None
+    fitted = Spheres(arrays['centres'], arrays['radii'], float(arrays['overshoot']))
+    return fitted if holds is None or holds(fitted) else None
 
 
 def _covers(triangles: np.ndarray) -> Callable[[Spheres], bool]:
@@ -500,12 +490,46 @@ def _covers(triangles: np.ndarray) -> Callable[[Spheres], bool]:
 
 
 def _to_file(path: Path, fitted: Spheres, digest: str) -> None:
-    """Write a fit and its checksum to ``path`` (a cache that cannot be written is skipped)."""
+    """Keep a fit at ``path`` with its checksum (see :func:`keep_arrays`)."""
+    keep_arrays(path, digest, {'centres': fitted.centres, 'radii': fitted.radii,
+                               'overshoot': np.array(fitted.overshoot)})
+
+
+def checksum(key: str, arrays: dict[str, np.ndarray]) -> str:
+    """Return the sha256 of a kept file's key and every array it holds (by name)."""
+    digest = hashlib.sha256(key.encode())
+    for name in sorted(arrays):
+        digest.update(name.encode())
+        digest.update(np.ascontiguousarray(arrays[name]).tobytes())
+        digest.update(repr(np.shape(arrays[name])).encode())
+    return digest.hexdigest()
+
+
+def kept_arrays(path: Path, key: str, names: tuple[str, ...],
+                checked: bool = True) -> dict[str, np.ndarray] | None:
+    """Return the arrays ``names`` kept at ``path``, None if unreadable.
+
+    ``checked``: also None unless the file's checksum is that of ``key`` and the arrays.
+    """
+    try:
+        with np.load(path) as kept:
+            arrays = {name: kept[name] for name in names}
+            check = str(kept['check']) if checked else ''
+    except (OSError, KeyError, ValueError):
+        return None
+    return arrays if not checked or check == checksum(key, arrays) else None
+
+
+def keep_arrays(path: Path, key: str, arrays: dict[str, np.ndarray]) -> None:
+    """Write the arrays and their checksum (:func:`checksum`) to ``path`` at once.
+
+    Written to a temporary file, then moved: a reader never sees half a file. A cache that
+    cannot be written is skipped.
+    """
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix='.npz', delete=False) as out:
-            np.savez(out, centres=fitted.centres, radii=fitted.radii,
-                     overshoot=fitted.overshoot, check=_checksum(digest, fitted))
+            np.savez(out, check=checksum(key, arrays), **arrays)
         os.replace(out.name, path)
     except OSError:
         pass

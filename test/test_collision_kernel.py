@@ -631,7 +631,9 @@ def test_kept_inner_balls_are_made_again_once_damaged(tmp_path, monkeypatch):
     mesh = coal_mesh(vertices, faces)
     made = inner_balls(mesh)
     (kept,) = tmp_path.glob('*.npz')
-    np.savez(kept, centres=made.centres, radii=made.radii * 2, overshoot=0.0)
+    with np.load(kept) as held:  # the radii doubled, the checksum left as it was
+        check = held['check']
+    np.savez(kept, centres=made.centres, radii=made.radii * 2, overshoot=0.0, check=check)
     monkeypatch.setattr(sphere_fit, '_memory', OrderedDict())  # a new process
     again = inner_balls(mesh)
     assert np.array_equal(again.radii, made.radii)
