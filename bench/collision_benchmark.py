@@ -77,6 +77,13 @@ def mesh_robot_params(directory: Path) -> dict[str, Path]:
 
 
 BOX_COUNTS = (1, 3, 8)
+# What each scene is planned with: the damped screw loop, the same loop without the boxes,
+# the collision-blind loop, IK + RRTConnect and the pipeline.
+PLANNERS = ('screw', 'free', 'blind', 'ompl', 'pipeline')
+# The baseline of the mesh robots (the collision issue: within 20 % of its success and time).
+SHIPPED_PANDA = 'panda'
+# How far a mesh robot's success and median may be from the shipped Panda's.
+WITHIN = 0.2
 COLLISION = CollisionConfig()
 TIMING = TimingConfig(velocity_scaling=1.0, acceleration_scaling=1.0)
 
@@ -235,6 +242,25 @@ def run_ompl(robot, q0, goal, queries, budget):
     return passed, planned + check, clearance, duration
 
 
+def against_shipped(runs: dict, shipped: dict) -> list:
+    """Return a mesh robot's success and median time over the shipped Panda's, by planner.
+
+    For the pipeline and for IK + RRTConnect (runs as :func:`run_pipeline` and
+    :func:`run_ompl` give them), then whether the pipeline is within WITHIN of the
+    shipped Panda's in both.
+    """
+    out, within = [], True
+    for planner in ('pipeline', 'ompl'):
+        ratios = []
+        for measure in (lambda r: np.mean([x[0] for x in r]),
+                        lambda r: np.median([x[1] for x in r if x[0]] or [np.nan])):
+            ratios.append(measure(runs[planner]) / measure(shipped[planner]))
+        out += ratios
+        if planner == 'pipeline':
+            within = bool(ratios[0] >= 1 - WITHIN and ratios[1] <= 1 + WITHIN)
+    return out + ['yes' if within else 'no']
+
+
 def qp_table(problems) -> list[list]:
     """Rows comparing the step's QP solvers on recorded damper-step problems."""
     import proxsuite
@@ -296,28 +322,43 @@ def main() -> None:
     parser.add_argument('--seed', type=int, default=13)
     parser.add_argument('--budget', type=float, default=1.0, help='planning budget [s]')
     args = parser.parse_args()
-    rows, cost_rows, problems = [], [], []
+    rows, cost_rows, problems, versus = [], [], [], []
     params = {**PARAMS, **mesh_robot_params(Path(tempfile.mkdtemp()))}
-    for name, path in params.items():
-        robot = Robot(name, path)
-        for boxes in BOX_COUNTS:
+    robots = [Robot(name, path) for name, path in params.items()]
+    found = {}  # (robot, boxes): (scenes, {planner: runs})
+    for boxes in BOX_COUNTS:
+        for robot in robots:
             rng = np.random.default_rng(args.seed + boxes)
-            scenes = [random_scene(robot, boxes, rng) for _ in range(args.scenes)]
-            dq = [run_dq(robot, s[0], s[2], s[4], args.budget) for s in scenes]
-            free = [run_dq(robot, s[0], s[2], robot.free, args.budget)[0] for s in scenes]
-            blind = [run_blind(robot, s[0], s[2], s[4], args.budget) for s in scenes]
-            ompl = [run_ompl(robot, s[0], s[2], s[4], args.budget) for s in scenes]
-            pipeline = [run_pipeline(robot, s[0], s[2], s[4], args.budget) for s in scenes]
-            for label, runs in (('dq_planner screw loop', dq), ('dq_planner pipeline', pipeline),
-                                ('IK + RRTConnect', ompl)):
-                ok = [r for r in runs if r[0]]
+            found[robot.name, boxes] = (
+                [random_scene(robot, boxes, rng) for _ in range(args.scenes)],
+                {planner: [] for planner in PLANNERS})
+        # Scene by scene, robot by robot: a machine whose speed drifts during the run
+        # slows every robot and planner alike, so their ratios hold.
+        for i in range(args.scenes):
+            for robot in robots:
+                scenes, runs = found[robot.name, boxes]
+                q0, _, goal, _, queries = scenes[i]
+                runs['screw'].append(run_dq(robot, q0, goal, queries, args.budget))
+                runs['free'].append(run_dq(robot, q0, goal, robot.free, args.budget)[0])
+                runs['blind'].append(run_blind(robot, q0, goal, queries, args.budget))
+                runs['ompl'].append(run_ompl(robot, q0, goal, queries, args.budget))
+                runs['pipeline'].append(run_pipeline(robot, q0, goal, queries, args.budget))
+    for robot in robots:
+        name = robot.name
+        for boxes in BOX_COUNTS:
+            scenes, runs = found[name, boxes]
+            dq, free, blind = runs['screw'], runs['free'], runs['blind']
+            for label, planned in (('dq_planner screw loop', dq),
+                                   ('dq_planner pipeline', runs['pipeline']),
+                                   ('IK + RRTConnect', runs['ompl'])):
+                ok = [r for r in planned if r[0]]
                 times = [r[1] for r in ok] or [np.nan]
                 _, median, p95 = stats_ms(times)
                 clearance = min((r[2] for r in ok), default=np.nan)
                 deviation = (np.median([r[3] for r in ok]) if label.endswith('loop') and ok
                              else np.nan)
                 screw = label.endswith('loop')
-                rows.append([name, boxes, label, f'{100 * len(ok) / len(runs):.0f} %',
+                rows.append([name, boxes, label, f'{100 * len(ok) / len(planned):.0f} %',
                              f'{100 * np.mean(free):.0f} %' if screw else '', median, p95,
                              1e3 * clearance, 1e3 * deviation,
                              f'{100 * np.mean(blind):.0f} %' if screw else ''])
@@ -330,6 +371,9 @@ def main() -> None:
                               f'{100 * check_s / plan_s:.0f} %'])
             if boxes == 3 and name in PARAMS:
                 problems += record_problems(robot, scenes)
+            if name not in PARAMS:
+                versus.append([name, boxes, *against_shipped(
+                    runs, found[SHIPPED_PANDA, boxes][1])])
     notes = f"""
 {args.scenes} seeded scenes per robot and box count (seed {args.seed}); each planner has a
 budget of {args.budget:g} s and succeeds only with a trajectory that passes the trajectory
@@ -356,6 +400,17 @@ as the shipped one, its fingers shut, at zero)."""
                 ['robot', 'boxes', 'planner', 'success', 'without the boxes', 'median [ms]',
                  'p95 [ms]',
                  'min clearance [mm]', 'deviation [mm]', 'blind in collision'], rows, notes)
+    write_table('collision_mesh_robots',
+                'Collision avoidance: the mesh robots against the shipped Panda',
+                ['robot', 'boxes', 'pipeline success / Panda', 'pipeline median / Panda',
+                 'RRTConnect success / Panda', 'RRTConnect median / Panda',
+                 f'pipeline within {100 * WITHIN:.0f} %'], versus,
+                f"From the runs of collision.md: each mesh robot's success rate and median "
+                f"time over the shipped Panda's (with its meshes) with as many boxes, same "
+                f'run, the robots planned scene by scene in turn. Within: success at least '
+                f"{1 - WITHIN:g}x and median at most {1 + WITHIN:g}x the Panda's (the "
+                f"collision issue's target). Each robot has its own {args.scenes} random "
+                f"scenes, so a ratio also holds how hard its scenes are: see RRTConnect's.")
     write_table('collision_cost', 'Collision avoidance: what the checks cost (dq_planner)',
                 ['robot', 'boxes', 'damper query per step [us]', 'share of planning time',
                  'contract collision check, share'], cost_rows,

@@ -55,6 +55,8 @@ ROBOTS = (
 SAFETY = 0.005
 
 
+# Passes over the configurations per timing, the fastest taken.
+REPEATS = 5
 # Interleaved measurements of below_batch with and without the tables.
 TABLE_REPEATS = 5
 
@@ -75,12 +77,19 @@ def random_scene(rng: np.random.Generator, count: int) -> PlanningScene:
     return PlanningScene(tuple(objects))
 
 
-def per_call_us(function, items) -> float:
-    """Return the mean wall time [us] of ``function(item)`` over the items."""
-    start = time.perf_counter()
-    for item in items:
-        function(item)
-    return (time.perf_counter() - start) / len(items) * 1e6
+def per_call_us(function, items, repeats: int = REPEATS) -> float:
+    """Return the mean wall time [us] of ``function(item)`` over the items.
+
+    The fastest of ``repeats`` passes (as timeit does): what the code costs, with as
+    little as can be of what else the machine was doing.
+    """
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for item in items:
+            function(item)
+        best = min(best, time.perf_counter() - start)
+    return best / len(items) * 1e6
 
 
 def motions(scene, qs: np.ndarray, rng: np.random.Generator) -> list:
@@ -123,16 +132,16 @@ def measure(geometry: RobotGeometry, scene_spec: PlanningScene, qs: np.ndarray,
                                   np.zeros((0, 3)))
     proving, not_proving = [], []
     for _ in range(TABLE_REPEATS):
-        proving.append(per_call_us(lambda q: scene.is_clear(q, SAFETY), qs))
-        not_proving.append(per_call_us(lambda q: unproven.is_clear(q, SAFETY), qs))
+        proving.append(per_call_us(lambda q: scene.is_clear(q, SAFETY), qs, 1))
+        not_proving.append(per_call_us(lambda q: unproven.is_clear(q, SAFETY), qs, 1))
     clearance = per_call_us(scene.clearance, qs)
     coal_all = per_call_us(exact, qs[:100])
     untabled = geometry.scene(scene_spec).kernel  # the same kernel, without the tables
     untabled.use_tables([], [], [], [], [], [], [], [], [], 1.0)
     with_tables, without = [], []
     for _ in range(TABLE_REPEATS):  # interleaved: the machine's speed moves between them
-        with_tables.append(per_call_us(lambda b: kernel.below_batch(b, SAFETY), batches))
-        without.append(per_call_us(lambda b: untabled.below_batch(b, SAFETY), batches))
+        with_tables.append(per_call_us(lambda b: kernel.below_batch(b, SAFETY), batches, 1))
+        without.append(per_call_us(lambda b: untabled.below_batch(b, SAFETY), batches, 1))
     below, fine_below, to_obstacles, above, enclosed = [], [], [], 0, 0
     obstacle_pair = np.arange(kernel.pair_count) >= len(geometry.self_pairs)
     solids = {i: np.asarray(o.geometry.vertices()).reshape(-1, 3)[mesh_triangles(o.geometry)]
@@ -231,7 +240,9 @@ def main() -> None:
          'self, fine pass, below exact, max [mm]', 'bounds above exact', 'inside another'],
         rows,
         f'{args.configurations} random configurations per row (coal and the bound quality: '
-        'the first 100). "Largest overshoot": how far a sphere reaches beyond its body '
+        f'the first 100); each time is the fastest of {REPEATS} passes over them (as timeit '
+        'takes it: the least disturbed by the rest of the machine). "Largest overshoot": '
+        'how far a sphere reaches beyond its body '
         "(beyond a convex mesh's hull, beyond a concave mesh itself). \"Bound below exact\": "
         "coal's exact distance minus the kernel's bound, for separated pairs closer than "
         "0.1 m (a self pair adds both bodies' overshoots; \"to obstacles\": the "

@@ -155,11 +155,28 @@ def timed(function, *args, **kwargs):
     return result, time.perf_counter() - started
 
 
+def reference_loop_ms() -> float:
+    """Return the best of 5 timings of a fixed loop of 10**6 Python additions [ms].
+
+    A measure of the machine's speed at the moment: tables written on a slow or busy
+    machine say so, and runs of different days can be compared by it.
+    """
+    best = np.inf
+    for _ in range(5):
+        started, total = time.perf_counter(), 0
+        for i in range(1_000_000):
+            total += i
+        best = min(best, time.perf_counter() - started)
+    return 1e3 * best
+
+
 def write_table(name: str, title: str, header: list[str], rows: list[list], notes: str) -> str:
     """Print a Markdown table and write it to bench/results/NAME.md; return the text."""
     lines = [f'## {title}', '', f'_{time.strftime("%Y-%m-%d %H:%M")} UTC, '
              f'{platform.machine()}, {platform.python_implementation()} '
-             f'{platform.python_version()}, commit {COMMIT}_', '',
+             f'{platform.python_version()}, commit {COMMIT}; machine speed: 10^6 Python '
+             f'additions in {REFERENCE_AT_START:.0f} ms at the start, '
+             f'{reference_loop_ms():.0f} ms at the end_', '',
              '| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
     for row in rows:
         lines.append('| ' + ' | '.join(_cell(v) for v in row) + ' |')
@@ -184,6 +201,7 @@ def source_commit() -> str:
 
 # The code a benchmark measures: taken when it starts, not when it writes its table.
 COMMIT = source_commit()
+REFERENCE_AT_START = reference_loop_ms()
 
 
 def _cell(value) -> str:
