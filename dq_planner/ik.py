@@ -112,28 +112,34 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
     contact = None
     iterations = attempts = 0
     solutions = []
+    refused = []  # solutions found in collision (turned towards the start)
     q0 = start
     since_new = 0  # attempts since the last new distinct solution
     while True:
         attempts += 1
         q, converged, used, error = _attempt(chain, q0, goal_step, config, deadline)
         iterations += used
-        if converged and avoidance is not None and not avoidance.scene.is_clear(
-                q, avoidance.keep):
-            converged = False  # the first one (the seed's branch) names the pair
-            contact = contact or avoidance.scene.contact_at(q, avoidance.keep)
         since_new += 1
         if converged:
-            q = chain.turned_towards(q, start)
-            distance = float(np.linalg.norm(q - start))
-            if _keep_distinct(solutions, distance, q):
+            turned = chain.turned_towards(q, start)
+            # A solution met before was checked then, and its first copy stands: a 6-joint
+            # arm meets its few branches again and again until the search saturates.
+            new = not (_met(turned, [known for _, known in solutions]) or _met(turned, refused))
+            if new and avoidance is not None and not avoidance.scene.is_clear(q, avoidance.keep):
+                refused.append(turned)  # the first one (the seed's branch) names the pair
+                contact = contact or avoidance.scene.contact_at(q, avoidance.keep)
+                converged = False
+            elif new:
+                q = turned
+                distance = float(np.linalg.norm(q - start))
+                solutions.append((distance, q))
                 since_new = 0
-            if not found or distance < best_distance:
-                best_q, best_error, best_distance, found = q, error, distance, True
-            if config.mode == 'speed' or (max_solutions is not None
-                                          and len(solutions) >= max_solutions):
-                break
-        elif not found and error[0] + error[1] < best_error[0] + best_error[1]:
+                if not found or distance < best_distance:
+                    best_q, best_error, best_distance, found = q, error, distance, True
+                if config.mode == 'speed' or (max_solutions is not None
+                                              and len(solutions) >= max_solutions):
+                    break
+        if not converged and not found and error[0] + error[1] < best_error[0] + best_error[1]:
             best_q, best_error = q, error
         if found and max_solutions is not None and since_new >= SATURATION_ATTEMPTS:
             break
@@ -151,19 +157,9 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
     return result
 
 
-def _keep_distinct(solutions: list[tuple[float, np.ndarray]], distance: float,
-                   q: np.ndarray) -> bool:
-    """Add (distance, q) to ``solutions``, or let it replace a farther copy of itself.
-
-    Returns whether it was new.
-    """
-    for i, (known, other) in enumerate(solutions):
-        if np.abs(q - other).max() <= DISTINCT:
-            if distance < known:
-                solutions[i] = (distance, q)
-            return False
-    solutions.append((distance, q))
-    return True
+def _met(q: np.ndarray, known: list[np.ndarray]) -> bool:
+    """Return whether q is one of the known solutions (within DISTINCT in every joint)."""
+    return any(np.abs(q - other).max() <= DISTINCT for other in known)
 
 
 def _goal_step(chain: RobotChain, goal: DualQuaternion, config: IkConfig) -> GoalStep:

@@ -9,7 +9,7 @@ from dq_planner import ConfigError, InvalidInputError, JointLimitError, solve_ik
 from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig
 from dq_planner.planner import Avoidance
-from dq_planner.scene import PlanningScene
+from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 import numpy as np
 import pytest
 from test_robot import yourdfpy_pose
@@ -105,6 +105,45 @@ def test_an_arm_with_fewer_branches_than_asked_ends_once_no_new_one_comes(chains
         assert quick.solutions.shape == full.solutions.shape
         assert np.allclose(quick.solutions, full.solutions, atol=1e-3)
     assert fewer >= 2
+
+
+def test_a_branch_met_again_is_not_checked_again(chains):
+    # A 6-joint arm's search meets its few branches again and again before it saturates:
+    # each distinct solution, clear or in collision, is asked about once: the scene's
+    # queries are distinct, one per solution kept or refused. Bug tried: only the clear
+    # solutions remembered (the refused ones asked again).
+    chain = chains['ur5e']
+    geometry = RobotGeometry(chain, srdf_xml=(URDF_DIR / 'ur5e.srdf').read_text())
+    qs, targets = random_targets(chain, 6, seed=36)
+    refused_somewhere = 0
+    for q_target, target in zip(qs, targets):
+        # A ball at the elbow of the configuration the target came from: its branch, and
+        # others, are in collision; the flipped elbows are not.
+        elbow = geometry.scene(PlanningScene()).kernel.joint_placements(q_target)[3][:, 3]
+        scene = geometry.scene(PlanningScene((SceneObject(
+            'ball', Pose(tuple(elbow)), (Primitive('sphere', (0.06,)),)),)))
+        avoidance = Avoidance(scene, CollisionConfig())
+        asked = []
+        is_clear = scene.is_clear
+
+        def counted(q, *args):
+            asked.append(np.array(q))
+            return is_clear(q, *args)
+
+        scene.is_clear = counted
+        result = solve_ik(chain, target, chain.center, timeout=1.0, mode='distance',
+                          avoidance=avoidance, max_solutions=8)
+        del scene.is_clear
+        turned = [chain.turned_towards(q, chain.center) for q in asked]
+        for i, q in enumerate(turned):  # no query repeats an earlier one's solution
+            assert all(np.abs(q - other).max() > 1e-3 for other in turned[:i])
+        refused = [q for q in turned if not is_clear(q, avoidance.keep)]
+        refused_somewhere += bool(refused)
+        kept = result.solutions if result.success else []
+        assert len(asked) == len(kept) + len(refused)
+        for q in kept:  # every solution kept was asked about and is clear
+            assert is_clear(q, avoidance.keep)
+    assert refused_somewhere >= 2  # the case the bug breaks is met
 
 
 def test_unreachable_target_fails_with_the_best_errors(panda):
