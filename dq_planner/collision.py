@@ -431,7 +431,8 @@ class CollisionScene:
         take 0.1-0.3 ms. False proves nothing.
         """
         margin = threshold + self._pad[k]
-        return 0.0 < margin < np.inf and self.kernel.closer_than(k, q, margin)
+        return (k in self.kernel.provable and 0.0 < margin < np.inf
+                and self.kernel.closer_than(k, q, margin))
 
     def _clear_by(self, k: int, threshold: float) -> bool:
         """Return whether pair k's clearance is at least ``threshold`` [m].
@@ -536,7 +537,8 @@ class CollisionScene:
         if not due:
             return True
         q = np.asarray(q, dtype=float)
-        if any(self._proven_closer(k, q, within) for k in due):
+        # (Capsules and primitives have no points to prove anything with: nothing is tried.)
+        if self.kernel.provable and any(self._proven_closer(k, q, within) for k in due):
             return False
         self._place(q)
         for k in due:

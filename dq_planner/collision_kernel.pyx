@@ -206,6 +206,9 @@ cdef class SphereKernel:
     cdef int[::1] inner_first
     cdef double[:, ::1] inner_centre
     cdef double[::1] inner_radius
+    # The pairs closer_than can prove closer (points on one body, and a primitive or balls
+    # inside the other), a frozenset kept by use_witnesses and use_inner.
+    cdef readonly object provable
 
     def __init__(self, parent, placement, axis, prismatic, body_kind, body_joint,
                  body_first, body_last, body_frame, body_dims, bound_centre, bound_radius,
@@ -255,6 +258,7 @@ cdef class SphereKernel:
         self.witness_point = np.zeros((1, 3))
         self.inner_first = np.zeros(self.coarse + 1, dtype=np.intc)
         self.inner_centre, self.inner_radius = np.zeros((1, 3)), np.zeros(1)
+        self.provable = frozenset()
 
     def _group(self) -> None:
         """Cut each body's spheres into clusters of groups of at most GROUP spheres.
@@ -786,6 +790,7 @@ cdef class SphereKernel:
                              f'{len(rows)}')
         self.witness_first = offsets
         self.witness_point = rows if len(rows) else np.zeros((1, 3))
+        self._find_provable()
 
     def use_inner(self, first, centres, radii) -> None:
         """Give the bodies balls that lie inside them, for :meth:`closer_than`.
@@ -804,6 +809,18 @@ cdef class SphereKernel:
         self.inner_first = offsets
         self.inner_centre = rows if len(rows) else np.zeros((1, 3))
         self.inner_radius = reach if len(reach) else np.zeros(1)
+        self._find_provable()
+
+    def _find_provable(self) -> None:
+        """Keep the pairs closer_than can prove closer (``provable``)."""
+        self.provable = frozenset(k for k in range(self.pairs) if self._can_prove(k))
+
+    cdef bint _can_prove(self, int k) noexcept:
+        """Return whether pair k has the points (and balls) for closer_than to prove it."""
+        cdef int a = self.first[k], b = self.second[k]
+        if self.body_kind[b] == _SPHERES:
+            return self._has_points_and_balls(a, b) or self._has_points_and_balls(b, a)
+        return self.witness_first[a] < self.witness_first[a + 1]
 
     def closer_than(self, int k, q, double margin) -> bool:
         """Return whether pair k's bodies are proven closer than ``margin`` [m] at q (dof,).
@@ -825,16 +842,14 @@ cdef class SphereKernel:
             raise IndexError(f'no pair {k} of {self.pairs}')
         if not margin > 0.0:
             return False
+        if not self._can_prove(k):
+            return False
         a, b = self.first[k], self.second[k]
         if self.body_kind[b] == _SPHERES:
-            if not (self._has_points_and_balls(a, b) or self._has_points_and_balls(b, a)):
-                return False
             with nogil:
                 self._place(&qv[0])
                 found = self._point_in_balls(a, b) or self._point_in_balls(b, a)
             return found
-        if self.witness_first[a] == self.witness_first[a + 1]:
-            return False
         with nogil:
             self._place(&qv[0])
             self._to_frame_of(b, a, m)
