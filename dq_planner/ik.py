@@ -158,8 +158,11 @@ def solve_ik(chain: RobotChain, target: np.ndarray | DualQuaternion,
 
 
 def _met(q: np.ndarray, known: list[np.ndarray]) -> bool:
-    """Return whether q is one of the known solutions (within DISTINCT in every joint)."""
-    return any(np.abs(q - other).max() <= DISTINCT for other in known)
+    """Return whether q is one of the known solutions (within DISTINCT in every joint).
+
+    One array operation: a redundant arm's search for its whole budget keeps thousands.
+    """
+    return bool(known) and bool((np.abs(np.asarray(known) - q).max(axis=1) <= DISTINCT).any())
 
 
 def _goal_step(chain: RobotChain, goal: DualQuaternion, config: IkConfig) -> GoalStep:
