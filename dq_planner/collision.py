@@ -259,15 +259,11 @@ def _inner(balls: list[Spheres | None], geometry: pin.GeometryModel
     """Return (offsets, centres in their joint's frame, radii) of the balls inside bodies.
 
     ``balls``: the robot's bodies' (own frame, None for none), the first bodies of
-    ``geometry``; the scene's objects after them get none.
+    ``geometry``; placed as :func:`_witnesses` places points (a ball keeps its radius).
     """
-    placed_balls = [placed(b, o.placement) for b, o in zip(balls, geometry.geometryObjects)
-                    if b is not None]
-    counts = [0 if b is None else len(b.radii) for b in balls]
-    counts += [0] * (len(geometry.geometryObjects) - len(balls))
-    return (np.concatenate([[0], np.cumsum(counts)]).astype(np.intc),
-            np.concatenate([b.centres for b in placed_balls] or [np.zeros((0, 3))]),
-            np.concatenate([b.radii for b in placed_balls] or [np.zeros(0)]))
+    offsets, centres = _witnesses([None if b is None else b.centres for b in balls], geometry)
+    radii = [b.radii for b in balls if b is not None]
+    return offsets, centres, np.concatenate(radii) if radii else np.zeros(0)
 
 
 # Samples of a path the kernel flags in its first call (first_contact); each next call

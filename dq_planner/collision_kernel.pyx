@@ -859,7 +859,7 @@ cdef class SphereKernel:
                     break
         return found
 
-    cdef inline bint _has_points_and_balls(self, int x, int y) noexcept:
+    cdef inline bint _has_points_and_balls(self, int x, int y) noexcept nogil:
         """Return whether body x has points and body y balls (coarse bodies only)."""
         return (x < self.coarse and y < self.coarse
                 and self.witness_first[x] < self.witness_first[x + 1]
@@ -873,9 +873,7 @@ cdef class SphereKernel:
         cdef double m[12]
         cdef double p[3]
         cdef double* c
-        if not (x < self.coarse and y < self.coarse):
-            return False
-        if self.inner_first[y] == self.inner_first[y + 1]:
+        if not self._has_points_and_balls(x, y):
             return False
         _invert(&self.world[self.body_joint[y], 0], inverse)
         _compose(inverse, &self.world[self.body_joint[x], 0], m)  # x's joint in y's
