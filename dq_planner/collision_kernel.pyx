@@ -178,11 +178,13 @@ cdef inline int _skipped(double gap, double closing) noexcept nogil:
 cdef class SphereKernel:
     """Spheres, primitives and pairs of one collision scene; scratch for one thread."""
 
-    cdef int dof, joints, bodies, coarse, pairs
+    cdef int dof, joints, bodies, coarse, pairs, moving_coarse
     cdef bint twins_placed
     cdef int[::1] fine, parent, prismatic, about_z, body_kind, body_joint, body_first, body_last
     cdef int[::1] first, second, group_first, placed, group_placed, hint_a, hint_b
     cdef int[::1] cluster_first, cluster_placed, group_body
+    # The bodies a joint moves (not on joint 0, the world): the coarse ones first.
+    cdef int[::1] moving
     cdef double[:, ::1] cluster_centre, cluster_world
     cdef double[::1] cluster_radius
     cdef double[:, ::1] placement, axis, body_frame, body_dims, bound_centre, sphere_centre
@@ -190,6 +192,10 @@ cdef class SphereKernel:
     cdef double[::1] bound_radius, sphere_radius, pad, group_radius
     cdef double[:, ::1] world, sphere_world, bound_world, group_world
     cdef double[::1] q_one, out_one
+    # Scratch of below_path: per sample the first pair due there, per pair the next one,
+    # and per pair its closing speed.
+    cdef int[::1] bucket, link
+    cdef double[::1] closing
     # Joint-space tables (use_tables): per pair its table or -1; per table its two joints,
     # their grids (first cell's start, cell width, cells) and where its cells start.
     cdef int[::1] table_of, table_joint_a, table_joint_b, table_cells_a, table_cells_b
@@ -248,11 +254,17 @@ cdef class SphereKernel:
         self.pairs = len(self.first)
         self.world = np.zeros((self.joints, 12))
         self.sphere_world = np.zeros((len(self.sphere_radius), 3))
-        self.bound_world = np.zeros((self.bodies, 3))
+        self.bound_world = np.array(self.bound_centre)  # the world's bodies: placed for good
+        moving = np.flatnonzero(np.asarray(self.body_joint) != 0)
+        self.moving = as_int(moving)
+        self.moving_coarse = int((moving < self.coarse).sum())
         self.placed = np.zeros(self.bodies, dtype=np.intc)
         self.hint_a = np.full(max(self.pairs, 1), -1, dtype=np.intc)
         self.hint_b = np.full(max(self.pairs, 1), -1, dtype=np.intc)
         self.q_one, self.out_one = np.zeros(max(self.dof, 1)), np.zeros(max(self.pairs, 1))
+        self.bucket = np.empty(64, dtype=np.intc)
+        self.link = np.empty(max(self.pairs, 1), dtype=np.intc)
+        self.closing = np.empty(max(self.pairs, 1))
         self.table_of = np.full(max(self.pairs, 1), -1, dtype=np.intc)
         self.witness_first = np.zeros(self.coarse + 1, dtype=np.intc)
         self.witness_point = np.zeros((1, 3))
@@ -317,8 +329,12 @@ cdef class SphereKernel:
         return self.pairs
 
     cdef void _place(self, const double* q) noexcept nogil:
-        """Place every joint (``world``) and body's bounding sphere at q (spheres on demand)."""
-        cdef int j, s, b
+        """Place every joint (``world``) and body's bounding sphere at q (spheres on demand).
+
+        The bodies on joint 0 (the world) stay where __init__ placed them, their spheres
+        where they were first placed.
+        """
+        cdef int i, j, s, b
         cdef double local[12]
         cdef double motion[12]
         cdef double a0, a1, a2, c, si, v
@@ -355,7 +371,8 @@ cdef class SphereKernel:
                     v * a1 * a2 + si * a0, c + v * a2 * a2
             _compose(m, motion, local)
             _compose(&self.world[self.parent[j], 0], local, &self.world[j, 0])
-        for b in range(self.coarse):
+        for i in range(self.moving_coarse):
+            b = self.moving[i]
             _apply(&self.world[self.body_joint[b], 0], &self.bound_centre[b, 0],
                    &self.bound_world[b, 0])
             self.placed[b] = 0
@@ -363,11 +380,12 @@ cdef class SphereKernel:
 
     cdef void _place_twins(self) noexcept nogil:
         """Place the fine twins' bounding spheres, once per configuration."""
-        cdef int b
+        cdef int i, b
         if self.twins_placed:
             return
         self.twins_placed = 1
-        for b in range(self.coarse, self.bodies):
+        for i in range(self.moving_coarse, self.moving.shape[0]):
+            b = self.moving[i]
             _apply(&self.world[self.body_joint[b], 0], &self.bound_centre[b, 0],
                    &self.bound_world[b, 0])
             self.placed[b] = 0
@@ -573,69 +591,99 @@ cdef class SphereKernel:
         return best
 
     cdef void _bounds(self, const double* q, double cap, bint below, double* out,
-                      int sample=0, int* due=NULL, const double* closing=NULL,
                       bint fine=False) noexcept nogil:
-        """out[k] = pair k's bound at q, capped at ``cap``; with ``below``, a pair whose
-        bound is below the cap gets the first sphere distance found below it instead.
-        With ``fine``, a pair left below the cap that its bodies' fine twins clear by it
-        gets the cap.
-
-        Along a path (``due`` given): q is sample ``sample``; a pair with due[k] > sample
-        is proven clear by the cap already (out[k] = cap, no test), and a pair cleared by
-        its bounding spheres' distance d (less its padding) is due again d - cap later,
-        at its bodies' closing speed of closing[k] [m per sample].
-        """
-        cdef int k, a, b
-        cdef double reach, gap, search, stop, found
+        """out[k] = pair k's bound at q (:meth:`_pair`), for every pair."""
+        cdef int k
         self._place(q)
         for k in range(self.pairs):
-            if due != NULL and due[k] > sample:
-                out[k] = cap
-                continue
-            a, b = self.first[k], self.second[k]
-            reach = cap + self.pad[k]
-            if _apart(&self.bound_world[a, 0], &self.bound_world[b, 0],
-                      reach + self.bound_radius[a] + self.bound_radius[b]):
-                out[k] = cap
+            out[k] = self._pair(k, q, cap, below, 0, NULL, NULL, fine)
+
+    cdef inline double _pair(self, int k, const double* q, double cap, bint below,
+                             int sample, int* due, const double* closing,
+                             bint fine) noexcept nogil:
+        """Return pair k's bound at q (placed), capped at ``cap``; with ``below``, a bound
+        below the cap is the first sphere distance found below it instead. With ``fine``,
+        a bound left below the cap that the bodies' fine twins clear by it is the cap.
+
+        Along a path (``due`` given): q is sample ``sample``, and a pair cleared by its
+        bounding spheres' distance d (less its padding) is due again d - cap later, at
+        its bodies' closing speed of closing[k] [m per sample] (due[k] set to that
+        sample; a pair not cleared keeps its due, at most ``sample``).
+        """
+        cdef int a = self.first[k], b = self.second[k]
+        cdef double reach = cap + self.pad[k], gap, search, stop, found, bound
+        if _apart(&self.bound_world[a, 0], &self.bound_world[b, 0],
+                  reach + self.bound_radius[a] + self.bound_radius[b]):
+            if due != NULL:
+                gap = (sqrt(_square(&self.bound_world[a, 0], &self.bound_world[b, 0]))
+                       - self.bound_radius[a] - self.bound_radius[b] - reach)
+                due[k] = sample + 1 + _skipped(gap, closing[k])
+            return cap
+        if self.table_of[k] >= 0:  # a joint-space table's bound, before any sphere
+            gap = self._table(self.table_of[k], q, False) - reach
+            if gap >= 0.0:
                 if due != NULL:
-                    gap = (sqrt(_square(&self.bound_world[a, 0], &self.bound_world[b, 0]))
-                           - self.bound_radius[a] - self.bound_radius[b] - reach)
                     due[k] = sample + 1 + _skipped(gap, closing[k])
-                continue
-            if self.table_of[k] >= 0:  # a joint-space table's bound, before any sphere
-                gap = self._table(self.table_of[k], q, False) - reach
-                if gap >= 0.0:
-                    out[k] = cap
-                    if due != NULL:
-                        due[k] = sample + 1 + _skipped(gap, closing[k])
-                    continue
-            if self.body_kind[b] != _SPHERES:
-                gap = (self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a]
-                       - reach)
-                if gap >= 0.0:
-                    out[k] = cap
-                    if due != NULL:
-                        due[k] = sample + 1 + _skipped(gap, closing[k])
-                    continue
-            # Along a path the spheres are searched beyond the reach, for a margin to skip.
-            search = reach if due == NULL else reach + LOOKAHEAD * closing[k]
-            stop = reach if below else -INFINITY
-            if due != NULL:  # consecutive samples: the last nearest groups first
-                search = self._hinted(k, a, b, search)
-            if search < stop:
-                found = search
-            elif self.body_kind[b] == _SPHERES:
-                found = self._spheres_to_spheres(k, a, b, search, stop)
-            else:
-                found = self._spheres_to_primitive(k, a, b, search, stop)
-            if found >= reach:  # clear: the cap itself (reach less the padding may round)
-                out[k] = cap
+                return cap
+        if self.body_kind[b] != _SPHERES:
+            gap = (self._to_primitive(b, &self.bound_world[a, 0]) - self.bound_radius[a]
+                   - reach)
+            if gap >= 0.0:
                 if due != NULL:
-                    due[k] = sample + 1 + _skipped(found - reach, closing[k])
-            else:
-                out[k] = found - self.pad[k]
-            if fine and out[k] < cap and self._fine(k, q, cap, True) >= cap:
-                out[k] = cap
+                    due[k] = sample + 1 + _skipped(gap, closing[k])
+                return cap
+        # Along a path the spheres are searched beyond the reach, for a margin to skip.
+        search = reach if due == NULL else reach + LOOKAHEAD * closing[k]
+        stop = reach if below else -INFINITY
+        if due != NULL:  # consecutive samples: the last nearest groups first
+            search = self._hinted(k, a, b, search)
+        if search < stop:
+            found = search
+        elif self.body_kind[b] == _SPHERES:
+            found = self._spheres_to_spheres(k, a, b, search, stop)
+        else:
+            found = self._spheres_to_primitive(k, a, b, search, stop)
+        if found >= reach:  # clear: the cap itself (reach less the padding may round)
+            if due != NULL:
+                due[k] = sample + 1 + _skipped(found - reach, closing[k])
+            return cap
+        bound = found - self.pad[k]
+        if fine and bound < cap and self._fine(k, q, cap, True) >= cap:
+            return cap
+        return bound
+
+    cdef void _path(self, const double* qs, int n, double cap, unsigned char* flags,
+                    int* due, const double* closing, int* head, int* link) noexcept nogil:
+        """flags[i * pairs + k] = 1 where pair k's bound may be below the cap at sample i.
+
+        Along a path (see :meth:`below_path`): only the pairs due at a sample are tested
+        there, taken from its bucket (head[i], chained by link, scratch of n and pairs
+        ints), and a sample with none is not even placed; each tested pair goes to the
+        bucket of the sample it is due at next. flags must be zero on entry.
+        """
+        cdef int i, j, k, after, start
+        for i in range(n):
+            head[i] = -1
+        for j in range(self.pairs):  # in reverse, so that each bucket's pairs ascend
+            k = self.pairs - 1 - j
+            start = due[k] if due[k] > 0 else 0
+            if start < n:
+                link[k], head[start] = head[start], k
+        for i in range(n):
+            k = head[i]
+            if k < 0:
+                continue
+            self._place(qs + i * self.dof)
+            while k >= 0:
+                after = link[k]
+                if self._pair(k, qs + i * self.dof, cap, True, i, due, closing, False) < cap:
+                    flags[i * self.pairs + k] = 1
+                start = due[k] if due[k] > i else i + 1
+                if start < n:
+                    link[k], head[start] = head[start], k
+                k = after
+        for k in range(self.pairs):
+            due[k] = due[k] - n if due[k] > n else 0
 
     cdef inline double _table(self, int t, const double* q, bint fine) noexcept nogil:
         """Return table t's bound at q (before the pair's padding), of the fine twins'
@@ -943,7 +991,7 @@ cdef class SphereKernel:
         if qv.shape[0] != self.dof:
             raise ValueError(f'expected {self.dof} joint values, got {qv.shape[0]}')
         if self.pairs:
-            self._bounds(&qv[0], cap, False, &ov[0], 0, NULL, NULL, fine)
+            self._bounds(&qv[0], cap, False, &ov[0], fine)
         return out
 
     def below(self, q, double cap, bint fine=False) -> list:
@@ -962,16 +1010,34 @@ cdef class SphereKernel:
         if not self.pairs:
             return []
         with nogil:
-            self._bounds(&self.q_one[0], cap, True, &self.out_one[0], 0, NULL, NULL, fine)
+            self._bounds(&self.q_one[0], cap, True, &self.out_one[0], fine)
         return [k for k in range(self.pairs) if self.out_one[k] < cap]
 
     def below_batch(self, qs, double cap):
         """Return (n, pairs) whether each pair's bound is below ``cap`` at each of qs (n, dof)."""
-        return self._batch(qs, cap, True) < cap
+        cdef double[:, ::1] qv = self._rows(qs)
+        flags = np.zeros((qv.shape[0], self.pairs), dtype=bool)
+        cdef unsigned char[:, ::1] fv = flags.view(np.uint8)
+        cdef int i, k
+        if self.pairs:
+            with nogil:
+                for i in range(qv.shape[0]):
+                    self._bounds(&qv[i, 0], cap, True, &self.out_one[0])
+                    for k in range(self.pairs):
+                        fv[i, k] = self.out_one[k] < cap
+        return flags
 
     def bounds_batch(self, qs, double cap=INFINITY):
         """Return (n, pairs) lower bounds at each of the n configurations qs (n, dof)."""
-        return self._batch(qs, cap, False)
+        cdef double[:, ::1] qv = self._rows(qs)
+        out = np.empty((qv.shape[0], self.pairs))
+        cdef double[:, ::1] ov = out
+        cdef int i
+        if self.pairs:
+            with nogil:
+                for i in range(qv.shape[0]):
+                    self._bounds(&qv[i, 0], cap, False, &ov[i, 0])
+        return out
 
     def below_path(self, samples, closing, double cap, due):
         """Return (n, pairs) whether each pair's bound may be below ``cap`` at each sample.
@@ -986,40 +1052,32 @@ cdef class SphereKernel:
         given each pair is known clear for already; on return, from the sample after the
         last (a path checked a piece at a time carries it on).
         """
-        return self._batch(samples, cap, True, closing, due) < cap
-
-    def _batch(self, qs, double cap, bint below, closing=None, due=None):
-        """Return (n, pairs) of :meth:`_bounds` at each of qs (n, dof), without the GIL.
-
-        With ``closing`` and ``due`` (see :meth:`below_path`): along a path.
-        """
-        cdef double[:, ::1] qv = np.ascontiguousarray(qs, dtype=float).reshape(-1, self.dof)
-        out = np.empty((qv.shape[0], self.pairs))
-        cdef double[:, ::1] ov = out
-        cdef double[::1] rate
-        cdef int[::1] skip
-        cdef int* skipped = NULL
-        cdef const double* rates = NULL
-        cdef int i, k, n = qv.shape[0]
-        width = np.shape(qs)[np.ndim(qs) - 1]  # no negative indices here (wraparound)
-        if width != self.dof:
-            raise ValueError(f'expected {self.dof} joint values, got {width}')
-        if due is not None:
-            rate = np.maximum(np.ascontiguousarray(closing, dtype=float), 1e-12)
-            skip = due
-            if rate.shape[0] != self.pairs or skip.shape[0] != self.pairs:
-                raise ValueError(f'expected {self.pairs} closing speeds and due counts, got '
-                                 f'{rate.shape[0]} and {skip.shape[0]}')
-            if self.pairs:
-                skipped, rates = &skip[0], &rate[0]
+        cdef double[:, ::1] qv = self._rows(samples)
+        cdef double[::1] given = np.ascontiguousarray(closing, dtype=float)
+        cdef int[::1] skip = due
+        cdef int k, n = qv.shape[0]
+        if given.shape[0] != self.pairs or skip.shape[0] != self.pairs:
+            raise ValueError(f'expected {self.pairs} closing speeds and due counts, got '
+                             f'{given.shape[0]} and {skip.shape[0]}')
+        flags = np.zeros((n, self.pairs), dtype=bool)
+        cdef unsigned char[:, ::1] fv = flags.view(np.uint8)
+        if self.bucket.shape[0] < n:
+            self.bucket = np.empty(n, dtype=np.intc)
         if self.pairs:
             with nogil:
-                for i in range(n):
-                    self._bounds(&qv[i, 0], cap, below, &ov[i, 0], i, skipped, rates)
-                if skipped != NULL:
-                    for k in range(self.pairs):
-                        skipped[k] = skipped[k] - n if skipped[k] > n else 0
-        return out
+                for k in range(self.pairs):  # a pair that cannot close in still may
+                    self.closing[k] = _max(given[k], 1e-12)
+                self._path(&qv[0, 0] if n else NULL, n, cap, &fv[0, 0] if n else NULL,
+                           &skip[0], &self.closing[0], &self.bucket[0], &self.link[0])
+        return flags
+
+    def _rows(self, qs) -> np.ndarray:
+        """Return qs (n, dof) as a C-contiguous array of floats, checking its width."""
+        rows = np.ascontiguousarray(qs, dtype=float)
+        width = rows.shape[rows.ndim - 1]  # no negative indices here (wraparound)
+        if width != self.dof:
+            raise ValueError(f'expected {self.dof} joint values, got {width}')
+        return rows.reshape(-1, self.dof)
 
     def joint_placements(self, q):
         """Return (joints, 3, 4) world placements [R | t] of every joint at q."""
