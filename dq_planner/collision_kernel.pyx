@@ -40,6 +40,9 @@ their joint's frame, primitives in the world [m].
 
 from libc.math cimport cos, fabs, INFINITY, sin, sqrt
 
+from collections import OrderedDict
+import threading
+
 import numpy as np
 
 cdef enum:
@@ -54,6 +57,10 @@ GROUP = 6
 # groups) with a bounding sphere each, skipped whole the same way (a fine twin has dozens
 # of groups).
 CLUSTER = 6
+# Bodies' groupings kept (_grouping), by their spheres, the last used.
+GROUPINGS_KEPT = 256
+_GROUPINGS = OrderedDict()
+_GROUPINGS_LOCK = threading.Lock()
 # Along a path, how many samples' closing beyond the cap a near pair's spheres are searched
 # for: a pair clear by that margin is not tested for as many samples.
 cdef double LOOKAHEAD = 8.0
@@ -124,6 +131,38 @@ def compact_groups(centres, size: int = GROUP) -> list:
         half = len(order) // 2
         parts += [order[half:], order[:half]]
     return done
+
+
+def _grouping(centres: np.ndarray, radii: np.ndarray) -> tuple:
+    """Return (order, clusters) of one body's spheres (k, 3), (k,) in its joint's frame [m].
+
+    ``order`` (k,) puts the spheres group by group, cluster by cluster; ``clusters`` lists
+    per cluster (centre, radius, groups) with per group (spheres, centre, radius) of its
+    bounding sphere, in that order. Kept by the spheres' values (GROUPINGS_KEPT sets, the
+    last used): a robot's bodies are the same in every scene, so a scene made anew
+    groups only what is new in it (its attached objects).
+    """
+    key = (centres.shape, centres.tobytes(), radii.tobytes())
+    with _GROUPINGS_LOCK:
+        found = _GROUPINGS.get(key)
+        if found is not None:
+            _GROUPINGS.move_to_end(key)
+            return found
+    order, grouped = [np.zeros(0, dtype=int)], []
+    for cluster in compact_groups(centres, GROUP * CLUSTER):
+        groups = compact_groups(centres[cluster], GROUP)
+        order += [cluster[group] for group in groups]
+        inside = np.concatenate([cluster[group] for group in groups])
+        grouped.append((*enclosing_sphere(centres[inside], radii[inside]),
+                        [(len(group), *enclosing_sphere(centres[cluster[group]],
+                                                        radii[cluster[group]]))
+                         for group in groups]))
+    found = np.concatenate(order), grouped
+    with _GROUPINGS_LOCK:
+        _GROUPINGS[key] = found
+        while len(_GROUPINGS) > GROUPINGS_KEPT:
+            _GROUPINGS.popitem(last=False)
+    return found
 
 
 cdef inline double _square(const double* x, const double* y) noexcept nogil:
@@ -277,7 +316,7 @@ cdef class SphereKernel:
 
         Both compact (see :func:`compact_groups`), each with a bounding sphere: a body's
         spheres are reordered group by group, its groups cluster by cluster, and bodies'
-        ranges become ranges of clusters.
+        ranges become ranges of clusters (each body's as :func:`_grouping` gives it).
         """
         first, centres, radii, clusters, cluster_centres, cluster_radii = [], [], [], [], [], []
         body_first, body_last = np.asarray(self.body_first), np.asarray(self.body_last)
@@ -285,22 +324,14 @@ cdef class SphereKernel:
         owner = []
         for body in range(self.bodies):
             start, a, b = len(clusters), body_first[body], body_last[body]
-            order, sizes = [np.zeros(0, dtype=int)], []
-            for cluster in compact_groups(centre[a:b], GROUP * CLUSTER):
-                groups = compact_groups(centre[a:b][cluster], GROUP)
-                order += [cluster[group] for group in groups]
-                sizes.append([len(group) for group in groups])
-            order = a + np.concatenate(order)
-            centre[a:b], radius[a:b] = centre[order], radius[order]
+            order, grouped = _grouping(centre[a:b], radius[a:b])
+            centre[a:b], radius[a:b] = centre[a:b][order], radius[a:b][order]
             at = a
-            for group_sizes in sizes:
-                middle, r = enclosing_sphere(centre[at:at + sum(group_sizes)],
-                                             radius[at:at + sum(group_sizes)])
+            for middle, r, groups in grouped:
                 clusters.append(len(first))
                 cluster_centres.append(middle)
                 cluster_radii.append(r)
-                for size in group_sizes:
-                    middle, r = enclosing_sphere(centre[at:at + size], radius[at:at + size])
+                for size, middle, r in groups:
                     first.append(at)
                     owner.append(body)
                     centres.append(middle)

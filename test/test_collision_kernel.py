@@ -331,6 +331,33 @@ def test_a_kernel_leaves_the_arrays_it_is_given_as_they_were():
         assert first.bounds(q)[0] == pytest.approx(gaps.min(), abs=1e-12)
 
 
+def test_a_kept_grouping_serves_only_the_same_spheres():
+    # A body's grouping is kept by its spheres and reused by the next kernel with the
+    # same ones (a robot's bodies in every new scene). Kernels made in turn from the same
+    # centres with larger radii, and from the same radii with other centres, must each
+    # bound as their own spheres do: two long bodies close together, where the groups'
+    # bounding spheres prune most pairs. Bugs tried: the grouping kept by the centres
+    # alone (the second kernel's bound 14 mm too high), and by the number of spheres
+    # alone (up to 0.1 m).
+    rng = np.random.default_rng(22)
+    eye = np.concatenate([np.eye(3).ravel(), np.zeros(3)])
+    centres = rng.uniform((-0.5, -0.02, -0.02), (0.5, 0.02, 0.02), (120, 3))
+    centres[60:, 2] += 0.15
+    radii = rng.uniform(0.01, 0.03, 120)
+    for c, r in ((centres, radii * 0.3), (centres, radii), (centres * 1.3, radii)):
+        bound = [collision_kernel.enclosing_sphere(c[i:i + 60], r[i:i + 60]) for i in (0, 60)]
+        kernel = collision_kernel.SphereKernel(
+            [0, 0], [eye, eye], [[0, 0, 1], [0, 1, 0]], [0, 0], [collision_kernel.SPHERES] * 2,
+            [0, 1], [0, 60], [60, 120], [eye, eye], np.zeros((2, 3)),
+            [m for m, _ in bound], [b for _, b in bound], c, r, [0], [1], [0.0])
+        for q in rng.uniform(-0.5, 0.5, (20, 1)):
+            cos, sin = np.cos(q[0]), np.sin(q[0])
+            moved = c[60:] @ np.array([[cos, 0, sin], [0, 1, 0], [-sin, 0, cos]]).T  # about y
+            gaps = (np.linalg.norm(c[:60, None] - moved[None], axis=2)
+                    - r[:60, None] - r[None, 60:])
+            assert kernel.bounds(q)[0] == pytest.approx(gaps.min(), abs=1e-12)
+
+
 @pytest.mark.parametrize('name', list(SHIPPED) + list(MESH_ARMS))
 def test_below_is_the_bounds_under_the_cap_and_misses_no_closer_pair(geometries, name):
     # below stops a pair's sphere loops at the first distance under the cap, and places a
