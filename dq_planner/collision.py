@@ -33,6 +33,7 @@ in Pinocchio's world frame (the reduced model's root); the damper rows are frame
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import itertools
 
 import coal
@@ -188,6 +189,12 @@ class RobotGeometry:
             self._placements = (joint_positions, (model, [o.placement.copy()
                                                           for o in geometry.geometryObjects]))
         return self._placements[1]
+
+    @functools.cached_property
+    def concave_hulls(self) -> dict[int, coal.ConvexBase]:
+        """Coal's polytope of each concave mesh's hull, by body: made once, for every scene."""
+        return {i: convex_polytope(hull[0]) for i, hull in enumerate(self.hulls)
+                if hull is not None and not hull[1]}
 
     def pair_tables(self, kernel: SphereKernel) -> list[PairTable]:
         """Return the joint-space tables of the self pairs two joints apart, made once.
@@ -356,8 +363,7 @@ class CollisionScene:
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
         # The hulls of the robot's concave meshes, and the pairs with one of them.
-        self._hulls = {i: convex_polytope(hull[0]) for i, hull in enumerate(robot.hulls)
-                       if hull is not None and not hull[1]}
+        self._hulls = robot.concave_hulls
         self._hulled = {k for k, (a, b, _) in enumerate(pairs)
                         if a in self._hulls or b in self._hulls}
         self._hull_request = coal.DistanceRequest()
