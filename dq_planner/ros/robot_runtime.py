@@ -47,6 +47,9 @@ class RobotRuntime:
         self._scenes_lock = threading.Lock()
         self._kept_scenes: list[tuple[PlanningScene, CollisionScene]] = []
         server.load(chain, geometry)
+        # The empty scene's queries, kept for the first checks (its kernel also groups the
+        # robot's spheres, which every later scene's reuses: 25 ms less for the first).
+        self._kept_scenes.append((PlanningScene(), geometry.scene(PlanningScene())))
         cores = {name: CoreProcess(server, name) for name in set(CORE_OF_ROLE.values())}
         try:
             for core in cores.values():
