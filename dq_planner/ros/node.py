@@ -5,8 +5,7 @@
 Topics (relative names, so namespaces and remaps move them):
     joint_states (sensor_msgs/JointState, in): the current state, merged by joint name and
         read when a request needs it (:mod:`dq_planner.ros.joint_states`).
-    goal_pose (geometry_msgs/PoseStamped, in): plan from the latest state and publish
-        (heard on a thread of its own, :mod:`dq_planner.ros.goal_listener`).
+    goal_pose (geometry_msgs/PoseStamped, in): plan from the latest state and publish.
     robot_description (std_msgs/String, in, transient local): read only when neither the
         robot_description nor the urdf_path parameter is set.
     joint_trajectory (trajectory_msgs/JointTrajectory, out): for joint_trajectory_controller.
@@ -44,7 +43,6 @@ from ament_index_python.packages import get_package_share_directory, PackageNotF
 from dq_planner.core_server import CoreServer
 from dq_planner.errors import ConfigError
 from dq_planner.ros import conversions as conv
-from dq_planner.ros.goal_listener import GoalListener
 from dq_planner.ros.goal_worker import GoalWorker
 from dq_planner.ros.input_limits import bounded_message
 from dq_planner.ros.joint_states import JointStateCache
@@ -55,6 +53,7 @@ from dq_planner.ros.pick_place import OnStage, PickAndPlacePlan, plan_pick_and_p
 from dq_planner.ros.pick_place_action import PickPlaceAction
 from dq_planner.ros.pipeline import CheckedPlan, REQUEST_QUEUE, RequestError, RequestPipeline
 from dq_planner.ros.planning_services import PlanningServices
+from dq_planner.ros.prompt_executor import PromptExecutor
 from dq_planner.ros.robot_loading import description_of, load_runtime, StartupError
 from dq_planner.ros.robot_runtime import RobotRuntime
 from dq_planner.ros.scene_service import SceneService
@@ -67,9 +66,8 @@ from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -120,6 +118,8 @@ class PlannerNode(Node):
         self._joint_states = JointStateCache(self)
         self._pipeline = RequestPipeline(self._joint_states, self.get_logger(),
                                          lambda: self.get_clock().now().to_msg())
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, QUEUE_DEPTH,
+                                 callback_group=MutuallyExclusiveCallbackGroup(), raw=True)
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory',
                                                      QUEUE_DEPTH)
         self._path_pub = self.create_publisher(PathMsg, 'planned_path', QUEUE_DEPTH)
@@ -138,9 +138,6 @@ class PlannerNode(Node):
                             services_group))
         self._goal_worker = GoalWorker(self._plan_goal, self._publish_goal, self.get_logger(),
                                        self._stopping)
-        # Last: its thread hands goals to the worker at once (and a robot that cannot load
-        # has raised before, so that no thread outlives a node that never started).
-        self._goals = GoalListener(self, self._on_goal, QUEUE_DEPTH)
 
     # -- parameters -------------------------------------------------------------------
     def _declare_parameters(self) -> None:
@@ -272,10 +269,9 @@ class PlannerNode(Node):
                                       f'process: {dropped}')
 
     def destroy_node(self) -> None:
-        """Destroy the action servers and the goal and joint-state helper nodes too."""
+        """Destroy the action servers and the joint-state helper node too."""
         for action in self._actions:
             action.destroy()
-        self._goals.destroy()
         self._joint_states.destroy()
         super().destroy_node()
 
@@ -330,7 +326,7 @@ def main(args: list[str] | None = None, server: CoreServer | None = None) -> int
     code = 0
     try:
         node = PlannerNode(server)
-        executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
+        executor = PromptExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         while not stop.is_set():
             executor.spin_once(timeout_sec=SPIN_PERIOD)
