@@ -150,12 +150,11 @@ def _grouping(centres: np.ndarray, radii: np.ndarray) -> tuple:
             return found
     order, grouped = [np.zeros(0, dtype=int)], []
     for cluster in compact_groups(centres, GROUP * CLUSTER):
-        groups = compact_groups(centres[cluster], GROUP)
-        order += [cluster[group] for group in groups]
-        inside = np.concatenate([cluster[group] for group in groups])
+        groups = [cluster[group] for group in compact_groups(centres[cluster], GROUP)]
+        order += groups
+        inside = np.concatenate(groups)
         grouped.append((*enclosing_sphere(centres[inside], radii[inside]),
-                        [(len(group), *enclosing_sphere(centres[cluster[group]],
-                                                        radii[cluster[group]]))
+                        [(len(group), *enclosing_sphere(centres[group], radii[group]))
                          for group in groups]))
     found = np.concatenate(order), grouped
     with _GROUPINGS_LOCK:
