@@ -34,6 +34,8 @@ class PromptExecutor(MultiThreadedExecutor):
     def __init__(self, num_threads: int) -> None:
         """Run callbacks in a pool of ``num_threads`` threads."""
         super().__init__(num_threads=num_threads)
+        # Each task handed over and not done yet, with its run in the pool (a task waiting
+        # on a future is handed over again once that run has ended).
         self._handed: dict[Task, concurrent.futures.Future] = {}
 
     def _spin_once_impl(self, timeout_sec: float | None = None,
@@ -48,10 +50,6 @@ class PromptExecutor(MultiThreadedExecutor):
             concurrent.futures.wait([handed], timeout=HANDED_WAIT)
             return
         self._handed[handler] = self._executor.submit(handler)
-        self._futures.append(handler)
-        for task in self._futures[:]:
-            if task.done():
-                self._futures.remove(task)
-                task.result()  # a callback's exception, as MultiThreadedExecutor raises it
-        for task in [task for task, run in self._handed.items() if run.done()]:
+        for task in [task for task in self._handed if task.done()]:
             del self._handed[task]
+            task.result()  # a callback's exception, as MultiThreadedExecutor raises it
