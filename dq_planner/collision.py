@@ -583,31 +583,25 @@ class CollisionScene:
         closing = np.maximum(self._pair_rates @ np.abs(joint_steps), 1e-12)
         due = np.zeros(self.pair_count, dtype=np.intc)  # samples known clear, per pair
         start, size = 0, FIRST_PIECE
+        placed = -1  # the sample coal's placements are at
         while start < len(samples):
             end = min(start + size, len(samples))
-            below = self.kernel.below_path(samples[start:end], closing, clear, due)
-            for row in np.flatnonzero(below.any(axis=1)):
-                pairs = np.flatnonzero(below[row])
-                if not len(pairs):
-                    continue
-                i = start + int(row)
-                hoped = within + np.minimum(EXACT_LOOKAHEAD * closing[pairs], EXACT_HOPE)
-                fine = self.kernel.fine_bounds(samples[i], pairs, np.maximum(hoped, clear))
-                exact = False  # coal's placements are at sample i
-                for k, d, hope in zip(pairs, fine, hoped):
-                    if d < clear and self._proven_closer(k, samples[i], within):
-                        return i
-                    if d < clear:
-                        if not exact:
-                            self._place(samples[i])
-                            exact = True
-                        d = self._clear_ahead(k, within, hope)
-                    if d < within:
-                        return i
-                    # Clear for this many samples after i: the later rows skip it too.
-                    ahead = int(min((d - within) / closing[k], len(samples)))
-                    below[row + 1:row + 1 + ahead, k] = False
-                    due[k] = max(due[k], i + 1 + ahead - end)
+            piece = samples[start:end]
+            below = self.kernel.below_path(piece, closing, clear, due)
+            row, k, d = 0, -1, 0.0
+            while (pending := self.kernel.next_exact(
+                    below, piece, row, k, d, within, clear, closing, due, len(samples),
+                    EXACT_LOOKAHEAD, EXACT_HOPE)) is not None:
+                row, k, _, hope = pending
+                i = start + row
+                if self._proven_closer(k, samples[i], within):
+                    return i
+                if placed != i:
+                    self._place(samples[i])
+                    placed = i
+                d = self._clear_ahead(k, within, hope)
+                if d < within:
+                    return i
             start, size = end, 2 * size
         return None
 

@@ -26,7 +26,8 @@ are mostly the nearest of the next, and a small distance from the start skips th
 A body may also have a finer set of spheres (its fine twin, about 3x as many): the pairs a
 first pass cannot clear are bounded again with the twins (:meth:`SphereKernel.fine_bounds`, or
 ``fine`` in :meth:`SphereKernel.bounds` and :meth:`SphereKernel.below`) before any exact
-query. A pair whose bodies only two joints move relative to each other may have a table
+query; along a path's check :meth:`SphereKernel.next_exact` does so for every flag and
+skips on, and hands back only the pairs left for coal. A pair whose bodies only two joints move relative to each other may have a table
 over those joints (:meth:`SphereKernel.use_tables`, :mod:`dq_planner.pair_tables`) that
 clears it before either search. The other way round, points on a body (a mesh's vertices,
 :meth:`SphereKernel.use_witnesses`) can prove a pair closer than a margin
@@ -1008,6 +1009,76 @@ cdef class SphereKernel:
             for i in range(len(pairs)):
                 ov[i] = self._fine(pairs[i], &self.q_one[0], cap[i], False)
         return out
+
+    def next_exact(self, flags, samples, int row, int pair, double clearance,
+                   double within, double clear, closing, due, int total,
+                   double lookahead, double hope_cap):
+        """Go on along a piece of a path's check; return the next pair that needs coal.
+
+        ``flags`` (n, pairs) are :meth:`below_path`'s for ``samples`` (n, dof), read and
+        cleared here; ``closing`` and ``due`` as given to it (``due`` updated), ``total``
+        the whole path's sample count. From (row, pair), every flagged pair, rows in
+        order, is bounded by its bodies' fine twins at its sample, capped at
+        max(hope, clear) with hope = within + min(lookahead * closing, hope_cap); one
+        these clear by ``clear`` skips floor((bound - within) / closing) samples
+        (conservative advancement: its flags there are cleared, its due moved on), and the
+        next is looked at. Returns (row, pair, fine bound, hope) of the first that is not
+        cleared so, or None at the piece's end. ``pair`` >= 0 resumes after that pair of
+        ``row``, whose clearance [m] the caller found to be at least ``clearance`` (at
+        least ``within``): it is skipped on by that first.
+        """
+        cdef unsigned char[:, ::1] fv = flags.view(np.uint8)
+        cdef double[:, ::1] qv = self._rows(samples)
+        cdef double[::1] cv = np.ascontiguousarray(closing, dtype=float)
+        cdef int[::1] dv = due
+        cdef int n = fv.shape[0], k, placed = -1
+        cdef double hope, bound = 0.0
+        cdef bint found = False
+        if (fv.shape[1] != self.pairs or qv.shape[0] != n or cv.shape[0] != self.pairs
+                or dv.shape[0] != self.pairs):
+            raise ValueError('flags, samples, closing and due do not match the pairs')
+        if not 0 <= row <= n or not -1 <= pair < self.pairs:
+            raise IndexError(f'no row {row} of {n} or pair {pair} of {self.pairs}')
+        with nogil:
+            if pair >= 0:
+                self._skip_on(fv, row, pair, clearance, within, cv[pair], dv, total)
+            k = pair + 1
+            while row < n and not found:
+                while k < self.pairs:
+                    if fv[row, k]:
+                        if placed != row:
+                            self._place(&qv[row, 0])
+                            placed = row
+                        hope = within + _min(lookahead * cv[k], hope_cap)
+                        bound = self._fine(k, &qv[row, 0], _max(hope, clear), False)
+                        if bound < clear:
+                            found = True
+                            break
+                        self._skip_on(fv, row, k, bound, within, cv[k], dv, total)
+                    k += 1
+                if not found:
+                    row += 1
+                    k = 0
+        if not found:
+            return None
+        return row, k, bound, hope
+
+    cdef inline void _skip_on(self, unsigned char[:, ::1] flags, int row, int k,
+                              double clearance, double within, double closing, int[::1] due,
+                              int total) noexcept nogil:
+        """Clear pair k's flags for the samples after ``row`` that ``clearance`` proves
+        clear of ``within`` at its closing speed, and move its due count past them."""
+        cdef double skipped = (clearance - within) / closing
+        cdef int ahead, r, n = flags.shape[0]
+        if skipped > total:
+            skipped = total
+        ahead = <int>skipped
+        for r in range(row + 1, row + 1 + ahead):
+            if r >= n:
+                break
+            flags[r, k] = 0
+        if row + 1 + ahead - n > due[k]:
+            due[k] = row + 1 + ahead - n
 
     def bounds(self, q, double cap=INFINITY, bint fine=False):
         """Return (pairs,) lower bounds of the pairs' clearances at q (dof,) [m].
