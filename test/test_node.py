@@ -151,7 +151,16 @@ def test_plan_to_pose_service_returns_a_plan_and_publishes_only_when_asked(panda
     response = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, 'panda_link0')))
     assert response.success, response.message
     assert_controller_contract(response.trajectory, PANDA_JOINTS, URDF_DIR / 'panda.urdf')
-    assert response.position_error < 1e-4 and len(response.planned_path.poses) >= 2
+    assert response.position_error < 1e-4 and not response.planned_path.poses  # not asked
+    with_path = panda.call('plan_to_pose', PlanToPose.Request(
+        goal=stamped(goal, 'panda_link0'), return_planned_path=True))
+    assert with_path.success, with_path.message
+    poses = with_path.planned_path.poses
+    assert len(poses) >= 2 and with_path.planned_path.header.frame_id == 'panda_link0'
+    points = with_path.trajectory.points
+    for pose, point in ((poses[0], points[0]), (poses[-1], points[-1])):  # the tip, by FK
+        tip = tcp_pose(np.array(point.positions))
+        assert np.linalg.norm(conv.pose_to_matrix(pose.pose)[:3, 3] - tip[:3, 3]) < 1e-6
     time.sleep(0.5)
     assert len(panda.trajectories) == before
     slow = panda.call('plan_to_pose', PlanToPose.Request(goal=stamped(goal, 'panda_link0'),

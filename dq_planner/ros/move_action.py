@@ -60,7 +60,9 @@ class MoveAction(DrainingAction):
                                                     progress=1.0))
         result.success, result.error_code.val = True, PlannerErrorCode.SUCCESS
         result.message = plan.result.message + note
-        result.trajectory, result.planned_path = plan.trajectory, plan.path
+        result.trajectory = plan.trajectory
+        if handle.request.return_planned_path:
+            result.planned_path = plan.path
         result.position_error = plan.result.position_error
         result.orientation_error = plan.result.orientation_error
         result.screw_deviation = plan.result.screw_deviation

@@ -98,7 +98,9 @@ class PlanningServices:
             allowed=request.allowed_contacts)
         if request.execute:
             self._publish(plan)
-        response.trajectory, response.planned_path = plan.trajectory, plan.path
+        response.trajectory = plan.trajectory
+        if request.return_planned_path:
+            response.planned_path = plan.path
         response.screw_deviation = plan.result.screw_deviation
         response.motion.val = plan.motion.value
         response.position_error = plan.result.position_error
@@ -134,7 +136,9 @@ class PlanningServices:
         response.max_orientation_deviation = result.max_orientation_deviation
         response.stop_reason = result.stop_reason.value
         if plan is not None:
-            response.trajectory, response.planned_path = plan.trajectory, plan.path
+            response.trajectory = plan.trajectory
+            if request.return_planned_path:
+                response.planned_path = plan.path
             if request.execute and result.fraction > 0.0:
                 self._publish(plan)
         response.success = result.fraction >= 1.0
