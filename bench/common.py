@@ -98,16 +98,32 @@ def start_node(params_file: Path = ROOT / 'config/panda.yaml',
     return node, path
 
 
+def wait_for(executor, future, timeout: float) -> None:
+    """Spin ``executor`` until ``future`` is done or ``timeout`` [s] has passed.
+
+    A loop of spin_once, as the shipped demo client waits: rclpy 7.1's
+    spin_until_future_complete took 10-17 ms per call here (p50, a do-nothing Trigger
+    service in another process) where this loop took 0.6-0.8 ms, and a benchmark must not
+    time its own client.
+    """
+    end = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+
 class ServiceClient:
     """A client node of a running dq_planner node: its services by name, called blocking."""
 
     def __init__(self, name: str, services: dict[str, type]) -> None:
         """Create the node ``name`` and a client per service (name -> type); wait for them."""
         import rclpy
+        from rclpy.executors import SingleThreadedExecutor
         rclpy.init()
         self.rclpy, self.node = rclpy, rclpy.create_node(name)
         self.clients = {service: self.node.create_client(kind, service)
                         for service, kind in services.items()}
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
         for service, kind in services.items():
             self._settle(service, kind)
 
@@ -124,7 +140,7 @@ class ServiceClient:
         assert client.wait_for_service(timeout_sec=timeout), f'the node has no {service}'
         while time.monotonic() < end:
             future = client.call_async(kind.Request())
-            self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=2.0)
+            wait_for(self.executor, future, 2.0)
             if future.done():
                 return
             client.remove_pending_request(future)
@@ -133,11 +149,12 @@ class ServiceClient:
     def call(self, service: str, request, timeout: float = 60.0):
         """Call ``service`` and return the response (None after ``timeout``)."""
         future = self.clients[service].call_async(request)
-        self.rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout)
-        return future.result()
+        wait_for(self.executor, future, timeout)
+        return future.result() if future.done() else None
 
     def close(self) -> None:
         """Destroy the client node."""
+        self.executor.shutdown()
         self.node.destroy_node()
         self.rclpy.shutdown()
 

@@ -17,7 +17,7 @@ import multiprocessing
 import signal
 import time
 
-from common import ROOT, start_node, stats_ms, write_table
+from common import ROOT, start_node, stats_ms, wait_for, write_table
 from dq_planner import load_chain, plan_to_pose
 from dq_planner.timing import time_parametrize
 import numpy as np
@@ -79,7 +79,7 @@ def client(count: int) -> tuple[list[float], int]:
                                      start_state=conv.joint_state(chain.joint_names, start))
         started = time.perf_counter()
         future = service.call_async(request)
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        wait_for(executor, future, 10.0)
         seconds.append(time.perf_counter() - started)
         failures += 0 if future.done() and future.result().success else 1
     node.destroy_node()

@@ -17,7 +17,7 @@ import multiprocessing
 import signal
 import time
 
-from common import ROOT, start_node, write_table
+from common import ROOT, start_node, wait_for, write_table
 import numpy as np
 import psutil
 
@@ -56,7 +56,7 @@ def client_process(index: int, count: int, queue: multiprocessing.Queue) -> None
             chain.forward_kinematics(chain.random_configuration(rng)))
         started = time.perf_counter()
         future = client.call_async(request)
-        executor.spin_until_future_complete(future, timeout_sec=CALL_TIMEOUT)
+        wait_for(executor, future, CALL_TIMEOUT)
         if not future.done():
             lost.append(position)
             client.remove_pending_request(future)
@@ -111,7 +111,7 @@ def sequential_latency(service: str, count: int) -> np.ndarray:
                 chain.forward_kinematics(chain.random_configuration(rng)))
         started = time.perf_counter()
         future = client.call_async(request)
-        executor.spin_until_future_complete(future, timeout_sec=CALL_TIMEOUT)
+        wait_for(executor, future, CALL_TIMEOUT)
         latencies.append(time.perf_counter() - started)
     node.destroy_node()
     rclpy.shutdown()
