@@ -60,6 +60,8 @@ BEST_ERROR_ITERATIONS = 150
 # A step that brings a pair closer than the trajectory clearance is halved up to this often
 # before the loop stops there [-].
 CLEARANCE_HALVINGS = 6
+# How often the loop asks ``keep_clear`` about its configuration [iterations].
+CLEAR_CHECK_PERIOD = 8
 _IDENTITY3 = np.eye(3)
 
 
@@ -185,7 +187,8 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
                  config: PlannerConfig | None = None,
                  should_stop: Callable[[], bool] | None = None,
                  avoidance: Avoidance | None = None,
-                 on_progress: Callable[[float], None] | None = None) -> PlanResult:
+                 on_progress: Callable[[float], None] | None = None,
+                 keep_clear: Callable[[np.ndarray], bool] | None = None) -> PlanResult:
     """Plan a joint path from ``q_start`` that moves the tip to ``goal`` along a screw.
 
     Args:
@@ -198,19 +201,22 @@ def plan_to_pose(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | Dual
             a start within its safety distance raises StartStateInCollisionError.
         on_progress: called every iteration with the screw parameter tau in [0, 1] of the
             target (of the screw in use: it restarts at 0 when re-anchored).
+        keep_clear: asked every CLEAR_CHECK_PERIOD iterations whether the configuration
+            may stay on the path; False ends the plan there (status STALLED).
     """
     q = chain.check_configuration(q_start, field='q_start')
     if avoidance is not None:
         avoidance = avoidance.at_start(q)
     start = chain.tip_pose(q)
     return track_screw(chain, q, start, as_goal(goal), config or PlannerConfig(), should_stop,
-                       avoidance, on_progress)
+                       avoidance, on_progress, keep_clear)
 
 
 def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: DualQuaternion,
                 config: PlannerConfig, should_stop: Callable[[], bool] | None,
                 avoidance: Avoidance | None = None,
-                on_progress: Callable[[float], None] | None = None) -> PlanResult:
+                on_progress: Callable[[float], None] | None = None,
+                keep_clear: Callable[[np.ndarray], bool] | None = None) -> PlanResult:
     """Run the loop from configuration q along the screw from pose ``start`` to ``goal``.
 
     ``start`` is where the ideal screw begins (the tip pose at q). A tip that cannot follow
@@ -259,6 +265,10 @@ def track_screw(chain: RobotChain, q: np.ndarray, start: DualQuaternion, goal: D
             break
         if should_stop is not None and should_stop():
             status = PlanStatus.CANCELLED
+            break
+        if (keep_clear is not None and iteration and iteration % CLEAR_CHECK_PERIOD == 0
+                and not keep_clear(q)):  # (the start is clear: Avoidance.at_start)
+            status = PlanStatus.STALLED
             break
         if on_progress is not None:
             on_progress(tau)

@@ -532,6 +532,30 @@ def test_the_blind_screw_is_taken_only_when_it_keeps_the_safety_distance(
         assert plan.motion is Motion.SCREW and np.array_equal(plan.result.path, blind.path)
 
 
+def test_a_straight_screw_into_a_box_stops_there_and_joint_space_takes_over(geometries):
+    # The blind screw runs through a box on its way to a goal 40 cm along y. plan_motion
+    # asks the loop every few iterations whether its configuration keeps the planning
+    # distance and stops it at the first that does not (such a path fails path_is_clear
+    # anyway); the joint-space fallback plans as before. Bug tried: the loop never asked
+    # (it ran the whole blind screw first, 3x the iterations).
+    chain = geometries['panda'].chain
+    start = chain.forward_kinematics(PANDA_READY)
+    goal = start.copy()
+    goal[1, 3] += 0.4
+    avoidance = Avoidance(geometries['panda'].scene(box_scene(start[:3, 3] + (0.0, 0.2, 0.0))),
+                          CollisionConfig())
+    blind = plan_to_pose(chain, PANDA_READY, goal)
+    assert blind.success and not path_is_clear(avoidance, blind.path)
+    plan = plan_motion(chain, PANDA_READY, goal, avoidance=avoidance)
+    assert plan.result.success and plan.motion is Motion.JOINT, plan.result.message
+    stopped = plan.screw
+    assert 'stopped there' in stopped.message and stopped.iterations < blind.iterations / 2
+    assert np.array_equal(stopped.path, blind.path[:len(stopped.path)])  # the same loop
+    assert avoidance.scene.clearance(stopped.path[-1]) < avoidance.keep
+    asked = stopped.path[8:-1:8]  # the loop's earlier answers: clear
+    assert all(avoidance.scene.clearance(q) >= avoidance.keep for q in asked)
+
+
 def test_a_detour_that_gets_no_closer_stops_early(geometries):
     # A 60 cm wall between the tip and its goal: the dampers slide the arm along it but
     # not around it. The loop gives up once its closest approach (measured here by FK)
