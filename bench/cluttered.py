@@ -204,36 +204,34 @@ def main() -> None:
     robot = Robot('panda', PARAMS['panda'])
     collision = CollisionConfig()
     results = {}  # (scene kind, goal kind, planner) -> (success, s, clearance, duration)
-    offered, scenes = {}, []  # scenes: (kind, objects, feasible goals)
-    for kind, make in SCENES.items():
-        rng = np.random.default_rng(args.seed)
-        made = 0
-        while made < args.scenes:
-            objects, goals = make(rng)
-            queries = robot.geometry.scene(PlanningScene(tuple(objects), OPEN))
-            avoidance = Avoidance(queries, collision)
-            if queries.clearance(READY) < 0.02:
-                continue  # a scene on the ready pose
-            made += 1
-            feasible = []
-            for goal_kind, goal in goals:
-                offered[kind, goal_kind] = offered.get((kind, goal_kind), 0) + 1
-                if not solve_ik(robot.chain, goal, READY, timeout=1.0,
-                                avoidance=avoidance).success:
-                    continue
-                feasible.append((goal_kind, goal))
-                for planner, run in ((PIPELINE, run_pipeline), (OMPL, run_ompl)):
-                    results.setdefault((kind, goal_kind, planner), []).append(
-                        run(robot, READY, goal, queries, args.budget))
-            scenes.append((kind, objects, feasible))
+    offered, trajectories = {}, []
     node, log = start_node()
-    client, judge, trajectories = NodeClient(), Judge(), []
+    client, judge = NodeClient(), Judge()
     try:
-        for kind, objects, feasible in scenes:
-            client.apply(objects)
-            for goal_kind, goal in feasible:
-                trajectory, motion, seconds = client.plan(goal, args.budget)
-                trajectories.append((kind, goal_kind, objects, trajectory, motion, seconds))
+        # Goal by goal, the three planners in turn: a machine whose speed drifts during the
+        # run slows them alike.
+        for kind, make in SCENES.items():
+            rng = np.random.default_rng(args.seed)
+            made = 0
+            while made < args.scenes:
+                objects, goals = make(rng)
+                queries = robot.geometry.scene(PlanningScene(tuple(objects), OPEN))
+                avoidance = Avoidance(queries, collision)
+                if queries.clearance(READY) < 0.02:
+                    continue  # a scene on the ready pose
+                made += 1
+                client.apply(objects)
+                for goal_kind, goal in goals:
+                    offered[kind, goal_kind] = offered.get((kind, goal_kind), 0) + 1
+                    if not solve_ik(robot.chain, goal, READY, timeout=1.0,
+                                    avoidance=avoidance).success:
+                        continue
+                    for planner, run in ((PIPELINE, run_pipeline), (OMPL, run_ompl)):
+                        results.setdefault((kind, goal_kind, planner), []).append(
+                            run(robot, READY, goal, queries, args.budget))
+                    trajectory, motion, seconds = client.plan(goal, args.budget)
+                    trajectories.append((kind, goal_kind, objects, trajectory, motion,
+                                         seconds))
     finally:
         client.close()
         node.terminate()
