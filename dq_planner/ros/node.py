@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections.abc import Callable
 import ctypes
 import faulthandler
+import gc
 import os
 from pathlib import Path
 import signal
@@ -175,6 +176,7 @@ class PlannerNode(Node):
             self._set_robot(msg.data, 'the robot_description topic', fatal=False)
 
     def _set_robot(self, urdf: str, source: str, fatal: bool) -> None:
+        gc.unfreeze()  # a robot loaded before may become garbage now
         try:
             runtime = load_runtime(self, urdf, source, self._settings, self._core_server)
         except StartupError as error:
@@ -186,6 +188,12 @@ class PlannerNode(Node):
         self._joint_states.keep(chain.all_joint_names)
         with self._lock:
             self._runtime = runtime
+        # The robot (its meshes, coal's and Pinocchio's models) is most of the heap: the
+        # garbage collector traversed it in every full collection, 55 ms each (two in
+        # goal_latency's 300 goals), and in 7-8 ms collections of the middle generation.
+        # Frozen, collections look at what requests make only.
+        gc.collect()
+        gc.freeze()
         self.get_logger().info(f'robot loaded from {source}: {chain.dof} joints '
                                f'({", ".join(chain.joint_names)}), {chain.base_link} -> '
                                f'{chain.tip_link}; {len(geometry.names)} collision bodies, '
