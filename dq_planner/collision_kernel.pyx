@@ -27,7 +27,8 @@ A body may also have a finer set of spheres (its fine twin, about 3x as many): t
 first pass cannot clear are bounded again with the twins (:meth:`SphereKernel.fine_bounds`, or
 ``fine`` in :meth:`SphereKernel.bounds` and :meth:`SphereKernel.below`) before any exact
 query; along a path's check :meth:`SphereKernel.next_exact` does so for every flag and
-skips on, and hands back only the pairs left for coal. A pair whose bodies only two joints move relative to each other may have a table
+skips on, and hands back only the pairs left for coal. A pair whose bodies only two
+joints move relative to each other may have a table
 over those joints (:meth:`SphereKernel.use_tables`, :mod:`dq_planner.pair_tables`) that
 clears it before either search. The other way round, points on a body (a mesh's vertices,
 :meth:`SphereKernel.use_witnesses`) can prove a pair closer than a margin

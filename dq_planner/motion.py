@@ -127,20 +127,19 @@ def plan_motion(chain: RobotChain, q_start: np.ndarray, goal: np.ndarray | DualQ
         return (screw_end is not None and time.perf_counter() > screw_end) or stopped()
 
     progress = _monotone(on_progress)
-    closer = []  # the straight screw's point found closer than the planning distance
+    closer = False  # the straight screw stopped at a point closer than the planning distance
 
     def keep_clear(q: np.ndarray) -> bool:
         # A point of the path that is not clear fails path_is_clear below: stop there.
-        if avoidance.scene.is_clear(q, avoidance.keep):
-            return True
-        closer.append(q)
-        return False
+        nonlocal closer
+        closer = not avoidance.scene.is_clear(q, avoidance.keep)
+        return not closer
 
     screw = _out_of_share(plan_to_pose(chain, q_start, target, config, screw_stop, None,
                                        progress, None if avoidance is None else keep_clear),
                           stopped)
-    blocked = bool(closer) or (screw.success and avoidance is not None
-                               and not path_is_clear(avoidance, screw.path))
+    blocked = closer or (screw.success and avoidance is not None
+                         and not path_is_clear(avoidance, screw.path))
     if blocked:
         screw.success, screw.status = False, PlanStatus.STALLED
         screw.message = ('the straight screw comes closer than the planning distance to an '
