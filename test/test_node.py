@@ -200,11 +200,16 @@ def test_cartesian_path_follows_the_waypoints(panda):
     assert np.linalg.norm(end[:3, 3] - conv.pose_to_matrix(waypoints[-1].pose)[:3, 3]) < 1e-4
     far = start.copy()
     far[:3, 3] += [0.9, 0, 0]
+    assert not response.planned_path.poses  # not asked for
     partial = panda.call('plan_cartesian_path', PlanCartesianPath.Request(
-        waypoints=waypoints[:1] + [stamped(far, 'panda_link0')]))
+        waypoints=waypoints[:1] + [stamped(far, 'panda_link0')], return_planned_path=True))
     assert not partial.success and partial.error_code.val == PlannerErrorCode.PARTIAL_PATH
     assert 0.5 <= partial.fraction < 1.0 and 'segment 1' in partial.message
     assert partial.stop_reason == PlanCartesianPath.Response.UNREACHABLE
+    # Asked for: the achieved part's tip poses, ending where its trajectory ends.
+    reached = tcp_pose(np.array(partial.trajectory.points[-1].positions))
+    last = conv.pose_to_matrix(partial.planned_path.poses[-1].pose)
+    assert np.linalg.norm(last[:3, 3] - reached[:3, 3]) < 1e-6
 
 
 def _square_request(side=0.1, **fields):

@@ -6,6 +6,7 @@ import time
 
 from action_msgs.msg import GoalStatus
 from conftest import URDF_DIR
+from dq_planner.ros import conversions as conv
 from dq_planner_interfaces.action import MoveToPose
 from dq_planner_interfaces.msg import Motion, PlannerErrorCode
 from dq_planner_interfaces.srv import PlanToPose
@@ -69,6 +70,13 @@ def test_move_to_pose_plans_publishes_and_reports(panda):
     assert phases[-1] == MoveToPose.Feedback.PUBLISHED
     progress = [f.progress for f in mover.feedback if f.phase == MoveToPose.Feedback.PLANNING]
     assert progress == sorted(progress) and 0.0 <= progress[0] and progress[-1] <= 1.0
+    assert not result.planned_path.poses  # not asked for
+    asked = wait(mover.send(MoveToPose.Goal(goal=stamped(moved_goal(0.05, 0.05), ''),
+                                            return_planned_path=True)).get_result_async())
+    assert asked.result.success, asked.result.message
+    tip = conv.pose_to_matrix(asked.result.planned_path.poses[-1].pose)
+    end = tcp_pose(np.array(asked.result.trajectory.points[-1].positions))
+    assert np.linalg.norm(tip[:3, 3] - end[:3, 3]) < 1e-6
 
 
 def test_a_goal_the_screw_cannot_reach_is_reached_in_joint_space(panda):
