@@ -592,7 +592,7 @@ class CollisionScene:
             while (pending := self.kernel.next_exact(
                     below, piece, row, k, d, within, clear, closing, due, len(samples),
                     EXACT_LOOKAHEAD, EXACT_HOPE)) is not None:
-                row, k, _, hope = pending
+                row, k, hope = pending
                 i = start + row
                 if self._proven_closer(k, samples[i], within):
                     return i

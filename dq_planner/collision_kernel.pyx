@@ -1023,7 +1023,7 @@ cdef class SphereKernel:
         max(hope, clear) with hope = within + min(lookahead * closing, hope_cap); one
         these clear by ``clear`` skips floor((bound - within) / closing) samples
         (conservative advancement: its flags there are cleared, its due moved on), and the
-        next is looked at. Returns (row, pair, fine bound, hope) of the first that is not
+        next is looked at. Returns (row, pair, hope) of the first that is not
         cleared so, or None at the piece's end. ``pair`` >= 0 resumes after that pair of
         ``row``, whose clearance [m] the caller found to be at least ``clearance`` (at
         least ``within``): it is skipped on by that first.
@@ -1033,7 +1033,7 @@ cdef class SphereKernel:
         cdef double[::1] cv = np.ascontiguousarray(closing, dtype=float)
         cdef int[::1] dv = due
         cdef int n = fv.shape[0], k, placed = -1
-        cdef double hope, bound = 0.0
+        cdef double hope = 0.0, bound
         cdef bint found = False
         if (fv.shape[1] != self.pairs or qv.shape[0] != n or cv.shape[0] != self.pairs
                 or dv.shape[0] != self.pairs):
@@ -1062,7 +1062,7 @@ cdef class SphereKernel:
                     k = 0
         if not found:
             return None
-        return row, k, bound, hope
+        return row, k, hope
 
     cdef inline void _skip_on(self, unsigned char[:, ::1] flags, int row, int k,
                               double clearance, double within, double closing, int[::1] due,

@@ -176,7 +176,6 @@ class PlannerNode(Node):
             self._set_robot(msg.data, 'the robot_description topic', fatal=False)
 
     def _set_robot(self, urdf: str, source: str, fatal: bool) -> None:
-        gc.unfreeze()  # a robot loaded before may become garbage now
         try:
             runtime = load_runtime(self, urdf, source, self._settings, self._core_server)
         except StartupError as error:
@@ -191,7 +190,9 @@ class PlannerNode(Node):
         # The robot (its meshes, coal's and Pinocchio's models) is most of the heap: the
         # garbage collector traversed it in every full collection, 55 ms each (two in
         # goal_latency's 300 goals), and in 7-8 ms collections of the middle generation.
-        # Frozen, collections look at what requests make only.
+        # Frozen, collections look at what requests make only; a robot loaded before is
+        # garbage now, so it is unfrozen and collected first.
+        gc.unfreeze()
         gc.collect()
         gc.freeze()
         self.get_logger().info(f'robot loaded from {source}: {chain.dof} joints '
