@@ -26,7 +26,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-lxml</exec_depend>
   <!-- Not in rosdep for every platform: installed from PyPI (requirements.txt). -->
-  <!-- pin (Pinocchio, with coal), yourdfpy, toppra, daqp, ompl -->
+  <!-- pin (Pinocchio, with coal), yourdfpy, toppra, daqp -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -21,14 +21,14 @@ setup(
         (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf') + glob('urdf/*.srdf')),
         (f'share/{PACKAGE}/urdf/meshes/panda', glob('urdf/meshes/panda/*')),
     ],
-    # The IK's inner loop, the collision bounds, the screw deviation and TOPP-RA's passes,
-    # compiled: see dq_planner/*.pyx.
+    # The IK's inner loop, the collision bounds, the screw deviation, TOPP-RA's passes and
+    # the joint-space search, compiled: see dq_planner/*.pyx.
     # setuptools runs Cython on a .pyx source at build time (not when colcon reads this
     # file's metadata).
     ext_modules=[Extension(f'{PACKAGE}.{name}', [f'{PACKAGE}/{name}.pyx'],
                            extra_compile_args=['-O3'])
                  for name in ('step_kernel', 'collision_kernel', 'polyline_kernel',
-                              'topp_kernel')],
+                              'topp_kernel', 'rrt_kernel')],
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='dq_planner developers',

@@ -37,7 +37,7 @@ from dq_planner import planner as planner_module
 from dq_planner.clear_timing import time_clear_of
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
-from dq_planner.joint_space import densify, path_is_clear, rrt_connect
+from dq_planner.joint_space import densify, path_is_clear
 from dq_planner.motion import FALLBACK_BRANCHES, plan_motion
 from dq_planner.params_file import chain_from_params_file, geometry_from_params_file
 from dq_planner.planner import Avoidance, plan_to_pose
@@ -46,6 +46,7 @@ from dq_planner.step import constrained_step
 from dq_planner.trajectory_contract import (check_trajectory, collision_samples, Limits,
                                             UnsafeTrajectoryError)
 import numpy as np
+from ompl_rrt import ompl_rrt_connect
 import yaml
 
 
@@ -234,7 +235,7 @@ def run_ompl(robot, q0, goal, queries, budget):
     if not ik.success:
         return False, time.perf_counter() - started, np.nan, np.nan
     remaining = budget - (time.perf_counter() - started)
-    states = rrt_connect(chain, q0, ik.q, avoidance, remaining, None) if remaining > 0 else None
+    states = ompl_rrt_connect(chain, q0, ik.q, avoidance, remaining) if remaining > 0 else None
     if states is None:
         return False, time.perf_counter() - started, np.nan, np.nan
     planned = time.perf_counter() - started
@@ -390,7 +391,7 @@ and goal with self-collision only, the share the screw loop reaches (its failure
 are the loop's own: joint limits, singularities, self-collision; the planning-pipeline
 issue adds a joint-space fallback for them). Blind in collision: scenes where the
 collision-blind loop reaches the goal through a box (the contract refuses those now).
-OMPL: RRTConnect (dq_planner.joint_space.rrt_connect: motions checked at a few cm of link
+OMPL: RRTConnect (bench/ompl_rrt.py: motions checked at a few cm of link
 motion), then simplifySolution, to the one collision-free IK solution closest to the start
 (dq_planner's IK, distance mode: the closest of the first {FALLBACK_BRANCHES} distinct
 solutions, at most 50 ms, as the pipeline's fallback takes it). The mesh robots:

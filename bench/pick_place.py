@@ -39,11 +39,12 @@ from collision_benchmark import PARAMS, Robot, timed_and_checked
 from common import ROOT, ServiceClient, start_node, stats_ms, write_table
 from dq_planner.config import CollisionConfig, TimingConfig
 from dq_planner.ik import solve_ik
-from dq_planner.joint_space import densify, path_is_clear, rrt_connect
+from dq_planner.joint_space import densify, path_is_clear
 from dq_planner.planner import Avoidance
 from dq_planner.ros import conversions as conv
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 import numpy as np
+from ompl_rrt import ompl_rrt_connect
 import yourdfpy
 
 
@@ -184,7 +185,7 @@ def by_hand(robot: Robot, task: Task, scenes: dict) -> list | None:
                 return None
             path = np.array([q, ik.q])
             if not path_is_clear(avoidance, densify(path), COLLISION.trajectory_clearance):
-                states = rrt_connect(chain, q, ik.q, avoidance, 2.0, None)
+                states = ompl_rrt_connect(chain, q, ik.q, avoidance, 2.0)
                 if states is None:
                     return None
                 path = states

@@ -10,7 +10,7 @@ limits. Same goals, same run:
   reach (it then runs until it stalls);
 - IK + RRTConnect + simplification: dq_planner's IK (speed mode, the node's 5 ms budget),
   then OMPL's RRTConnect to the solution and its simplification
-  (:func:`dq_planner.joint_space.rrt_connect`), then the densified path.
+  (bench/ompl_rrt.py), then the densified path.
 
 Both in free space. Kinematics only: the validity checker of RRTConnect has no pair to
 check. The shipped Panda is also run as the node runs it, with its self-collision model
@@ -30,11 +30,12 @@ from dq_planner import plan_to_pose, PlannerConfig
 from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig, IkConfig
 from dq_planner.ik import solve_ik
-from dq_planner.joint_space import densify, rrt_connect
+from dq_planner.joint_space import densify
 from dq_planner.params_file import geometry_from_params_file
 from dq_planner.planner import Avoidance
 from dq_planner.scene import PlanningScene
 import numpy as np
+from ompl_rrt import ompl_rrt_connect
 
 
 ARMS = (
@@ -88,8 +89,7 @@ def run_arm(robot: Robot, params, count: int, seed: int) -> list[list]:
         ik = solve_ik(chain, goal, start, config=IkConfig(), avoidance=avoidance)
         path = None
         if ik.success:
-            states = rrt_connect(chain, start, ik.q[None, :], checker,
-                                 BUDGET, should_stop=None)
+            states = ompl_rrt_connect(chain, start, ik.q[None, :], checker, BUDGET)
             path = None if states is None else densify(states)
         peer_seconds.append(time.perf_counter() - began)
         peer_reached.append(path is not None and judge.reaches(path[-1], goal, REACHED))

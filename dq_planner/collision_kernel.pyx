@@ -40,7 +40,10 @@ Frames: joint placements as Pinocchio's ``oMi`` (world from joint), sphere centr
 their joint's frame, primitives in the world [m].
 """
 
+from cpython.pycapsule cimport PyCapsule_New
 from libc.math cimport cos, fabs, INFINITY, sin, sqrt
+
+from dq_planner.kernel_api cimport StateBelow
 
 from collections import OrderedDict
 import threading
@@ -213,6 +216,11 @@ cdef inline int _skipped(double gap, double closing) noexcept nogil:
     if gap >= closing * 1073741824.0:
         return 1073741824
     return <int>(gap / closing)
+
+
+cdef int _state_below(object kernel, const double* q, double cap) noexcept:
+    """StateBelow (kernel_api.pxd) of a SphereKernel: :meth:`SphereKernel._first_below`."""
+    return (<SphereKernel>kernel)._first_below(q, cap)
 
 
 cdef class SphereKernel:
@@ -1095,6 +1103,24 @@ cdef class SphereKernel:
         if self.pairs:
             self._bounds(&qv[0], cap, False, &ov[0], fine)
         return out
+
+    cdef int _first_below(self, const double* q, double cap) noexcept nogil:
+        """Return the first pair whose bound at q (dof,), fine twins too, is below ``cap``.
+
+        -1 when there is none: every pair is then clear by ``cap`` [m] (as
+        ``below(q, cap, fine=True)`` being empty), found without placing every pair.
+        """
+        cdef int k
+        if self.pairs:
+            self._place(q)
+        for k in range(self.pairs):
+            if self._pair(k, q, cap, True, 0, NULL, NULL, True) < cap:
+                return k
+        return -1
+
+    def state_below(self):
+        """Return the capsule of :meth:`_first_below` for compiled planners (kernel_api.pxd)."""
+        return PyCapsule_New(<void*>_state_below, b'dq_planner.collision_kernel.StateBelow', NULL)
 
     def below(self, q, double cap, bint fine=False) -> list:
         """Return the pairs (ascending) whose bound at q (dof,) is below ``cap`` [m].

@@ -24,7 +24,6 @@ from dq_planner.collision import CollisionScene, Contact, RobotGeometry
 from dq_planner.config import CollisionConfig, IkConfig, PlannerConfig, TimingConfig
 from dq_planner.errors import DqPlannerError
 from dq_planner.ik import IkResult, solve_ik
-from dq_planner.joint_space import rrt_connect
 from dq_planner.motion import Motion, plan_motion
 from dq_planner.planner import Avoidance, plan_to_pose, PlanResult, PlanStatus
 from dq_planner.robot import RobotChain
@@ -301,6 +300,4 @@ def warm_up(robot: Robot, plans: bool) -> None:
     solve_ik(chain, far, q, timeout=0.02, avoidance=avoidance)
     if plans:
         plan = plan_to_pose(chain, q, goal, avoidance=avoidance)
-        if avoidance is not None:  # OMPL's import and first plan cost a large part of a second
-            rrt_connect(chain, q, chain.clip(q + 0.1), avoidance, 1.0, None)
         time_parametrize(plan.path, chain.velocity_limits, np.ones(chain.dof))

@@ -31,13 +31,11 @@ MAX_ENDINGS = 64
 
 
 def _preload() -> None:
-    """Import what the core imports on first use (TOPP-RA, OMPL): a second of start-up.
+    """Import what the core imports on first use (TOPP-RA): a large part of a second.
 
     A missing one is left to fail where it is used, with its own message.
     """
     try:
-        import ompl.base  # noqa: F401
-        import ompl.geometric  # noqa: F401
         import_toppra()
     except ImportError:
         pass
@@ -190,8 +188,7 @@ def main() -> None:
             server.spawn()
         elif kind == 'ending':
             server.connection.send(server.ending(payload))
-    # OMPL's nanobind bindings report "leaked" objects when the interpreter finalizes,
-    # into the node's log: nothing is left to finalize here, so skip it.
+    # Nothing is left to finalize here: skip the interpreter's finalization.
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(0)

@@ -2,22 +2,25 @@
 # SPDX-License-Identifier: Apache-2.0
 """A collision-free joint-space motion between two configurations.
 
-Straight interpolation when it is clear; otherwise OMPL's RRTConnect (PyPI ``ompl``) in the
-joint space within the limits, with states checked by the same coal model as everything
-else (a state is valid when every pair is beyond the planning distance, ``Avoidance.keep``)
-and motions checked at OMPL's resolution, then OMPL's path simplification. The simplified
-path is checked so that no link point moves more than ``CHECK_MOTION`` between checks;
-when OMPL's coarser checks missed a near contact, the search runs again with every motion
-it tries checked that way (several times slower, so only then). The path handed back is
-interpolated so that no joint moves more than ``MAX_JOINT_STEP`` between points.
+Straight interpolation when it is clear; otherwise RRTConnect in the joint space within
+the limits, compiled (:mod:`dq_planner.rrt_kernel`: OMPL's algorithm and its shortcuts,
+with the collision kernel asked from C), with states checked by the same model as
+everything else (a state is valid when every pair is beyond the planning distance,
+``Avoidance.keep``) and its motions every COARSE_CHECK of link motion; each shortcut is
+checked every CHECK_MOTION too. The path found is checked so that no link point moves more
+than ``CHECK_MOTION`` between checks; when the coarser checks missed a near contact, the
+search runs again with every motion it tries checked that way (slower, so only then).
+The path handed back is interpolated so that no joint moves more than ``MAX_JOINT_STEP``
+between points.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-import functools
+import secrets
 import time
 
+from dq_planner import rrt_kernel
 from dq_planner.planner import Avoidance
 from dq_planner.robot import RobotChain
 import numpy as np
@@ -27,7 +30,12 @@ import numpy as np
 MAX_JOINT_STEP = 0.05
 # Farthest any link point moves between two collision checks of a straight segment [m].
 CHECK_MOTION = 0.01
-# Share of the remaining budget OMPL's simplification may take [-].
+# Link motion between two checked states of a motion the search tries [m]: OMPL's default
+# resolution here was about as coarse.
+COARSE_CHECK = 4 * CHECK_MOTION
+# How far a tree grows at once, as a share of the joint space's extent (OMPL's default).
+REACH_SHARE = 0.2
+# Share of the remaining budget the shortcuts may take [-].
 SIMPLIFY_SHARE = 0.3
 # Goal configurations tried with a straight motion before the sampling planner.
 STRAIGHT_TRIES = 2
@@ -137,81 +145,21 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
                 avoidance: Avoidance, budget: float,
                 should_stop: Callable[[], bool] | None, strict: bool = False
                 ) -> np.ndarray | None:
-    """Return RRTConnect's simplified states from q_start to any of ``goals``, or None.
+    """Return RRTConnect's shortcut states from q_start to any of ``goals``, or None.
 
-    Motions are checked at OMPL's resolution, a few centimetres of link motion; ``strict``
-    checks each as :func:`segment_is_clear` does instead, search and simplification alike.
+    Compiled (:func:`dq_planner.rrt_kernel.rrt_connect`), within the joint limits (a
+    continuous joint: one turn either way of the start), growing by REACH_SHARE of the
+    space's extent as OMPL's RRTConnect does. Motions are checked every COARSE_CHECK of
+    link motion; ``strict`` checks them every CHECK_MOTION instead, at the states
+    :func:`path_is_clear` checks. Each search draws its own seed, as OMPL's do.
     """
-    from ompl import base as ob, geometric as og, util as ou
-    ou.setLogLevel(ou.LOG_NONE)  # its Info/Debug lines would mix into the node's log
-    dof = chain.dof
-    space = ob.RealVectorStateSpace(dof)
-    bounds = ob.RealVectorBounds(dof)
-    for i in range(dof):
-        low, high = chain.lower[i], chain.upper[i]
-        if not np.isfinite(low):  # a continuous joint: one turn either way of the start
-            low, high = q_start[i] - np.pi, q_start[i] + np.pi
-        bounds.setLow(i, float(low))
-        bounds.setHigh(i, float(high))
-    space.setBounds(bounds)
-    setup = og.SimpleSetup(space)
+    low, high = chain.lower.astype(float), chain.upper.astype(float)
+    continuous = ~np.isfinite(low)
+    low[continuous], high[continuous] = q_start[continuous] - np.pi, q_start[continuous] + np.pi
     scene, within = avoidance.scene, avoidance.keep
-    setup.setStateValidityChecker(lambda s: scene.is_clear([s[i] for i in range(dof)],
-                                                           within))
-    information = setup.getSpaceInformation()
-    start = space.allocState()
-    for i in range(dof):
-        start[i] = float(q_start[i])
-    setup.setStartState(start)
-    targets = ob.GoalStates(information)
-    for q_goal in np.atleast_2d(goals):
-        goal = space.allocState()
-        for i in range(dof):
-            goal[i] = float(q_goal[i])
-        targets.addState(goal)
-    setup.setGoal(targets)
-    if strict:
-        validator = _segment_validator_type(ob)(information, avoidance, dof)
-        information.setMotionValidator(validator)
-    else:  # a joint step whose link motion, by the motion rates, is a few centimetres
-        rates = float(np.linalg.norm(scene.motion_rates))
-        information.setStateValidityCheckingResolution(
-            min(0.01, 4.0 * CHECK_MOTION / (rates * space.getMaximumExtent())))
-    setup.setPlanner(og.RRTConnect(information))
-    deadline = time.perf_counter() + budget
-
-    def until(end: float) -> ob.PlannerTerminationCondition:
-        return ob.PlannerTerminationCondition(
-            lambda: time.perf_counter() > end or (should_stop is not None and should_stop()))
-
-    if not setup.solve(until(deadline)) or not setup.haveExactSolutionPath():
-        return None
-    # A duration of 0 would mean no limit to OMPL: a condition bounds it (and cancels it).
-    now = time.perf_counter()
-    setup.simplifySolution(until(now + max(0.0, SIMPLIFY_SHARE * (deadline - now))))
-    solution = setup.getSolutionPath()
-    return np.array([[solution.getState(k)[i] for i in range(dof)]
-                     for k in range(solution.getStateCount())])
-
-
-@functools.cache
-def _segment_validator_type(ob):
-    """Return the OMPL motion validator class that checks a motion by segment_is_clear."""
-
-    class SegmentValidator(ob.MotionValidator):
-        """Accepts a motion when :func:`segment_is_clear` does.
-
-        OMPL's own validator checks states at a fraction of the space's extent, which
-        misses contacts the final check finds.
-        """
-
-        def __init__(self, information, avoidance: Avoidance, dof: int) -> None:
-            super().__init__(information)
-            self._avoidance, self._dof = avoidance, dof
-
-        def checkMotion(self, a, b) -> bool:  # noqa: N802 (OMPL's name)
-            dof = self._dof
-            return segment_is_clear(self._avoidance, np.array([a[i] for i in range(dof)]),
-                                    np.array([b[i] for i in range(dof)]))
-
-    return SegmentValidator
+    states, _ = rrt_kernel.rrt_connect(
+        scene.kernel, lambda q: scene.is_clear(q, within), within, q_start, goals, low, high,
+        scene.motion_rates, CHECK_MOTION if strict else COARSE_CHECK, CHECK_MOTION,
+        REACH_SHARE * float(np.linalg.norm(high - low)), time.perf_counter() + budget,
+        SIMPLIFY_SHARE, should_stop, secrets.randbits(64))
+    return states

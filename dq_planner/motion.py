@@ -5,8 +5,8 @@
 1. The straight screw from the start pose to the goal (:func:`~dq_planner.planner.plan_to_pose`),
    blind to collisions, kept when its path keeps the planning distance: a ``SCREW`` motion.
 2. Otherwise, with ``planner.fallback = 'joint'``: a collision-free IK solution for the goal
-   closest to the start, then a joint-space motion to it (straight when clear, else OMPL's
-   RRTConnect, :mod:`dq_planner.joint_space`): a ``JOINT`` motion. A goal whose every IK
+   closest to the start, then a joint-space motion to it (straight when clear, else
+   RRTConnect, compiled, :mod:`dq_planner.joint_space`): a ``JOINT`` motion. A goal whose every IK
    solution found collides reports the closest pair; with collision checking and the
    fallback on, that is looked for first (FALLBACK_IK_TIMEOUT), before the screw.
 3. Where the straight screw came too close to an obstacle and step 2 found nothing (or with

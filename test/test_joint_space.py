@@ -1,11 +1,14 @@
 # Copyright 2026 The dq_planner Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The joint-space fallback: RRTConnect's paths keep the safety distance everywhere."""
+"""The joint-space fallback: the compiled RRTConnect's paths keep the safety distance."""
+
+import time
 
 from conftest import URDF_DIR
+from dq_planner import joint_space, rrt_kernel
 from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig
-from dq_planner.joint_space import densify, joint_motion
+from dq_planner.joint_space import CHECK_MOTION, densify, joint_motion, path_is_clear
 from dq_planner.planner import Avoidance
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 import numpy as np
@@ -45,24 +48,86 @@ def in_the_shelf(chains):
 
 
 def test_every_fallback_path_into_a_shelf_keeps_the_safety_distance(in_the_shelf):
-    # OMPL checks motions at a few centimetres of link motion; now and then (about one
-    # fallback in 20 here) its simplified path cuts a board's edge closer than the safety
-    # distance between two of its checks. joint_motion then searches again with every
-    # motion checked at 1 cm. Bug tried: no second search (the fallback answered "failed
-    # its collision check after simplification" in about 1 of 20 to 1 of 40 tries).
     chain, avoidance, arm, boards = in_the_shelf
     goals = chain.equivalent_configurations(IN_THE_SHELF, READY)
     assert avoidance.scene.clearance(IN_THE_SHELF) > avoidance.config.safety_distance
-    searched_again = 0
-    for _ in range(300):
+    for _ in range(10):
         path, how = joint_motion(chain, READY, goals, avoidance, 2.0)
         assert path is not None, how
+        assert 'RRTConnect' in how  # the straight motion collides: the search ran
         assert np.allclose(path[0], READY)
         assert any(np.allclose(path[-1], g) for g in goals)
-        if 'every motion checked' in how:
-            searched_again += 1
-            fine = densify(path, 0.005)
-            assert min(arm.clearance(PANDA_JOINTS, q, boards) for q in fine) > 0.003
-        if searched_again == 2:
-            break
-    assert searched_again == 2, 'no fallback needed the second search'
+        assert ((path >= chain.lower) & (path <= chain.upper)).all()
+        fine = densify(path, 0.005)
+        assert min(arm.clearance(PANDA_JOINTS, q, boards) for q in fine) > 0.003
+
+
+def test_a_search_whose_coarse_checks_miss_a_contact_searches_again(in_the_shelf, monkeypatch):
+    # The search checks its motions every COARSE_CHECK of link motion; where its path then
+    # comes closer than the planning distance between two of those checks, joint_motion
+    # searches again with every motion checked every CHECK_MOTION. Checks 30 cm apart
+    # miss the boards often. Bugs tried: no second search (the fallback then answers "the
+    # joint path failed its collision check after simplification"); the path not checked
+    # (one came within 0.65 mm of a board).
+    chain, avoidance, arm, boards = in_the_shelf
+    monkeypatch.setattr(joint_space, 'COARSE_CHECK', 0.3)
+    goals = chain.equivalent_configurations(IN_THE_SHELF, READY)
+    searched_again = 0
+    for _ in range(20):
+        path, how = joint_motion(chain, READY, goals, avoidance, 2.0)
+        assert path is not None, how
+        searched_again += 'every motion checked' in how
+        fine = densify(path, 0.005)
+        assert min(arm.clearance(PANDA_JOINTS, q, boards) for q in fine) > 0.003, how
+    assert searched_again, 'no search missed a contact'
+
+
+def search(chain, avoidance, exact, step=CHECK_MOTION, share=0.0, budget=2.0, stop=None,
+           seed=7):
+    """Run the compiled search into the shelf: (states or None, (states, exact) checked)."""
+    scene, within = avoidance.scene, avoidance.keep
+    return rrt_kernel.rrt_connect(
+        scene.kernel, exact, within, READY, chain.equivalent_configurations(IN_THE_SHELF, READY),
+        chain.lower, chain.upper, scene.motion_rates, step, CHECK_MOTION,
+        0.2 * np.linalg.norm(chain.upper - chain.lower), time.perf_counter() + budget, share,
+        stop, seed)
+
+
+def test_the_searchs_motions_are_checked_where_the_paths_check_looks(in_the_shelf):
+    # Every motion the search adds is checked at the states path_is_clear checks it at
+    # (no link point moving more than CHECK_MOTION between two), so its raw path (no
+    # shortcuts) passes that check. Bug tried: motions checked at their ends only (16 of
+    # 20 seeds' paths then cut a board).
+    chain, avoidance, _, _ = in_the_shelf
+    scene = avoidance.scene
+    for seed in range(10):
+        path, _ = search(chain, avoidance, lambda q: scene.is_clear(q, avoidance.keep),
+                         seed=seed)
+        assert path is not None and len(path) > 2
+        assert path_is_clear(avoidance, path)
+
+
+def test_states_the_kernels_bounds_cannot_clear_go_to_the_exact_check(in_the_shelf):
+    # Only the states whose bounds are below the planning distance are asked of coal (and
+    # all of them are). Bug tried: such states taken as clear (the exact check never asked).
+    chain, avoidance, _, _ = in_the_shelf
+    scene, asked = avoidance.scene, []
+
+    def exact(q):
+        asked.append(q)
+        return scene.is_clear(q, avoidance.keep)
+
+    path, (states, exact_states) = search(chain, avoidance, exact, share=0.3)
+    assert path is not None
+    assert 0 < exact_states == len(asked) < states
+    assert all(scene.kernel.below(q, avoidance.keep, fine=True) for q in asked)
+
+
+def test_the_search_ends_at_its_deadline_and_when_told(in_the_shelf):
+    chain, avoidance, _, _ = in_the_shelf
+    clear = avoidance.scene.is_clear
+    assert search(chain, avoidance, lambda q: clear(q, avoidance.keep), budget=0.0)[0] is None
+    assert search(chain, avoidance, lambda q: clear(q, avoidance.keep),
+                  stop=lambda: True)[0] is None
+    with pytest.raises(ZeroDivisionError):  # the exact check's error is the caller's
+        search(chain, avoidance, lambda q: 1 / 0)
