@@ -16,7 +16,10 @@ joints' motion rates [m per rad or m] (as :func:`dq_planner.joint_space.path_is_
 samples it when ``step`` is its CHECK_MOTION), b first and then the rest in bisection
 order (a contact in the middle is found early). The path found is then shortened as
 OMPL's simplifier does it: random vertex shortcuts, then random partial shortcuts between
-points inside segments, until one round of each brings nothing or the time is up.
+points inside segments, at most ROUNDS rounds of each, until one saves less than MIN_GAIN
+of the length or the time is up. A shortcut is taken only where the bounds alone clear it
+(every ``final_step`` too): the exact check, 0.2 ms a state on meshes, would be asked
+hundreds of times by the tries along an obstacle.
 """
 
 from cpython.pycapsule cimport PyCapsule_GetPointer
@@ -37,6 +40,10 @@ cdef enum:
 
 # Iterations between two looks at the clock and the caller's stop [-].
 cdef int POLL = 16
+# Rounds of shortcuts at most (OMPL's simplify: 5), and the share of the path's length a
+# round must save for another to follow [-].
+cdef int ROUNDS = 5
+cdef double MIN_GAIN = 0.01
 
 
 cdef struct Tree:
@@ -129,22 +136,31 @@ cdef class _Search:
         self.scratch, self.other = np.empty(self.dof), np.empty(self.dof)
         self.states = self.exact_states = 0
 
-    cdef int valid(self, const double* q) except -1:
-        """Return 1 when every pair at q is beyond ``within``, else 0."""
+    cdef int valid(self, const double* q, bint exact) except -1:
+        """Return 1 when every pair at q is beyond ``within``, else 0.
+
+        Without ``exact``, a state the bounds cannot clear counts as not clear.
+        """
         self.states += 1
         if self.below(self.kernel, q, self.within) < 0:
             return 1
+        if not exact:
+            return 0
         self.exact_states += 1
         return 1 if self.exact(_as_list(q, self.dof)) else 0
 
-    cdef int motion(self, const double* a, const double* b, double step) except -1:
-        """Return 1 when the motion a -> b is clear at its states ``step`` apart (a excepted)."""
+    cdef int motion(self, const double* a, const double* b, double step,
+                    bint exact) except -1:
+        """Return 1 when the motion a -> b is clear at its states ``step`` apart (a excepted).
+
+        ``exact`` as for :meth:`valid`.
+        """
         cdef int i, k, n, level
         cdef double link = 0.0
         for i in range(self.dof):
             link += fabs(b[i] - a[i]) * self.rates[i]
         n = max(1, <int>ceil(link / step))
-        if not self.valid(b):
+        if not self.valid(b, exact):
             return 0
         level = 1
         while level < n:
@@ -154,7 +170,7 @@ cdef class _Search:
             while k < n:
                 for i in range(self.dof):
                     self.scratch[i] = a[i] + (b[i] - a[i]) * k / n
-                if not self.valid(&self.scratch[0]):
+                if not self.valid(&self.scratch[0], exact):
                     return 0
                 k += 2 * level
             level >>= 1
@@ -174,16 +190,20 @@ cdef class _Search:
         cdef int clear
         for i in range(self.dof):
             added[i] = toward[i] if reached else x[i] + (toward[i] - x[i]) * reach / d
-        if not self.motion(x, added, self.step):
+        if not self.motion(x, added, self.step, True):
             return _TRAPPED
         _add(tree, added, near, self.dof)
         return _REACHED if reached else _ADVANCED
 
 
     cdef int shortcut(self, const double* a, const double* b) except -1:
-        """Return whether a shortcut a -> b is clear: at ``step``, then at ``final_step``."""
-        return self.motion(a, b, self.step) and (self.final_step >= self.step
-                                                  or self.motion(a, b, self.final_step))
+        """Return whether a shortcut a -> b is clear: at ``step``, then at ``final_step``.
+
+        By the bounds alone: a state they cannot clear counts as not clear. On meshes an
+        exact state costs about 0.2 ms, and shortcuts along an obstacle met hundreds.
+        """
+        return self.motion(a, b, self.step, False) and (
+            self.final_step >= self.step or self.motion(a, b, self.final_step, False))
 
 
 cdef list _as_list(const double* q, int dof):
@@ -233,14 +253,14 @@ def rrt_connect(kernel, exact, double within, q_start, goals, low, high, rates,
     for i in range(2):
         trees[i].q, trees[i].parent, trees[i].size, trees[i].capacity = NULL, NULL, 0, 0
     try:
-        if not search.valid(&start[0]):
+        if not search.valid(&start[0], True):
             return None, (search.states, search.exact_states)
         _add(&trees[0], &start[0], -1, dof)
         for i in range(targets.shape[0]):
             inside = True
             for j in range(dof):
                 inside = inside and search.low[j] <= targets[i, j] <= search.high[j]
-            if inside and search.valid(&targets[i, 0]):
+            if inside and search.valid(&targets[i, 0], True):
                 _add(&trees[1], &targets[i, 0], -1, dof)
         if not trees[1].size:
             return None, (search.states, search.exact_states)
@@ -278,16 +298,18 @@ cdef object _shortcut(_Search search, path, double end, should_stop, uint64_t* s
 
     As OMPL's PathSimplifier (reduceVertices, shortcutPath): a shortcut replaces what lies
     between two points by the straight motion between them when that motion is clear, by
-    :meth:`_Search.motion`. Rounds of each alternate until both bring nothing.
+    :meth:`_Search.shortcut`. Rounds of each alternate, at most ROUNDS (as OMPL's
+    simplify), until one shortens the path by less than MIN_GAIN of its length.
     """
     cdef double[:, ::1] p
     cdef double[::1] a = np.empty(search.dof), b = np.empty(search.dof)
-    cdef int n, i, j, k, tries, empty, dof = search.dof
-    cdef double sa, sb, t
+    cdef int n, i, j, k, tries, empty, dof = search.dof, rounds = 0
+    cdef double sa, sb, t, before, length = _total(path)
     cdef bint better = True
     path = np.ascontiguousarray(path, dtype=float)
-    while better and len(path) > 2 and not _late(end, should_stop):
-        better = False
+    while (better and rounds < ROUNDS and len(path) > 2
+           and not _late(end, should_stop)):
+        rounds += 1
         # Vertex shortcuts: join two vertices, drop those between.
         n, empty, tries = len(path), 0, 0
         while empty < n // 2 + 1 and tries < n and len(path) > 2:
@@ -302,7 +324,7 @@ cdef object _shortcut(_Search search, path, double end, should_stop, uint64_t* s
             i, j = min(i, j), max(i, j)
             if search.shortcut(&p[i, 0], &p[j, 0]):
                 path = np.concatenate((path[:i + 1], path[j:]))
-                better, empty = True, 0
+                empty = 0
             else:
                 empty += 1
             if tries % POLL == 0 and _late(end, should_stop):
@@ -330,12 +352,20 @@ cdef object _shortcut(_Search search, path, double end, should_stop, uint64_t* s
             if search.shortcut(&a[0], &b[0]):
                 path = np.concatenate((path[:i + 1], np.asarray(a)[None], np.asarray(b)[None],
                                        path[j + 1:]))
-                better, empty = True, 0
+                empty = 0
             else:
                 empty += 1
             if tries % POLL == 0 and _late(end, should_stop):
                 return path
+        before, length = length, _total(path)
+        better = length < (1.0 - MIN_GAIN) * before
     return path
+
+
+cdef double _total(path) except -1:
+    """Return the length (L2 in joint space) of ``path`` (k, dof)."""
+    cdef double[:, ::1] p = np.ascontiguousarray(path, dtype=float)
+    return _length(p, 0, 0.0, p.shape[0] - 2, p.shape[0] - 1.0) if p.shape[0] > 1 else 0.0
 
 
 cdef bint _late(double end, should_stop) except -1:

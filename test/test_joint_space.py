@@ -8,7 +8,8 @@ from conftest import URDF_DIR
 from dq_planner import joint_space, rrt_kernel
 from dq_planner.collision import RobotGeometry
 from dq_planner.config import CollisionConfig
-from dq_planner.joint_space import CHECK_MOTION, densify, joint_motion, path_is_clear
+from dq_planner.joint_space import (CHECK_MOTION, COARSE_CHECK as COARSE, densify,
+                                    joint_motion, path_is_clear)
 from dq_planner.planner import Avoidance
 from dq_planner.scene import PlanningScene, Pose, Primitive, SceneObject
 import numpy as np
@@ -131,3 +132,23 @@ def test_the_search_ends_at_its_deadline_and_when_told(in_the_shelf):
                   stop=lambda: True)[0] is None
     with pytest.raises(ZeroDivisionError):  # the exact check's error is the caller's
         search(chain, avoidance, lambda q: 1 / 0)
+
+
+def test_shortcuts_are_taken_by_the_bounds_alone(in_the_shelf):
+    # The shortcuts ask the kernel only: with the same seed, a search followed by its
+    # shortcuts asks the exact check as often as the search alone, and the shortcut path
+    # is no longer. Bug tried: shortcuts asking the exact
+    # check (on the xArm7's meshes one search's shortcuts then took 63 ms of exact checks).
+    chain, avoidance, _, _ = in_the_shelf
+    scene = avoidance.scene
+    for seed in range(5):
+        exact = lambda q: scene.is_clear(q, avoidance.keep)  # noqa: E731
+        raw, (states, exact_states) = search(chain, avoidance, exact, COARSE, seed=seed)
+        short, (more, same) = search(chain, avoidance, exact, COARSE, share=1.0, seed=seed)
+        assert more > states and same == exact_states
+        assert length(short) <= length(raw) + 1e-9
+
+
+def length(path: np.ndarray) -> float:
+    """Return a joint path's length (L2) [rad]."""
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
