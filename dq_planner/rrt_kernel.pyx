@@ -17,9 +17,10 @@ samples it when ``step`` is its CHECK_MOTION), b first and then the rest in bise
 order (a contact in the middle is found early). The path found is then shortened as
 OMPL's simplifier does it: random vertex shortcuts, then random partial shortcuts between
 points inside segments, at most ROUNDS rounds of each, until one saves less than MIN_GAIN
-of the length or the time is up. A shortcut is taken only where the bounds alone clear it
-(every ``final_step`` too): the exact check, 0.2 ms a state on meshes, would be asked
-hundreds of times by the tries along an obstacle.
+of the length or the time is up. A shortcut is taken where it is clear every
+``final_step`` too; its states the bounds cannot clear get the exact check only while the
+search's SHORTCUT_EXACT last (then they count as not clear): at 0.2 ms a state on meshes,
+the tries along an obstacle would otherwise ask it hundreds of times.
 """
 
 from cpython.pycapsule cimport PyCapsule_GetPointer
@@ -38,12 +39,20 @@ cdef enum:
     _ADVANCED = 1
     _REACHED = 2
 
+cdef enum:  # what a state the bounds cannot clear gets
+    _NOT_CLEAR = 0  # counted as not clear
+    _EXACT = 1  # the exact check
+    _SPARE = 2  # the exact check while the shortcuts' share of them lasts
+
 # Iterations between two looks at the clock and the caller's stop [-].
 cdef int POLL = 16
 # Rounds of shortcuts at most (OMPL's simplify: 5), and the share of the path's length a
 # round must save for another to follow [-].
 cdef int ROUNDS = 5
 cdef double MIN_GAIN = 0.01
+# Exact checks the shortcuts of one search may ask for, at most [-]: on meshes each costs
+# about 0.2 ms, and the tries along an obstacle met hundreds.
+SHORTCUT_EXACT = 128
 
 
 cdef struct Tree:
@@ -120,7 +129,7 @@ cdef class _Search:
     cdef object kernel, exact
     cdef double within, step, final_step
     cdef double[::1] rates, low, high, scratch, other
-    cdef public long states, exact_states
+    cdef public long states, exact_states, spare
 
     def __init__(self, kernel, exact, double within, rates, low, high, double step,
                  double final_step):
@@ -135,22 +144,25 @@ cdef class _Search:
         self.dof = self.low.shape[0]
         self.scratch, self.other = np.empty(self.dof), np.empty(self.dof)
         self.states = self.exact_states = 0
+        self.spare = SHORTCUT_EXACT
 
-    cdef int valid(self, const double* q, bint exact) except -1:
+    cdef int valid(self, const double* q, int exact) except -1:
         """Return 1 when every pair at q is beyond ``within``, else 0.
 
-        Without ``exact``, a state the bounds cannot clear counts as not clear.
+        A state the bounds cannot clear gets what ``exact`` says (NOT_CLEAR, EXACT, SPARE).
         """
         self.states += 1
         if self.below(self.kernel, q, self.within) < 0:
             return 1
-        if not exact:
+        if exact == _NOT_CLEAR or exact == _SPARE and self.spare <= 0:
             return 0
+        if exact == _SPARE:
+            self.spare -= 1
         self.exact_states += 1
         return 1 if self.exact(_as_list(q, self.dof)) else 0
 
     cdef int motion(self, const double* a, const double* b, double step,
-                    bint exact) except -1:
+                    int exact) except -1:
         """Return 1 when the motion a -> b is clear at its states ``step`` apart (a excepted).
 
         ``exact`` as for :meth:`valid`.
@@ -190,7 +202,7 @@ cdef class _Search:
         cdef int clear
         for i in range(self.dof):
             added[i] = toward[i] if reached else x[i] + (toward[i] - x[i]) * reach / d
-        if not self.motion(x, added, self.step, True):
+        if not self.motion(x, added, self.step, _EXACT):
             return _TRAPPED
         _add(tree, added, near, self.dof)
         return _REACHED if reached else _ADVANCED
@@ -199,11 +211,11 @@ cdef class _Search:
     cdef int shortcut(self, const double* a, const double* b) except -1:
         """Return whether a shortcut a -> b is clear: at ``step``, then at ``final_step``.
 
-        By the bounds alone: a state they cannot clear counts as not clear. On meshes an
-        exact state costs about 0.2 ms, and shortcuts along an obstacle met hundreds.
+        A state the bounds cannot clear gets the exact check while the search's
+        SHORTCUT_EXACT last, then counts as not clear.
         """
-        return self.motion(a, b, self.step, False) and (
-            self.final_step >= self.step or self.motion(a, b, self.final_step, False))
+        return self.motion(a, b, self.step, _SPARE) and (
+            self.final_step >= self.step or self.motion(a, b, self.final_step, _SPARE))
 
 
 cdef list _as_list(const double* q, int dof):
@@ -253,14 +265,14 @@ def rrt_connect(kernel, exact, double within, q_start, goals, low, high, rates,
     for i in range(2):
         trees[i].q, trees[i].parent, trees[i].size, trees[i].capacity = NULL, NULL, 0, 0
     try:
-        if not search.valid(&start[0], True):
+        if not search.valid(&start[0], _EXACT):
             return None, (search.states, search.exact_states)
         _add(&trees[0], &start[0], -1, dof)
         for i in range(targets.shape[0]):
             inside = True
             for j in range(dof):
                 inside = inside and search.low[j] <= targets[i, j] <= search.high[j]
-            if inside and search.valid(&targets[i, 0], True):
+            if inside and search.valid(&targets[i, 0], _EXACT):
                 _add(&trees[1], &targets[i, 0], -1, dof)
         if not trees[1].size:
             return None, (search.states, search.exact_states)

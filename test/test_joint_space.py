@@ -134,19 +134,24 @@ def test_the_search_ends_at_its_deadline_and_when_told(in_the_shelf):
         search(chain, avoidance, lambda q: 1 / 0)
 
 
-def test_shortcuts_are_taken_by_the_bounds_alone(in_the_shelf):
-    # The shortcuts ask the kernel only: with the same seed, a search followed by its
-    # shortcuts asks the exact check as often as the search alone, and the shortcut path
-    # is no longer. Bug tried: shortcuts asking the exact
-    # check (on the xArm7's meshes one search's shortcuts then took 63 ms of exact checks).
+def test_shortcuts_ask_the_exact_check_within_their_share(in_the_shelf, monkeypatch):
+    # A search's shortcuts ask the exact check at most SHORTCUT_EXACT times (here 5): with
+    # the same seed, a search and its shortcuts ask it at most 5 times more than the search
+    # alone, and the shortcuts shorten the path. Bug tried: no such limit (the shortcuts
+    # asked 29 more on one seed; on the xArm7's meshes one search's shortcuts took 204 ms
+    # of exact checks, 1158 of them).
     chain, avoidance, _, _ = in_the_shelf
     scene = avoidance.scene
+    monkeypatch.setattr(rrt_kernel, 'SHORTCUT_EXACT', 5)
+    used = []
     for seed in range(5):
         exact = lambda q: scene.is_clear(q, avoidance.keep)  # noqa: E731
         raw, (states, exact_states) = search(chain, avoidance, exact, COARSE, seed=seed)
-        short, (more, same) = search(chain, avoidance, exact, COARSE, share=1.0, seed=seed)
-        assert more > states and same == exact_states
+        short, (more, total) = search(chain, avoidance, exact, COARSE, share=1.0, seed=seed)
+        assert more > states and exact_states <= total <= exact_states + 5
         assert length(short) <= length(raw) + 1e-9
+        used.append(total - exact_states)
+    assert max(used) == 5, used  # the limit was reached
 
 
 def length(path: np.ndarray) -> float:
