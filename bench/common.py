@@ -210,9 +210,9 @@ def source_commit() -> str:
         return subprocess.run(['git', *args], cwd=ROOT, capture_output=True, text=True,
                               check=False).stdout.strip()
     commit = git('rev-parse', '--short', 'HEAD') or 'unknown'
-    # The tables the benchmarks write are not the code they measure.
+    # The tables the benchmarks write, and the prose quoting them, are not the code.
     changed = git('status', '--porcelain', '--untracked-files=no', '--', '.',
-                  ':(exclude)bench/results')
+                  ':(exclude)bench/results', ':(exclude)*.md')
     return commit + ('+changes' if changed else '')
 
 
