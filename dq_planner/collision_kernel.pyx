@@ -1107,8 +1107,9 @@ cdef class SphereKernel:
     cdef int _first_below(self, const double* q, double cap) noexcept nogil:
         """Return the first pair whose bound at q (dof,), fine twins too, is below ``cap``.
 
-        -1 when there is none: every pair is then clear by ``cap`` [m] (as
-        ``below(q, cap, fine=True)`` being empty), found without placing every pair.
+        -1 when there is none: every pair is then clear by ``cap`` [m] (as when
+        ``below(q, cap, fine=True)`` is empty); the pairs after the first found are not
+        bounded.
         """
         cdef int k
         if self.pairs:

@@ -26,7 +26,7 @@ the tries along an obstacle would otherwise ask it hundreds of times.
 from cpython.pycapsule cimport PyCapsule_GetPointer
 from libc.math cimport ceil, fabs, sqrt
 from libc.stdint cimport uint64_t
-from libc.stdlib cimport free, malloc, realloc
+from libc.stdlib cimport free, realloc
 
 from dq_planner.kernel_api cimport StateBelow
 
@@ -128,7 +128,7 @@ cdef class _Search:
     cdef StateBelow below
     cdef object kernel, exact
     cdef double within, step, final_step
-    cdef double[::1] rates, low, high, scratch, other
+    cdef double[::1] rates, low, high, scratch
     cdef public long states, exact_states, spare
 
     def __init__(self, kernel, exact, double within, rates, low, high, double step,
@@ -142,7 +142,7 @@ cdef class _Search:
         self.low = np.ascontiguousarray(low, dtype=float)
         self.high = np.ascontiguousarray(high, dtype=float)
         self.dof = self.low.shape[0]
-        self.scratch, self.other = np.empty(self.dof), np.empty(self.dof)
+        self.scratch = np.empty(self.dof)
         self.states = self.exact_states = 0
         self.spare = SHORTCUT_EXACT
 
@@ -199,14 +199,12 @@ cdef class _Search:
         cdef const double* x = tree.q + near * self.dof
         cdef double d = _distance(x, toward, self.dof)
         cdef bint reached = d <= reach
-        cdef int clear
         for i in range(self.dof):
             added[i] = toward[i] if reached else x[i] + (toward[i] - x[i]) * reach / d
         if not self.motion(x, added, self.step, _EXACT):
             return _TRAPPED
         _add(tree, added, near, self.dof)
         return _REACHED if reached else _ADVANCED
-
 
     cdef int shortcut(self, const double* a, const double* b) except -1:
         """Return whether a shortcut a -> b is clear: at ``step``, then at ``final_step``.
@@ -258,7 +256,7 @@ def rrt_connect(kernel, exact, double within, q_start, goals, low, high, rates,
     cdef double[::1] start = np.ascontiguousarray(q_start, dtype=float)
     cdef double[:, ::1] targets = np.ascontiguousarray(np.atleast_2d(goals), dtype=float)
     cdef double[::1] sample = np.empty(dof), added = np.empty(dof)
-    cdef uint64_t state = seed * <uint64_t>0x9E3779B97F4A7C15 + 1
+    cdef uint64_t state = (seed * <uint64_t>0x9E3779B97F4A7C15) | 1  # 0 is xorshift's fixed point
     cdef long iteration = 0
     cdef Tree* tree
     cdef Tree* other
