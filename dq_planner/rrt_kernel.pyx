@@ -44,8 +44,6 @@ cdef enum:  # what a state the bounds cannot clear gets
     _EXACT = 1  # the exact check
     _SPARE = 2  # the exact check while the shortcuts' share of them lasts
 
-# Iterations between two looks at the clock and the caller's stop [-].
-cdef int POLL = 16
 # Rounds of shortcuts at most (OMPL's simplify: 5), and the share of the path's length a
 # round must save for another to follow [-].
 cdef int ROUNDS = 5
@@ -257,7 +255,6 @@ def rrt_connect(kernel, exact, double within, q_start, goals, low, high, rates,
     cdef double[:, ::1] targets = np.ascontiguousarray(np.atleast_2d(goals), dtype=float)
     cdef double[::1] sample = np.empty(dof), added = np.empty(dof)
     cdef uint64_t state = (seed * <uint64_t>0x9E3779B97F4A7C15) | 1  # 0 is xorshift's fixed point
-    cdef long iteration = 0
     cdef Tree* tree
     cdef Tree* other
     for i in range(2):
@@ -276,16 +273,17 @@ def rrt_connect(kernel, exact, double within, q_start, goals, low, high, rates,
             return None, (search.states, search.exact_states)
         side = 0
         while joint_a < 0:
-            if iteration % POLL == 0 and _late(deadline, should_stop):
+            # Every iteration, and every step of a connect: one growth checks tens of
+            # states, and a clock costs less than one.
+            if _late(deadline, should_stop):
                 return None, (search.states, search.exact_states)
-            iteration += 1
             for i in range(dof):
                 sample[i] = search.low[i] + _uniform(&state) * (search.high[i] - search.low[i])
             tree, other = &trees[side], &trees[1 - side]
             if search.grow(tree, &sample[0], reach, &added[0]) != _TRAPPED:
                 sample[:] = added
                 status = _ADVANCED
-                while status == _ADVANCED:
+                while status == _ADVANCED and not _late(deadline, should_stop):
                     status = search.grow(other, &sample[0], reach, &added[0])
                 if status == _REACHED:  # both trees end at the sample: join them there
                     joint_a = tree.size - 1 if side == 0 else other.size - 1
@@ -337,7 +335,7 @@ cdef object _shortcut(_Search search, path, double end, should_stop, uint64_t* s
                 empty = 0
             else:
                 empty += 1
-            if tries % POLL == 0 and _late(end, should_stop):
+            if _late(end, should_stop):
                 return path
         # Partial shortcuts: join points inside two segments, drop what lies between.
         n, empty, tries = len(path), 0, 0
@@ -365,7 +363,7 @@ cdef object _shortcut(_Search search, path, double end, should_stop, uint64_t* s
                 empty = 0
             else:
                 empty += 1
-            if tries % POLL == 0 and _late(end, should_stop):
+            if _late(end, should_stop):
                 return path
         before, length = length, _total(path)
         better = length < (1.0 - MIN_GAIN) * before
