@@ -66,12 +66,15 @@ def test_every_fallback_path_into_a_shelf_keeps_the_safety_distance(in_the_shelf
 def test_a_search_whose_coarse_checks_miss_a_contact_searches_again(in_the_shelf, monkeypatch):
     # The search checks its motions every COARSE_CHECK of link motion; where its path then
     # comes closer than the planning distance between two of those checks, joint_motion
-    # searches again with every motion checked every CHECK_MOTION. Checks 30 cm apart
-    # miss the boards often. Bugs tried: no second search (the fallback then answers "the
+    # searches again with every motion checked every CHECK_MOTION. Here the coarse checks
+    # are 10 m apart (a motion's end only) and there are no shortcuts (each confirmed at
+    # CHECK_MOTION would mend the path): most first paths cut a board (19 of 20 searched
+    # again when tried). Bugs tried: no second search (the fallback then answers "the
     # joint path failed its collision check after simplification"); the path not checked
-    # (one came within 0.65 mm of a board).
+    # (one went 36 mm into a board).
     chain, avoidance, arm, boards = in_the_shelf
-    monkeypatch.setattr(joint_space, 'COARSE_CHECK', 0.3)
+    monkeypatch.setattr(joint_space, 'COARSE_CHECK', 10.0)
+    monkeypatch.setattr(joint_space, 'SIMPLIFY_SHARE', 0.0)
     goals = chain.equivalent_configurations(IN_THE_SHELF, READY)
     searched_again = 0
     for _ in range(20):
