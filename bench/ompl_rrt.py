@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 
-from dq_planner.joint_space import CHECK_MOTION, SIMPLIFY_SHARE
+from dq_planner.joint_space import CHECK_MOTION, search_bounds, SIMPLIFY_SHARE
 from dq_planner.planner import Avoidance
 from dq_planner.robot import RobotChain
 import numpy as np
@@ -31,10 +31,7 @@ def ompl_rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
     dof = chain.dof
     space = ob.RealVectorStateSpace(dof)
     bounds = ob.RealVectorBounds(dof)
-    for i in range(dof):
-        low, high = chain.lower[i], chain.upper[i]
-        if not np.isfinite(low):  # a continuous joint: one turn either way of the start
-            low, high = q_start[i] - np.pi, q_start[i] + np.pi
+    for i, (low, high) in enumerate(zip(*search_bounds(chain, q_start))):
         bounds.setLow(i, float(low))
         bounds.setHigh(i, float(high))
     space.setBounds(bounds)

@@ -141,6 +141,18 @@ def joint_motion(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
                              f'states in {time.perf_counter() - started:.3g} s')
 
 
+def search_bounds(chain: RobotChain, q_start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (low, high) (dof,) of the joint space searched [rad or m].
+
+    The limits; a continuous joint's: one turn either way of q_start.
+    """
+    low, high = chain.lower.astype(float), chain.upper.astype(float)
+    continuous = ~np.isfinite(low)
+    q = np.asarray(q_start, dtype=float)
+    low[continuous], high[continuous] = q[continuous] - np.pi, q[continuous] + np.pi
+    return low, high
+
+
 def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
                 avoidance: Avoidance, budget: float,
                 should_stop: Callable[[], bool] | None, strict: bool = False
@@ -153,9 +165,7 @@ def rrt_connect(chain: RobotChain, q_start: np.ndarray, goals: np.ndarray,
     link motion; ``strict`` checks them every CHECK_MOTION instead, at the states
     :func:`path_is_clear` checks. Each search draws its own seed, as OMPL's do.
     """
-    low, high = chain.lower.astype(float), chain.upper.astype(float)
-    continuous = ~np.isfinite(low)
-    low[continuous], high[continuous] = q_start[continuous] - np.pi, q_start[continuous] + np.pi
+    low, high = search_bounds(chain, q_start)
     scene, within = avoidance.scene, avoidance.keep
     states, _ = rrt_kernel.rrt_connect(
         scene.kernel, lambda q: scene.is_clear(q, within), within, q_start, goals, low, high,
